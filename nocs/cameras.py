@@ -1,0 +1,53 @@
+"""Pinhole intrinsics with pixel centres at integer coordinates (NOCS convention)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """fx, fy, cx, cy in pixels for an image of width x height pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int = 640
+    height: int = 480
+
+    @property
+    def K(self):
+        """(3, 3) float64 camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def resized(self, width, height):
+        """Intrinsics of the same camera after resizing the image to width x height.
+
+        Pixel centres stay at integers: u' = (u + 0.5) * sx - 0.5.
+        """
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
+                          (self.cy + 0.5) * sy - 0.5, int(width), int(height))
+
+    def as_dict(self):
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "width": self.width, "height": self.height}
+
+
+CAMERA = Intrinsics(577.5, 577.5, 319.5, 239.5, 640, 480)
+REAL = Intrinsics(591.0125, 590.16775, 322.525, 244.11084, 640, 480)
+NAMED = {"camera": CAMERA, "real": REAL}
+
+
+def parse_intrinsics(text, width=640, height=480):
+    """'camera' | 'real' | 'fx,fy,cx,cy' -> Intrinsics (named ones resized to width x height)."""
+    key = text.strip().lower()
+    if key in NAMED:
+        base = NAMED[key]
+        return base if (base.width, base.height) == (width, height) else base.resized(width, height)
+    try:
+        fx, fy, cx, cy = (float(v) for v in key.split(","))
+    except ValueError:
+        raise ValueError(f"intrinsics {text!r}: expected 'camera', 'real' or 'fx,fy,cx,cy'") from None
+    return Intrinsics(fx, fy, cx, cy, int(width), int(height))

@@ -1,0 +1,155 @@
+"""Readers and writers of NOCS-layout view files (CAMERA, REAL275 and this project's renders).
+
+A view is addressed by its prefix: `<root>/<split>/<scene>/<view:04d>` to which `_color.png`,
+`_mask.png`, `_coord.png`, `_depth.png`, `_meta.txt` and `_label.pkl` are appended.
+All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or malformed files.
+"""
+
+import glob
+import os
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from nocs.errors import DataError
+
+BACKGROUND_MASK_VALUE = 255
+
+
+def view_prefix(root, scene_index, view_index):
+    """CAMERA-style prefix `<root>/<scene:05d>/<view:04d>`."""
+    return os.path.join(os.fspath(root), f"{scene_index:05d}", f"{view_index:04d}")
+
+
+def find_views(root):
+    """Sorted prefixes of every view (a `*_color.png`) under `root`, any depth, either layout."""
+    root = os.fspath(root)
+    if not os.path.isdir(root):
+        raise DataError(root, "not a directory")
+    paths = glob.glob(os.path.join(root, "**", "*_color.png"), recursive=True)
+    return sorted(p[: -len("_color.png")] for p in paths if "/.tmp-" not in p)
+
+
+def _imread(path, flags):
+    if not os.path.isfile(path):
+        raise DataError(path, "file not found")
+    img = cv2.imread(path, flags)
+    if img is None:
+        raise DataError(path, "unreadable image")
+    return img
+
+
+def _check_size(img, path, size):
+    if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
+        raise DataError(path, f"image is {img.shape[1]}x{img.shape[0]}, expected {size[0]}x{size[1]}")
+    return img
+
+
+def read_color(path, size=None):
+    """-> (H, W, 3) uint8 RGB. `size` (W, H) checks the image size."""
+    img = _imread(path, cv2.IMREAD_COLOR)
+    return _check_size(np.ascontiguousarray(img[:, :, ::-1]), path, size)
+
+
+def read_mask(path, size=None):
+    """-> (H, W) uint8 instance ids, 255 = background (channel 2 of a BGR read if 3 channels)."""
+    img = _imread(path, cv2.IMREAD_UNCHANGED)
+    if img.ndim == 3:
+        img = img[:, :, 2]
+    if img.dtype != np.uint8:
+        raise DataError(path, f"mask must be 8-bit, got {img.dtype}")
+    return _check_size(img, path, size)
+
+
+def read_coord(path, size=None):
+    """-> (H, W, 3) float32 NOCS coordinates in [0, 1] (z flipped back); background 0."""
+    img = _imread(path, cv2.IMREAD_COLOR)
+    coord = img[:, :, ::-1].astype(np.float32) / 255.0
+    coord[:, :, 2] = 1.0 - coord[:, :, 2]
+    coord[~np.any(img > 0, axis=-1)] = 0.0
+    return _check_size(coord, path, size)
+
+
+def read_depth(path, size=None):
+    """-> (H, W) uint16 depth in millimetres (uint16 PNG, or 3-channel with G*256 + R)."""
+    img = _imread(path, cv2.IMREAD_UNCHANGED)
+    if img.ndim == 3:
+        depth = img[:, :, 1].astype(np.uint16) * 256 + img[:, :, 2].astype(np.uint16)
+    elif img.dtype == np.uint16:
+        depth = img
+    else:
+        raise DataError(path, f"depth must be uint16 or 3-channel 8-bit, got {img.dtype}")
+    return _check_size(depth, path, size)
+
+
+@dataclass(frozen=True)
+class MetaLine:
+    """One `_meta.txt` line: instance id (= mask value), class id (0 = distractor), model name."""
+
+    inst_id: int
+    class_id: int
+    model: str
+
+
+def read_meta(path):
+    """-> list[MetaLine]; CAMERA lines have 4 tokens (synset, model id), REAL lines 3."""
+    if not os.path.isfile(path):
+        raise DataError(path, "file not found")
+    lines = []
+    with open(path) as f:
+        for n, line in enumerate(f, 1):
+            tokens = line.split()
+            if not tokens:
+                continue
+            if len(tokens) not in (3, 4):
+                raise DataError(path, f"line {n}: expected 3 or 4 tokens, got {len(tokens)}")
+            try:
+                inst_id, class_id = int(tokens[0]), int(tokens[1])
+            except ValueError:
+                raise DataError(path, f"line {n}: instance and class ids must be integers") from None
+            model = tokens[2] if len(tokens) == 3 else f"{tokens[2]}/{tokens[3]}"
+            lines.append(MetaLine(inst_id, class_id, model))
+    return lines
+
+
+def _imencode(path, img):
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise DataError(path, "PNG encoding failed")
+    return buf.tobytes()
+
+
+def encode_color(rgb):
+    """(H, W, 3) uint8 RGB -> PNG bytes."""
+    return _imencode("color", np.ascontiguousarray(rgb[:, :, ::-1]))
+
+
+def encode_mask(mask):
+    """(H, W) uint8 instance ids (255 = background) -> single-channel PNG bytes."""
+    return _imencode("mask", mask.astype(np.uint8))
+
+
+def encode_coord(coord):
+    """(H, W, 3) float NOCS in [0, 1] (0 = background) -> PNG bytes holding x, y, 1 - z.
+
+    Background pixels (all zero) are written as 0 in every channel, as CAMERA does.
+    """
+    fg = np.any(coord > 0, axis=-1)
+    rgb = np.clip(np.rint(coord * 255.0), 0, 255).astype(np.uint8)
+    rgb[:, :, 2] = np.where(fg, 255 - rgb[:, :, 2], 0)
+    return _imencode("coord", np.ascontiguousarray(rgb[:, :, ::-1]))
+
+
+def encode_depth(depth_mm):
+    """(H, W) uint16 millimetres -> uint16 PNG bytes."""
+    return _imencode("depth", depth_mm.astype(np.uint16))
+
+
+def format_meta(lines):
+    """list[MetaLine] (model 'synset/id' or a name) -> `_meta.txt` text."""
+    out = []
+    for m in lines:
+        model = m.model.replace("/", " ") if "/" in m.model else m.model
+        out.append(f"{m.inst_id} {m.class_id} {model}")
+    return "\n".join(out) + "\n"

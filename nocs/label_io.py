@@ -1,0 +1,97 @@
+"""Per-view label pickles `<view>_label.pkl`: the keys of the NOCS follow-up convention plus ours.
+
+Keys (N instances): class_ids (list int, 1..6), instance_ids (list int, mask values),
+bboxes (N, 4) int32 [y1, x1, y2, x2] px, scales (N,) float32 s = box diagonal in metres,
+rotations (N, 3, 3) float32 R_obj2cam, translations (N, 3) float32 t_obj2cam in metres,
+model_list (list str); this project adds sizes (N, 3) float32 NOCS-unit extents,
+handle_visibility (N,) int, symmetry_axes (N, 3) float32 (object frame) and
+symmetry_orders (N,) int (0 = continuous, 1 = none, n = n-fold).
+"""
+
+import pickle
+
+import numpy as np
+
+from nocs import categories
+from nocs.atomic import atomic_write_bytes
+from nocs.errors import DataError
+
+REQUIRED_KEYS = ("class_ids", "instance_ids", "bboxes", "scales", "rotations", "translations",
+                 "model_list")
+
+_SHAPES = {"bboxes": (4,), "scales": (), "rotations": (3, 3), "translations": (3,),
+           "sizes": (3,), "handle_visibility": (), "symmetry_axes": (3,), "symmetry_orders": ()}
+
+
+def validate_label(label, path):
+    """Check keys, lengths, shapes, finiteness and class ids; return a normalised copy.
+
+    Missing optional keys are filled: sizes from nothing cannot be derived, so they stay absent;
+    handle_visibility defaults to ones; symmetry from the category table.
+    """
+    if not isinstance(label, dict):
+        raise DataError(path, f"label must be a dict, got {type(label).__name__}")
+    missing = [k for k in REQUIRED_KEYS if k not in label]
+    if missing:
+        raise DataError(path, f"missing key(s) {', '.join(missing)}")
+    out = dict(label)
+    n = len(out["class_ids"])
+    out["class_ids"] = [int(c) for c in out["class_ids"]]
+    out["instance_ids"] = [int(i) for i in out["instance_ids"]]
+    out["model_list"] = [str(m) for m in out["model_list"]]
+    for cid in out["class_ids"]:
+        if not 1 <= cid <= categories.NUM_CLASSES:
+            raise DataError(path, f"unknown class id {cid}")
+    out.setdefault("handle_visibility", np.ones(n, dtype=np.int64))
+    if "symmetry_orders" not in out:
+        out["symmetry_orders"] = np.array([categories.symmetry_order(c, bool(h)) for c, h in
+                                           zip(out["class_ids"], out["handle_visibility"])])
+        out["symmetry_axes"] = np.tile(categories.SYMMETRY_AXIS, (n, 1)).astype(np.float32)
+    for key in ("instance_ids", "model_list"):
+        if len(out[key]) != n:
+            raise DataError(path, f"{key} has {len(out[key])} entries, class_ids has {n}")
+    for key, shape in _SHAPES.items():
+        if key not in out:
+            continue
+        arr = np.asarray(out[key])
+        if arr.shape != (n,) + shape:
+            raise DataError(path, f"{key} has shape {arr.shape}, expected {(n,) + shape}")
+        if not np.all(np.isfinite(arr)):
+            raise DataError(path, f"{key} holds non-finite values")
+        out[key] = arr
+    if np.any(out["scales"] <= 0):
+        raise DataError(path, "scales must be positive")
+    return out
+
+
+def load_label(path):
+    """Read and validate a `_label.pkl` -> dict (see module docstring)."""
+    try:
+        with open(path, "rb") as f:
+            label = pickle.load(f)
+    except FileNotFoundError:
+        raise DataError(path, "file not found") from None
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
+        raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None
+    return validate_label(label, path)
+
+
+def encode_label(label):
+    """Label dict -> pickle bytes with the conventional dtypes."""
+    out = dict(label)
+    out["class_ids"] = [int(c) for c in label["class_ids"]]
+    out["instance_ids"] = [int(i) for i in label["instance_ids"]]
+    out["model_list"] = [str(m) for m in label["model_list"]]
+    out["bboxes"] = np.asarray(label["bboxes"], dtype=np.int32).reshape(-1, 4)
+    for key in ("scales", "rotations", "translations", "sizes", "symmetry_axes"):
+        if key in label:
+            out[key] = np.asarray(label[key], dtype=np.float32)
+    for key in ("handle_visibility", "symmetry_orders"):
+        if key in label:
+            out[key] = np.asarray(label[key], dtype=np.int64)
+    return pickle.dumps(out, protocol=4)
+
+
+def save_label(path, label):
+    """Write a label dict atomically."""
+    atomic_write_bytes(path, encode_label(label))

@@ -1,0 +1,83 @@
+"""Per-image result pickles `results_*.pkl` (the input of NOCS evaluation): load, validate, save.
+
+Keys: image_id, image_path, gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], gt_RTs (N, 4, 4)
+[[sR, t], [0 0 0 1]] (t in metres), gt_scales (N, 3) NOCS-unit extents, gt_handle_visibility (N,)
+(missing = ones), pred_class_ids (M,), pred_bboxes (M, 4), pred_RTs (M, 4, 4), pred_scores (M,),
+pred_scales (M, 3).
+"""
+
+import pickle
+
+import numpy as np
+
+from nocs import categories
+from nocs.atomic import atomic_write_bytes
+from nocs.errors import DataError
+
+_ARRAYS = {
+    "gt_class_ids": ("gt", ()), "gt_bboxes": ("gt", (4,)), "gt_RTs": ("gt", (4, 4)),
+    "gt_scales": ("gt", (3,)), "gt_handle_visibility": ("gt", ()),
+    "pred_class_ids": ("pred", ()), "pred_bboxes": ("pred", (4,)), "pred_RTs": ("pred", (4, 4)),
+    "pred_scores": ("pred", ()), "pred_scales": ("pred", (3,)),
+}
+REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
+
+
+def validate_result(result, path):
+    """Check one result dict; return a copy with numpy arrays of the canonical dtypes.
+
+    Raises DataError('<path>: <problem>') for a missing key, mismatched lengths, a non-finite
+    value, an RT whose last row is not [0 0 0 1], a non-positive scale or an unknown class id.
+    """
+    if not isinstance(result, dict):
+        raise DataError(path, f"result must be a dict, got {type(result).__name__}")
+    missing = [k for k in REQUIRED_KEYS if k not in result]
+    if missing:
+        raise DataError(path, f"missing key(s) {', '.join(missing)}")
+    out = dict(result)
+    n_gt = len(np.atleast_1d(result["gt_class_ids"]))
+    if "gt_handle_visibility" not in out:
+        out["gt_handle_visibility"] = np.ones(n_gt, dtype=np.int64)
+    n = {"gt": n_gt, "pred": len(np.atleast_1d(result["pred_class_ids"]))}
+    for key, (side, shape) in _ARRAYS.items():
+        arr = np.asarray(out[key], dtype=np.float64)
+        if arr.size == 0:
+            arr = arr.reshape((0,) + shape)
+        if arr.shape != (n[side],) + shape:
+            raise DataError(path, f"{key} has shape {arr.shape}, expected {(n[side],) + shape}")
+        if not np.all(np.isfinite(arr)):
+            raise DataError(path, f"{key} holds non-finite values")
+        out[key] = arr
+    for side in ("gt", "pred"):
+        RTs = out[f"{side}_RTs"]
+        if np.any(np.abs(RTs[:, 3, :] - [0, 0, 0, 1]) > 1e-6):
+            raise DataError(path, f"{side}_RTs: last row is not [0 0 0 1]")
+        if np.any(np.linalg.det(RTs[:, :3, :3]) <= 0):
+            raise DataError(path, f"{side}_RTs: scale (cube root of det) is zero or negative")
+        if np.any(out[f"{side}_scales"] <= 0):
+            raise DataError(path, f"{side}_scales: zero or negative extent")
+        ids = out[f"{side}_class_ids"]
+        bad = ids[(ids != np.round(ids)) | (ids < 1) | (ids > categories.NUM_CLASSES)]
+        if bad.size:
+            raise DataError(path, f"{side}_class_ids: unknown class id {bad[0]:g}")
+        out[f"{side}_class_ids"] = ids.astype(np.int64)
+    out["gt_handle_visibility"] = out["gt_handle_visibility"].astype(np.int64)
+    return out
+
+
+def load_result(path):
+    """Read and validate one result pickle -> dict of numpy arrays."""
+    try:
+        with open(path, "rb") as f:
+            result = pickle.load(f)
+    except FileNotFoundError:
+        raise DataError(path, "file not found") from None
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError,
+            ImportError, IndexError) as err:
+        raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None
+    return validate_result(result, path)
+
+
+def save_result(path, result):
+    """Validate and write one result dict atomically (pickle protocol 4)."""
+    atomic_write_bytes(path, pickle.dumps(validate_result(result, path), protocol=4))
