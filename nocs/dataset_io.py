@@ -113,24 +113,24 @@ def read_meta(path):
     return lines
 
 
-def _imencode(path, img):
-    ok, buf = cv2.imencode(".png", img)
+def _imencode(path, img, params=()):
+    ok, buf = cv2.imencode(".png", img, list(params))
     if not ok:
         raise DataError(path, "PNG encoding failed")
     return buf.tobytes()
 
 
-def encode_color(rgb):
-    """(H, W, 3) uint8 RGB -> PNG bytes."""
-    return _imencode("color", np.ascontiguousarray(rgb[:, :, ::-1]))
+def encode_color(rgb, params=()):
+    """(H, W, 3) uint8 RGB -> PNG bytes (params: OpenCV imwrite flags)."""
+    return _imencode("color", np.ascontiguousarray(rgb[:, :, ::-1]), params)
 
 
-def encode_mask(mask):
+def encode_mask(mask, params=()):
     """(H, W) uint8 instance ids (255 = background) -> single-channel PNG bytes."""
-    return _imencode("mask", mask.astype(np.uint8))
+    return _imencode("mask", mask.astype(np.uint8), params)
 
 
-def encode_coord(coord):
+def encode_coord(coord, params=()):
     """(H, W, 3) float NOCS in [0, 1] (0 = background) -> PNG bytes holding x, y, 1 - z.
 
     Background pixels (all zero) are written as 0 in every channel, as CAMERA does.
@@ -138,12 +138,12 @@ def encode_coord(coord):
     fg = np.any(coord > 0, axis=-1)
     rgb = np.clip(np.rint(coord * 255.0), 0, 255).astype(np.uint8)
     rgb[:, :, 2] = np.where(fg, 255 - rgb[:, :, 2], 0)
-    return _imencode("coord", np.ascontiguousarray(rgb[:, :, ::-1]))
+    return _imencode("coord", np.ascontiguousarray(rgb[:, :, ::-1]), params)
 
 
-def encode_depth(depth_mm):
+def encode_depth(depth_mm, params=()):
     """(H, W) uint16 millimetres -> uint16 PNG bytes."""
-    return _imencode("depth", depth_mm.astype(np.uint16))
+    return _imencode("depth", depth_mm.astype(np.uint16), params)
 
 
 def format_meta(lines):

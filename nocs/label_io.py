@@ -1,7 +1,7 @@
 """Per-view label pickles `<view>_label.pkl`: the keys of the NOCS follow-up convention plus ours.
 
 Keys (N instances): class_ids (list int, 1..6), instance_ids (list int, mask values),
-bboxes (N, 4) int32 [y1, x1, y2, x2] px, scales (N,) float32 s = box diagonal in metres,
+bboxes (N, 4) int32 [y1, x1, y2, x2] px (y2, x2 exclusive), scales (N,) float32 s = box diagonal in metres,
 rotations (N, 3, 3) float32 R_obj2cam, translations (N, 3) float32 t_obj2cam in metres,
 model_list (list str); this project adds sizes (N, 3) float32 NOCS-unit extents,
 handle_visibility (N,) int, symmetry_axes (N, 3) float32 (object frame) and

@@ -107,8 +107,11 @@ def matrix_from_quaternion(q):
 
 
 def bbox_from_mask(mask):
-    """(H, W) bool -> [y1, x1, y2, x2] int, inclusive pixel bounds (NOCS box convention)."""
-    ys, xs = np.nonzero(mask)
-    if ys.size == 0:
+    """(H, W) bool -> [y1, x1, y2, x2] int32 in pixels; y2, x2 exclusive (one past the last row
+    and column), as NOCS's and its follow-ups' label code computes them. Empty mask -> zeros."""
+    rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)
+    if not rows.any():
         return np.zeros(4, dtype=np.int32)
-    return np.array([ys.min(), xs.min(), ys.max(), xs.max()], dtype=np.int32)
+    y = np.flatnonzero(rows)
+    x = np.flatnonzero(cols)
+    return np.array([y[0], x[0], y[-1] + 1, x[-1] + 1], dtype=np.int32)

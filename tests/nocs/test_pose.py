@@ -47,7 +47,8 @@ def test_box_corners_and_bbox_from_mask():
     c = pose.box_corners([1.0, 2.0, 3.0])
     np.testing.assert_allclose(c.max(0), [0.5, 1.0, 1.5]); assert len(np.unique(c, axis=0)) == 8
     m = np.zeros((10, 12), bool); m[2:5, 3:9] = True
-    assert pose.bbox_from_mask(m).tolist() == [2, 3, 4, 8]
+    assert pose.bbox_from_mask(m).tolist() == [2, 3, 5, 9]
+    assert pose.bbox_from_mask(np.zeros((4, 4), bool)).tolist() == [0, 0, 0, 0]
 
 
 def test_resized_intrinsics_keep_integer_centres():

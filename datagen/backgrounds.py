@@ -1,0 +1,59 @@
+"""Backgrounds behind the table: a user's folder of images, or procedural images."""
+
+import glob
+import os
+
+import cv2
+import numpy as np
+
+from datagen.materials import random_color
+from nocs.errors import DataError
+
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
+
+
+def procedural_background(rng, width, height):
+    """(H, W, 3) uint8 RGB: a vertical gradient with blurred blobs and fine noise."""
+    top, bottom = np.array(random_color(rng)), np.array(random_color(rng))
+    w = np.linspace(0, 1, height)[:, None, None]
+    img = (top * (1 - w) + bottom * w) * np.ones((height, width, 3))
+    blobs = np.zeros((height, width, 3), np.float32)
+    for _ in range(int(rng.integers(3, 12))):
+        center = (int(rng.integers(width)), int(rng.integers(height)))
+        axes = (int(rng.integers(10, width // 3)), int(rng.integers(10, height // 3)))
+        cv2.ellipse(blobs, center, axes, float(rng.uniform(0, 180)), 0, 360,
+                    tuple(float(c) - 0.5 for c in random_color(rng)), -1)
+    blobs = cv2.GaussianBlur(blobs, (0, 0), float(rng.uniform(4, 20)))
+    img = img + 0.6 * blobs + rng.normal(0, 0.02, size=(height, width, 1))
+    return np.clip(img * 255, 0, 255).astype(np.uint8)
+
+
+class BackgroundSource:
+    """Backgrounds at a fixed size: random crops of a folder's images, or procedural ones."""
+
+    def __init__(self, width, height, directory=None):
+        self.width, self.height = int(width), int(height)
+        self.paths = []
+        if directory:
+            if not os.path.isdir(directory):
+                raise DataError(directory, "background folder not found")
+            self.paths = sorted(p for p in glob.glob(os.path.join(directory, "**", "*"), recursive=True)
+                                if p.lower().endswith(IMAGE_EXTENSIONS))
+            if not self.paths:
+                raise DataError(directory, "no background images (png/jpg/bmp/webp) in this folder")
+
+    def sample(self, rng):
+        """-> (H, W, 3) uint8 RGB background."""
+        if not self.paths:
+            return procedural_background(rng, self.width, self.height)
+        path = self.paths[int(rng.integers(len(self.paths)))]
+        img = cv2.imread(path, cv2.IMREAD_COLOR)
+        if img is None:
+            raise DataError(path, "unreadable background image")
+        # Scale so the image covers the target, then take a random crop.
+        f = max(self.width / img.shape[1], self.height / img.shape[0]) * float(rng.uniform(1.0, 1.3))
+        img = cv2.resize(img, (max(self.width, round(img.shape[1] * f)),
+                               max(self.height, round(img.shape[0] * f))), interpolation=cv2.INTER_AREA)
+        y = int(rng.integers(img.shape[0] - self.height + 1))
+        x = int(rng.integers(img.shape[1] - self.width + 1))
+        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width, ::-1])

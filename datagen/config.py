@@ -1,0 +1,39 @@
+"""Default configuration of `datagen render` (a YAML file and key=value overrides update it)."""
+
+DEFAULTS = {
+    "seed": 0,
+    "image": {"width": 640, "height": 480},
+    "camera": {
+        "intrinsics": "camera",          # 'camera' | 'real' | 'fx,fy,cx,cy' (CAMERA's, resized to the image)
+        "distance_m": [0.5, 1.5],        # camera to look-at point
+        "elevation_deg": [25.0, 80.0],   # above the table plane
+        "roll_deg": [-8.0, 8.0],
+        "look_at_jitter_m": 0.06,
+        "in_view_margin": 0.06,          # object centres stay this fraction of the image inside it
+        "tries": 60,
+        "znear_m": 0.05,
+        "zfar_m": 20.0,
+    },
+    "scene": {
+        "views": 10,                     # views per scene (CAMERA: 10)
+        "objects": [3, 6],               # category objects per scene (inclusive range)
+        "distractors": [0, 2],           # class-0 objects per scene (inclusive range)
+        "classes": [1, 2, 3, 4, 5, 6],
+        "gap_m": 0.01,                   # minimum clearance between object footprints
+        "placement_tries": 200,
+        "table_size_m": [1.2, 2.4],      # side lengths of the square-ish table top
+    },
+    "lighting": {
+        "ambient": [0.15, 0.45],
+        "directional": [1, 3],
+        "directional_intensity": [1.0, 4.0],
+        "point": [0, 2],
+        "point_intensity": [0.5, 3.0],
+    },
+    "labels": {
+        "min_handle_pixels": 20,         # mug handle pixels for handle_visibility = 1
+    },
+    "backgrounds": {"dir": None},        # folder of images, or procedural when None
+    "meshes": {"dir": None, "on_error": "skip"},  # mesh folder, or procedural when None
+    "output": {"png_compression": 1},
+}

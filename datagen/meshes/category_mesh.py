@@ -1,0 +1,86 @@
+"""The mesh record every source returns, the source protocol, and normalisation into the NOCS frame."""
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Protocol
+
+import numpy as np
+import trimesh
+
+from nocs.categories import by_id
+
+
+@dataclass(frozen=True, eq=False)
+class CategoryMesh:
+    """One object model in the NOCS frame (tight box centred at the origin, diagonal 1, +y up).
+
+    class_id: 1..6 (nocs.categories). model_name: unique per model, no whitespace.
+    parts: tuple of (part_name, trimesh.Trimesh) in the NOCS frame; the mug's handle is "handle".
+    extents: (3,) tight box extents of all parts together, NOCS units, norm 1.
+    The base of an upright model is the plane y = -extents[1] / 2. Treat the meshes as read-only
+    (sources may cache and share them); copy before modifying.
+    """
+
+    class_id: int
+    model_name: str
+    parts: tuple
+    extents: np.ndarray
+
+    @cached_property
+    def mesh(self):
+        """All parts concatenated into one Trimesh."""
+        return trimesh.util.concatenate([m for _, m in self.parts])
+
+    @property
+    def part_names(self):
+        """Names of the parts, in order."""
+        return tuple(name for name, _ in self.parts)
+
+    def part(self, name):
+        """The Trimesh of the part called `name`; KeyError if there is none."""
+        for part_name, mesh in self.parts:
+            if part_name == name:
+                return mesh
+        raise KeyError(f"{self.model_name} has no part {name!r} (parts: {', '.join(self.part_names)})")
+
+    @property
+    def category_name(self):
+        """Category name of class_id ('bottle', ...)."""
+        return by_id(self.class_id).name
+
+
+class MeshSource(Protocol):
+    """Anything that hands out category meshes: procedural generators or a user's mesh folder."""
+
+    def sample(self, class_id: int, rng: np.random.Generator) -> CategoryMesh:
+        """A model of class `class_id`, chosen (or made) with `rng`."""
+
+    def class_ids(self) -> list:
+        """Class ids (1..6) this source can sample, ascending."""
+
+
+def tight_bounds(meshes):
+    """(2, 3) min and max corner of the vertices of all meshes together."""
+    vertices = np.concatenate([np.asarray(m.vertices) for m in meshes])
+    return np.stack([vertices.min(0), vertices.max(0)])
+
+
+def normalise_parts(parts):
+    """Parts moved and scaled together so their tight box is centred with diagonal 1.
+
+    parts: sequence of (name, Trimesh) in any frame with the NOCS orientation. Returns
+    (tuple of (name, new Trimesh), extents (3,)); the inputs are not modified. ValueError if the
+    box has a zero or non-finite extent.
+    """
+    low, high = tight_bounds([m for _, m in parts])
+    extents = high - low
+    diagonal = float(np.linalg.norm(extents))
+    if not np.isfinite(diagonal) or np.any(extents <= 1e-9 * max(diagonal, 1e-300)):
+        raise ValueError(f"degenerate bounding box with extents {extents.tolist()}")
+    centre = (low + high) / 2
+    out = []
+    for name, mesh in parts:
+        moved = mesh.copy()
+        moved.vertices = (np.asarray(mesh.vertices) - centre) / diagonal
+        out.append((name, moved))
+    return tuple(out), extents / diagonal

@@ -1,0 +1,52 @@
+"""Procedural mugs: a hollow revolved body and a handle, a tube swept along a half-ellipse on the +x side."""
+
+import numpy as np
+
+from datagen.meshes.primitives import hollow_profile, revolve_profile, sweep_tube
+
+ROWS = 40  # rows of the outer wall along y
+HANDLE_ROWS = 32  # rings along the handle's path
+
+
+def _outer_radius(y, height, radius, taper, bulge):
+    """Outer wall radius at heights y (array), the body's own axis."""
+    s = y / height
+    return radius * (1 + taper * (s - 0.5) + bulge * np.sin(np.pi * s))
+
+
+def mug_parts(rng):
+    """Parts [("body", mesh), ("handle", mesh)] of a random mug, height 1, upright at y >= 0.
+
+    The body's axis is the y axis; the handle lies in the x-y plane at +x, its ends sunk into the
+    wall. Varies radius, taper, bulge, wall and floor thickness, handle span, reach and section.
+    """
+    height = 1.0
+    radius = rng.uniform(0.32, 0.5)
+    taper = rng.uniform(-0.15, 0.2)
+    bulge = rng.uniform(-0.05, 0.08)
+    wall = radius * rng.uniform(0.07, 0.12)
+    bottom = rng.uniform(0.05, 0.1)
+
+    y = np.linspace(0.0, height, ROWS)
+    outer = np.stack([_outer_radius(y, height, radius, taper, bulge), y], 1)
+    outer[0, 0] *= 0.95  # bevelled foot
+    body = revolve_profile(hollow_profile(outer, wall, bottom))
+
+    span = rng.uniform(0.45, 0.7) * height
+    centre_y = rng.uniform(0.45, 0.55) * height
+    centre_y = np.clip(centre_y, span / 2 + 0.12, height - span / 2 - 0.12)
+    reach = rng.uniform(0.25, 0.45) * span
+    section_in = rng.uniform(0.035, 0.06) * height
+    section_out = section_in * rng.uniform(0.8, 1.5)
+    ends = np.array([centre_y - span / 2, centre_y + span / 2])
+    ends_r = _outer_radius(ends, height, radius, taper, bulge)
+    # root of the handle: inside the wall, far enough in that the cap's edge does not show
+    root_x = ends_r.min() - 0.5 * wall + 0.5 * (radius - np.sqrt(max(radius ** 2 - section_out ** 2, 0)))
+    t = np.linspace(-np.pi / 2, np.pi / 2, HANDLE_ROWS)
+    path = np.stack([
+        root_x + (reach + ends_r.max() - root_x) * np.cos(t),
+        centre_y + span / 2 * np.sin(t),
+        np.zeros_like(t),
+    ], 1)
+    handle = sweep_tube(path, section_in, section_out, plane_normal=(0, 0, 1))
+    return [("body", body), ("handle", handle)]

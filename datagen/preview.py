@@ -1,0 +1,71 @@
+"""`datagen preview`: a contact sheet of views with mask, NOCS map, depth and labelled 3D boxes."""
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from datagen.verify import intrinsics_for_folder  # noqa: E402
+from nocs import categories  # noqa: E402
+from nocs.atomic import atomic_path  # noqa: E402
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, read_color, read_coord,  # noqa: E402
+                             read_depth, read_mask)
+from nocs.draw import draw_pose  # noqa: E402
+from nocs.errors import DataError  # noqa: E402
+from nocs.label_io import load_label  # noqa: E402
+from nocs.pose import make_RT  # noqa: E402
+
+_CLASS_COLORS = {1: (230, 25, 75), 2: (60, 180, 75), 3: (255, 225, 25), 4: (0, 130, 200),
+                 5: (245, 130, 48), 6: (145, 30, 180)}
+
+
+def annotated_color(prefix, K):
+    """(H, W, 3) uint8: the view's colour image with each labelled instance's 3D box and axes."""
+    img = read_color(prefix + "_color.png")
+    label = load_label(prefix + "_label.pkl")
+    for i, cid in enumerate(label["class_ids"]):
+        extents = label["sizes"][i] if "sizes" in label else np.full(3, 1 / np.sqrt(3))
+        RT = make_RT(float(label["scales"][i]), label["rotations"][i], label["translations"][i])
+        img = draw_pose(img, K, RT, extents, _CLASS_COLORS[cid])
+    return img, label
+
+
+def write_preview(root, out=None, n_views=6, seed=0):
+    """Write a PNG contact sheet of `n_views` random views of `root`; returns its path."""
+    prefixes = find_views(root)
+    if not prefixes:
+        raise DataError(root, "no views (*_color.png) found")
+    rng = np.random.default_rng(seed)
+    picked = sorted(rng.choice(len(prefixes), size=min(n_views, len(prefixes)), replace=False))
+    K = intrinsics_for_folder(root)
+    out = out or os.path.join(root, "preview.png")
+    fig, axes = plt.subplots(len(picked), 4, figsize=(16, 3.1 * len(picked)), squeeze=False)
+    for row, index in zip(axes, picked):
+        prefix = prefixes[index]
+        img, label = annotated_color(prefix, K)
+        mask = read_mask(prefix + "_mask.png").astype(float)
+        mask[mask == BACKGROUND_MASK_VALUE] = np.nan
+        depth = read_depth(prefix + "_depth.png").astype(float) / 1000.0
+        depth[depth == 0] = np.nan
+        names = ", ".join(categories.by_id(c).name + ("" if h else " (no handle)")
+                          for c, h in zip(label["class_ids"], label["handle_visibility"]))
+        row[0].imshow(img)
+        row[0].set_title(f"{os.path.relpath(prefix, root)}: {names}", fontsize=7, loc="left")
+        row[1].imshow(mask, cmap="tab20", interpolation="nearest")
+        row[1].set_title("instance mask", fontsize=8)
+        row[2].imshow(read_coord(prefix + "_coord.png"))
+        row[2].set_title("NOCS map", fontsize=8)
+        im = row[3].imshow(depth, cmap="viridis")
+        row[3].set_title("depth (m)", fontsize=8)
+        fig.colorbar(im, ax=row[3], fraction=0.035)
+        for ax in row:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.tight_layout()
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
+    plt.close(fig)
+    return out

@@ -1,0 +1,106 @@
+"""`datagen render` as a library call: shards, workers, resume, the dataset manifest, progress."""
+
+import json
+import multiprocessing as mp
+import os
+
+from tqdm import tqdm
+
+import nocs
+from datagen.worker import SceneWorker, intrinsics_of
+from datagen.writer import remove_stale_temporaries, scene_dir
+from nocs import categories
+from nocs.atomic import atomic_write_bytes
+from nocs.errors import DataError
+
+MANIFEST = "manifest.json"
+
+
+def shard_indices(n_scenes, shard, n_shards):
+    """Scene indices of shard `shard` (0-based) of `n_shards`: a contiguous block of range(n)."""
+    if not 0 <= shard < n_shards:
+        raise ValueError(f"shard {shard + 1}/{n_shards}: expected 1..{n_shards}")
+    per = -(-n_scenes // n_shards)
+    return list(range(shard * per, min(n_scenes, (shard + 1) * per)))
+
+
+def manifest_of(cfg, n_scenes):
+    """The dataset manifest: resolved config, seed, intrinsics, categories, version (no run
+    details such as workers or shards, so every way of making the same data writes the same)."""
+    return {
+        "format": "NOCS layout (CAMERA style): <scene:05d>/<view:04d>_{color,mask,coord,depth}.png, _meta.txt, _label.pkl",
+        "generator": f"datagen {nocs.__version__}",
+        "scenes": int(n_scenes),
+        "views_per_scene": int(cfg["scene"]["views"]),
+        "seed": int(cfg["seed"]),
+        "intrinsics": intrinsics_of(cfg).as_dict(),
+        "depth_unit": "mm",
+        "categories": [{"id": c.id, "name": c.name, "synset": c.synset, "symmetry": c.symmetry,
+                        "heading": c.heading} for c in categories.CATEGORIES],
+        "config": cfg,
+    }
+
+
+def write_or_check_manifest(out, cfg, n_scenes):
+    """Create the manifest, or check that an existing one was made with the same settings.
+
+    A dataset may be extended (more scenes, same settings): the manifest then records the
+    larger count.
+    """
+    path = os.path.join(out, MANIFEST)
+    new = manifest_of(cfg, n_scenes)
+    if os.path.exists(path):
+        try:
+            with open(path) as f:
+                old = json.load(f)
+        except (OSError, json.JSONDecodeError) as err:
+            raise DataError(path, f"unreadable manifest ({err})") from None
+        changed = sorted(k for k in new if k != "scenes" and old.get(k) != new[k])
+        if changed:
+            raise DataError(path, f"the folder holds data made with other settings ({', '.join(changed)} "
+                                  "differ): resume with the same arguments or choose another --out")
+        new["scenes"] = max(int(old.get("scenes", 0)), int(n_scenes))
+    atomic_write_bytes(path, (json.dumps(new, indent=1, sort_keys=True) + "\n").encode())
+
+
+_WORKER = None
+
+
+def _init_worker(cfg, out):
+    global _WORKER
+    _WORKER = SceneWorker(cfg, out)
+
+
+def _render_one(index):
+    return _WORKER.render_scene(index)
+
+
+def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True):
+    """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones.
+
+    Returns {"rendered": scenes made now, "skipped": scenes already there, "views": views made now}.
+    Output is byte-identical whatever `workers` and the sharding.
+    """
+    os.makedirs(out, exist_ok=True)
+    write_or_check_manifest(out, cfg, n_scenes)
+    indices = shard_indices(n_scenes, shard, n_shards)
+    remove_stale_temporaries(out, indices)
+    todo = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
+    views = int(cfg["scene"]["views"])
+    bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(todo)) * views, unit="view",
+               desc=f"render {out}", disable=not progress, smoothing=0.1)
+    made = 0
+    if workers <= 1 or len(todo) <= 1:
+        worker = SceneWorker(cfg, out)
+        for i in todo:
+            n = worker.render_scene(i)
+            made += n
+            bar.update(n)
+    else:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(workers, len(todo)), initializer=_init_worker, initargs=(cfg, out)) as pool:
+            for n in pool.imap_unordered(_render_one, todo):
+                made += n
+                bar.update(n)
+    bar.close()
+    return {"rendered": len(todo), "skipped": len(indices) - len(todo), "views": made}

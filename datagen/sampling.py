@@ -1,0 +1,168 @@
+"""Scene sampling: objects resting on the table without overlap, materials, lights, camera views.
+
+Every function takes an explicit numpy Generator; a scene's Generator is seeded from
+(run seed, scene index) so any scene can be made alone, in any process, byte for byte.
+"""
+
+import numpy as np
+
+from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
+from datagen.materials import sample_object_material, sample_table_material, table_texture
+from datagen.scene import Light, Scene, SceneObject
+from nocs import categories
+from nocs.pose import rotation_x, rotation_y
+
+
+
+def scene_rng(run_seed, scene_index):
+    """The Generator of one scene, derived from the run seed and the scene index."""
+    return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(scene_index)]))
+
+
+def footprint_radius_m(extents, scale_m):
+    """Radius (m) of the circle around the object's x-z box footprint, whatever its yaw."""
+    return 0.5 * scale_m * float(np.hypot(extents[0], extents[2]))
+
+
+def place_on_table(radii_m, rng, gap_m, tries):
+    """Centres (x, z) on the table for discs of the given radii, none overlapping (gap_m apart).
+
+    Positions are drawn in a disc that grows with every failed try, so scenes stay compact.
+    Returns a list with an (2,) array per disc, or None where a disc could not be placed.
+    """
+    placed, centres = [], []
+    for r in radii_m:
+        spot = None
+        for k in range(tries):
+            spread = 0.05 + r + 0.01 * k
+            rho, phi = spread * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+            c = np.array([rho * np.cos(phi), rho * np.sin(phi)])
+            if all(np.linalg.norm(c - pc) >= r + pr + gap_m for pc, pr in placed):
+                spot = c
+                break
+        if spot is not None:
+            placed.append((spot, r))
+        centres.append(spot)
+    return centres
+
+
+def look_at_cam2world(eye, target, roll_rad):
+    """(4, 4) OpenCV camera-to-world pose at `eye` looking at `target`, world +y up, rolled."""
+    z = target - eye
+    z = z / np.linalg.norm(z)
+    x = np.cross([0.0, -1.0, 0.0], z)
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z], axis=1)
+    c, s = np.cos(roll_rad), np.sin(roll_rad)
+    R = R @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, eye
+    return T
+
+
+def centres_in_view(cam2world, points_world, K, width, height, margin):
+    """Number of world points projecting inside the image (margin: fraction of the size)."""
+    world2cam = np.linalg.inv(cam2world)
+    p = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
+    front = p[:, 2] > 0.05
+    uv = p[:, :2] / np.maximum(p[:, 2:3], 1e-9) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    inside = ((uv[:, 0] >= margin * width) & (uv[:, 0] <= (1 - margin) * width)
+              & (uv[:, 1] >= margin * height) & (uv[:, 1] <= (1 - margin) * height))
+    return int(np.sum(front & inside))
+
+
+def sample_views(rng, objects, cfg_camera, n_views, K, width, height):
+    """One OpenCV camera-to-world pose per view, looking down at the objects.
+
+    Each view tries `tries` random poses and keeps the first that sees every object centre,
+    else the one that sees the most.
+    """
+    centres = np.array([o.t_obj2world_m for o in objects]) if objects else np.zeros((1, 3))
+    middle = centres.mean(axis=0)
+    poses = []
+    for _ in range(n_views):
+        best, best_count = None, -1
+        for _ in range(int(cfg_camera["tries"])):
+            d = rng.uniform(*cfg_camera["distance_m"])
+            el = np.deg2rad(rng.uniform(*cfg_camera["elevation_deg"]))
+            az = rng.uniform(0, 2 * np.pi)
+            target = middle + np.r_[rng.normal(0, cfg_camera["look_at_jitter_m"], 3) * [1, 0.3, 1]]
+            eye = target + d * np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
+            pose = look_at_cam2world(eye, target, np.deg2rad(rng.uniform(*cfg_camera["roll_deg"])))
+            count = centres_in_view(pose, centres, K, width, height, cfg_camera["in_view_margin"])
+            if count > best_count:
+                best, best_count = pose, count
+            if count == len(centres):
+                break
+        poses.append(best)
+    return tuple(poses)
+
+
+def sample_lights(rng, cfg_light):
+    """Directional lights from the upper hemisphere and point lights above the table."""
+    lights = []
+    for _ in range(int(rng.integers(cfg_light["directional"][0], cfg_light["directional"][1] + 1))):
+        pose = np.eye(4)
+        # Directional lights shine along their local -z: tilt -z downwards.
+        pose[:3, :3] = rotation_y(rng.uniform(0, 2 * np.pi)) @ rotation_x(-rng.uniform(0.3, 1.4))
+        lights.append(Light("directional", tuple(1.0 - 0.15 * rng.random(3)),
+                            float(rng.uniform(*cfg_light["directional_intensity"])), pose))
+    for _ in range(int(rng.integers(cfg_light["point"][0], cfg_light["point"][1] + 1))):
+        pose = np.eye(4)
+        pose[:3, 3] = [rng.uniform(-1, 1), rng.uniform(0.5, 1.5), rng.uniform(-1, 1)]
+        lights.append(Light("point", tuple(1.0 - 0.15 * rng.random(3)),
+                            float(rng.uniform(*cfg_light["point_intensity"])), pose))
+    return tuple(lights)
+
+
+def _resting_pose(extents, scale_m, xz, yaw):
+    R = rotation_y(yaw)
+    t = np.array([xz[0], 0.5 * scale_m * extents[1], xz[1]])
+    return R, t
+
+
+def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
+    """Sample scene `index` of a run: objects, distractors, table, lights, background, views.
+
+    cfg: the resolved datagen config; mesh_source.sample(class_id, rng) -> CategoryMesh;
+    scale_sampler(class_id, rng) -> box diagonal in metres; K (3, 3) intrinsics.
+    """
+    rng = scene_rng(cfg["seed"], index)
+    sc = cfg["scene"]
+    available = [c for c in sc["classes"] if c in mesh_source.class_ids()]
+    n_obj = int(rng.integers(sc["objects"][0], sc["objects"][1] + 1))
+    n_dis = int(rng.integers(sc["distractors"][0], sc["distractors"][1] + 1))
+    candidates = []
+    for _ in range(n_obj):
+        cid = int(rng.choice(available))
+        mesh = mesh_source.sample(cid, rng)
+        synset, _, model_id = mesh.model_name.rpartition("/")
+        candidates.append((cid, categories.by_id(cid).synset, model_id.replace(" ", "_"),
+                           mesh.parts, np.asarray(mesh.extents, float), scale_sampler(cid, rng)))
+    for _ in range(n_dis):
+        model_id, mesh = sample_distractor(rng)
+        candidates.append((0, DISTRACTOR_SYNSET, model_id, (("body", mesh),),
+                           mesh.extents.astype(float), float(rng.uniform(0.08, 0.25))))
+    radii = [footprint_radius_m(c[4], c[5]) for c in candidates]
+    spots = place_on_table(radii, rng, sc["gap_m"], int(sc["placement_tries"]))
+    objects = []
+    for (cid, synset, model_id, parts, extents, scale), spot in zip(candidates, spots):
+        yaw = rng.uniform(0, 2 * np.pi)
+        materials = tuple(sample_object_material(rng) for _ in parts)
+        if spot is None:
+            continue
+        R, t = _resting_pose(extents, scale, spot, yaw)
+        objects.append(SceneObject(len(objects) + 1, cid, synset, model_id, parts, extents,
+                                   float(scale), R, t, materials))
+    width, height = cfg["image"]["width"], cfg["image"]["height"]
+    table = (float(rng.uniform(*sc["table_size_m"])), float(rng.uniform(*sc["table_size_m"])))
+    texture = table_texture(rng)
+    table_material = sample_table_material(rng)
+    lights = sample_lights(rng, cfg["lighting"])
+    ambient = float(rng.uniform(*cfg["lighting"]["ambient"]))
+    background = backgrounds.sample(rng)
+    views = sample_views(rng, objects, cfg["camera"], int(sc["views"]), K, width, height)
+    return Scene(index=int(index), seed=(int(cfg["seed"]), int(index)), objects=tuple(objects),
+                 table_size_m=table, table_texture=texture, table_material=table_material,
+                 lights=lights, ambient=ambient, background=background, cam2world=views)

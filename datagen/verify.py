@@ -1,0 +1,133 @@
+"""`datagen verify`: label/pixel consistency checks over any NOCS-layout folder.
+
+Per view: the files are readable and of one size; mask ids have meta lines; label instances
+match meta lines (id and class); each box bounds its mask; and, where depth and a NOCS map are
+present, back-projecting each object pixel's depth and carrying it into the object frame with the
+label's pose lands on the NOCS map value, within 8-bit rounding plus depth quantisation:
+|K^-1 [u, v, 1] z / s ... - nocs| <= 0.5 / 255 + 0.5 mm * |K^-1 [u, v, 1]| / s (+ 1e-3 slack).
+"""
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from nocs.cameras import CAMERA
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, read_color, read_coord,
+                             read_depth, read_mask, read_meta)
+from nocs.errors import DataError
+from nocs.label_io import load_label
+from nocs.pose import backproject, camera_to_nocs
+
+CHECKS = ("files", "mask_ids", "label_ids", "boxes", "nocs_depth", "nocs_in_box")
+PIXEL_PASS_FRACTION = 0.995  # a view passes the NOCS check when this share of its pixels does
+
+
+@dataclass
+class VerifyReport:
+    root: str
+    views: int = 0
+    failures: dict = field(default_factory=lambda: {c: 0 for c in CHECKS})
+    examples: list = field(default_factory=list)
+    nocs_errors: list = field(default_factory=list)
+
+    @property
+    def ok(self):
+        return self.views > 0 and not any(self.failures.values())
+
+    def fail(self, check, view, message):
+        self.failures[check] += 1
+        if len(self.examples) < 20:
+            self.examples.append(f"{view}: {check}: {message}")
+
+    def to_text(self):
+        lines = [f"datagen verify {self.root}: {self.views} views, "
+                 + ("all checks passed" if self.ok else "FAILED")]
+        lines += [f"  {c:12s} {self.failures[c]} failing views" for c in CHECKS]
+        if self.nocs_errors:
+            e = np.concatenate(self.nocs_errors)
+            lines.append(f"  NOCS error over {e.size} object pixels: median {np.median(e):.4f}, "
+                         f"99th percentile {np.percentile(e, 99):.4f}, max {e.max():.4f} (NOCS units)")
+        lines += ["  " + x for x in self.examples]
+        return "\n".join(lines)
+
+
+def intrinsics_for_folder(root):
+    """The dataset's intrinsics from its manifest.json, else CAMERA's."""
+    path = os.path.join(root, "manifest.json")
+    if os.path.exists(path):
+        with open(path) as f:
+            k = json.load(f)["intrinsics"]
+        return np.array([[k["fx"], 0, k["cx"]], [0, k["fy"], k["cy"]], [0, 0, 1.0]])
+    return CAMERA.K
+
+
+def check_nocs(depth_mm, coord, mask, label, K, report, view):
+    """The back-projection check for every labelled instance of one view."""
+    points = backproject(K, depth_mm.astype(np.float64) / 1000.0)
+    ray_norm = np.linalg.norm(points / np.maximum(points[..., 2:3], 1e-9), axis=-1)
+    has_coord = np.any(coord > 0, axis=-1)
+    for i, inst in enumerate(label["instance_ids"]):
+        sel = (mask == inst) & (depth_mm > 0) & has_coord
+        if not sel.any():
+            continue
+        s = float(label["scales"][i])
+        expected = camera_to_nocs(points[sel], s, label["rotations"][i].astype(np.float64),
+                                  label["translations"][i].astype(np.float64))
+        err = np.abs(expected - coord[sel]).max(axis=1)
+        tol = 0.5 / 255 + 0.0005 * ray_norm[sel] / s + 1e-3
+        report.nocs_errors.append(err.astype(np.float32))
+        bad = err > tol
+        if bad.mean() > 1 - PIXEL_PASS_FRACTION:
+            report.fail("nocs_depth", view, f"instance {inst}: {bad.sum()} of {bad.size} pixels off "
+                                            f"(max error {err.max():.4f} NOCS units)")
+        if "sizes" in label:
+            half = np.asarray(label["sizes"][i], float) / 2 + 0.5 / 255 + 1e-3
+            outside = np.any(np.abs(coord[sel] - 0.5) > half, axis=1)
+            if outside.mean() > 1 - PIXEL_PASS_FRACTION:
+                report.fail("nocs_in_box", view, f"instance {inst}: {outside.sum()} NOCS values "
+                                                 "outside the labelled box")
+
+
+def verify_view(prefix, K, report):
+    """Run every check on the view at `prefix`, recording failures in `report`."""
+    view = os.path.relpath(prefix, report.root)
+    try:
+        color = read_color(prefix + "_color.png")
+        size = (color.shape[1], color.shape[0])
+        mask = read_mask(prefix + "_mask.png", size)
+        meta = {m.inst_id: m for m in read_meta(prefix + "_meta.txt")}
+        label = load_label(prefix + "_label.pkl")
+        coord = read_coord(prefix + "_coord.png", size) if os.path.exists(prefix + "_coord.png") else None
+        depth = read_depth(prefix + "_depth.png", size) if os.path.exists(prefix + "_depth.png") else None
+    except DataError as err:
+        report.fail("files", view, str(err))
+        return
+    ids = set(np.unique(mask).tolist()) - {BACKGROUND_MASK_VALUE}
+    if ids - set(meta):
+        report.fail("mask_ids", view, f"mask ids {sorted(ids - set(meta))} have no meta line")
+    for inst, cid in zip(label["instance_ids"], label["class_ids"]):
+        if inst not in meta or meta[inst].class_id != cid:
+            report.fail("label_ids", view, f"label instance {inst} (class {cid}) has no matching meta line")
+    for inst, (y1, x1, y2, x2) in zip(label["instance_ids"], np.asarray(label["bboxes"])):
+        ys, xs = np.nonzero(mask == inst)
+        if ys.size and (ys.min() < y1 or xs.min() < x1 or ys.max() >= y2 or xs.max() >= x2):
+            report.fail("boxes", view, f"box of instance {inst} does not bound its mask")
+    if coord is not None and depth is not None:
+        check_nocs(depth, coord, mask, label, K, report, view)
+
+
+def verify_dataset(root, max_views=None, progress=True):
+    """Check every view (or the first `max_views`) under `root` -> VerifyReport."""
+    prefixes = find_views(root)
+    if not prefixes:
+        raise DataError(root, "no views (*_color.png) found")
+    prefixes = prefixes[:max_views] if max_views else prefixes
+    K = intrinsics_for_folder(root)
+    report = VerifyReport(root=os.fspath(root))
+    for prefix in tqdm(prefixes, desc="verify", unit="view", disable=not progress):
+        verify_view(prefix, K, report)
+        report.views += 1
+    return report

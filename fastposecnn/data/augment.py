@@ -1,0 +1,56 @@
+"""Photometric augmentation of RGB images: colour jitter, blur and noise, geometry untouched.
+
+Every function takes an explicit numpy Generator; the same generator state gives the same image.
+"""
+
+import cv2
+import numpy as np
+
+DEFAULTS = {"brightness": 0.25, "contrast": 0.25, "saturation": 0.25, "hue_deg": 8.0,
+            "blur_prob": 0.3, "blur_sigma_px": [0.3, 1.2], "noise_prob": 0.5,
+            "noise_std": [2.0, 8.0]}
+
+
+def color_jitter(rgb, rng, brightness, contrast, saturation, hue_deg):
+    """(H, W, 3) uint8 -> uint8: random brightness/contrast/saturation factors in [1-a, 1+a],
+    hue shift in [-hue_deg, hue_deg] degrees, applied in a random order."""
+    img = rgb.astype(np.float32)
+    ops = ["b", "c", "s", "h"]
+    for op in rng.permutation(ops):
+        if op == "b" and brightness > 0:
+            img = img * rng.uniform(1 - brightness, 1 + brightness)
+        elif op == "c" and contrast > 0:
+            mean = img.mean()
+            img = (img - mean) * rng.uniform(1 - contrast, 1 + contrast) + mean
+        elif op == "s" and saturation > 0:
+            gray = img @ np.array([0.299, 0.587, 0.114], np.float32)
+            img = (img - gray[..., None]) * rng.uniform(1 - saturation, 1 + saturation) + gray[..., None]
+        elif op == "h" and hue_deg > 0:
+            hsv = cv2.cvtColor(np.clip(img, 0, 255).astype(np.uint8), cv2.COLOR_RGB2HSV)
+            shift = int(round(rng.uniform(-hue_deg, hue_deg) / 2.0))  # OpenCV hue unit: 2 degrees
+            hsv[..., 0] = ((hsv[..., 0].astype(np.int32) + shift) % 180).astype(np.uint8)
+            img = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB).astype(np.float32)
+        img = np.clip(img, 0, 255)
+    return img.astype(np.uint8)
+
+
+def gaussian_blur(rgb, sigma_px):
+    """(H, W, 3) uint8 blurred with an isotropic Gaussian of sigma_px pixels."""
+    return cv2.GaussianBlur(rgb, (0, 0), sigmaX=float(sigma_px), sigmaY=float(sigma_px))
+
+
+def gaussian_noise(rgb, rng, std):
+    """(H, W, 3) uint8 plus i.i.d. Gaussian noise of `std` grey levels, clipped."""
+    noisy = rgb.astype(np.float32) + rng.normal(0.0, std, rgb.shape).astype(np.float32)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+
+
+def photometric(rgb, rng, params=None):
+    """Apply jitter, then blur and noise each with its probability; returns a new uint8 image."""
+    p = dict(DEFAULTS, **(params or {}))
+    out = color_jitter(rgb, rng, p["brightness"], p["contrast"], p["saturation"], p["hue_deg"])
+    if rng.random() < p["blur_prob"]:
+        out = gaussian_blur(out, rng.uniform(*p["blur_sigma_px"]))
+    if rng.random() < p["noise_prob"]:
+        out = gaussian_noise(out, rng, rng.uniform(*p["noise_std"]))
+    return out

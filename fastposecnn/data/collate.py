@@ -1,0 +1,32 @@
+"""Batching of NocsViews samples with a variable number of instances per image."""
+
+import torch
+
+DENSE_KEYS = ("image", "K", "class_map", "instance_map", "quaternion", "xy", "z", "scales")
+
+
+def collate(samples):
+    """list of samples -> batch dict.
+
+    Dense keys are stacked to (B, ...); "instances" stays a list of B dicts of (N_b, ...)
+    tensors; "paths" lists the B view prefixes; "bad" lists (path, problem) of the samples that
+    could not be read (left out of the batch, so B may be 0).
+    """
+    good = [s for s in samples if "bad" not in s]
+    batch = {"bad": [s["bad"] for s in samples if "bad" in s],
+             "paths": [s["path"] for s in good],
+             "instances": [s["instances"] for s in good]}
+    for key in DENSE_KEYS:
+        batch[key] = torch.stack([s[key] for s in good]) if good else None
+    return batch
+
+
+def batch_to(batch, device):
+    """Copy the tensors of a batch to `device` (non_blocking); lists of dicts included."""
+    out = dict(batch)
+    for key in DENSE_KEYS:
+        if out[key] is not None:
+            out[key] = out[key].to(device, non_blocking=True)
+    out["instances"] = [{k: v.to(device, non_blocking=True) for k, v in inst.items()}
+                        for inst in batch["instances"]]
+    return out

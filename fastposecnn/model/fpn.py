@@ -1,0 +1,52 @@
+"""A thin FPN decoder: one per output group, so the four decoders share nothing but the encoder.
+
+Design (for CPU speed, see README): pyramid channels P (default 64) instead of 256, segmentation
+channels S (default 32) instead of 128, each pyramid level smoothed by one 3x3 conv (optionally
+depthwise-separable) at its own resolution and upsampled straight to stride 4, merged by
+addition. The output stays at stride 4; the heads upsample once, after their 1x1 convs.
+"""
+
+import torch.nn.functional as F
+from torch import nn
+
+
+class ConvBNReLU(nn.Sequential):
+    """3x3 conv (or depthwise 3x3 + pointwise 1x1 when `separable`) + BatchNorm + ReLU."""
+
+    def __init__(self, in_ch, out_ch, separable=False):
+        if separable:
+            layers = [nn.Conv2d(in_ch, in_ch, 3, 1, 1, groups=in_ch, bias=False),
+                      nn.Conv2d(in_ch, out_ch, 1, bias=False)]
+        else:
+            layers = [nn.Conv2d(in_ch, out_ch, 3, 1, 1, bias=False)]
+        super().__init__(*layers, nn.BatchNorm2d(out_ch), nn.ReLU(inplace=True))
+
+
+class FPNDecoder(nn.Module):
+    """Feature pyramid decoder.
+
+    forward: encoder maps [(B, c_i, H/s_i, W/s_i)] for strides (4, 8, 16, 32) ->
+    (B, segmentation_channels, H/4, W/4).
+    """
+
+    def __init__(self, in_channels, pyramid_channels=64, segmentation_channels=32,
+                 dropout=0.2, separable=False):
+        super().__init__()
+        self.lateral = nn.ModuleList(nn.Conv2d(c, pyramid_channels, 1) for c in in_channels)
+        self.smooth = nn.ModuleList(ConvBNReLU(pyramid_channels, segmentation_channels, separable)
+                                    for _ in in_channels)
+        self.dropout = nn.Dropout2d(dropout) if dropout > 0 else nn.Identity()
+        self.out_channels = segmentation_channels
+
+    def forward(self, feats):
+        p = self.lateral[-1](feats[-1])
+        pyramid = [p]
+        for i in range(len(feats) - 2, -1, -1):
+            p = self.lateral[i](feats[i]) + F.interpolate(p, size=feats[i].shape[-2:], mode="nearest")
+            pyramid.insert(0, p)
+        out = self.smooth[0](pyramid[0])
+        size = out.shape[-2:]
+        for i in range(1, len(pyramid)):
+            out = out + F.interpolate(self.smooth[i](pyramid[i]), size=size, mode="bilinear",
+                                      align_corners=False)
+        return self.dropout(out)

@@ -1,0 +1,43 @@
+"""Aggregation: per-instance means of the compressed maps (quaternion, log depth, size, score)."""
+
+import torch
+
+POWER_STEPS = 12
+
+
+def average_quaternions(q, instance, count):
+    """Sign-invariant mean rotation per group (Markley et al. 2007: the principal eigenvector of
+    sum q q^T), found by power iteration (differentiable, same code on every device).
+
+    q (P, 4) unit quaternions; instance (P,) 0..count-1 -> (count, 4) unit, w >= 0.
+    """
+    outer = (q[:, :, None] * q[:, None, :]).reshape(-1, 16)
+    Mq = torch.zeros(count, 16, dtype=q.dtype, device=q.device).index_add(0, instance, outer)
+    Mq = Mq.view(count, 4, 4)
+    diag = torch.diagonal(Mq, dim1=1, dim2=2)
+    v = torch.gather(Mq, 2, diag.argmax(dim=1)[:, None, None].expand(count, 4, 1))[..., 0]
+    for _ in range(POWER_STEPS):
+        v = torch.bmm(Mq, v[:, :, None])[..., 0]
+        v = v / v.norm(dim=1, keepdim=True).clamp(min=1e-12)
+    return torch.where(v[:, :1] < 0, -v, v)
+
+
+def aggregate(compressed, instances):
+    """Per-instance values from class compression's maps.
+
+    compressed: dict of class_compression; instances: Instances.
+    Returns dict of (M, .) tensors: quaternions (M, 4) (w, x, y, z) unit, w >= 0 (sign-invariant
+    mean); log_z (M,) mean log depth (log metres); sizes_m (M, 3) mean metric size; scores (M,)
+    mean class probability over the instance's pixels.
+    """
+    M = instances.count
+    inst = instances.pixel_instance
+    n = instances.areas.clamp(min=1)
+    ref = compressed["log_z"]
+    vals = instances.gather(torch.cat([compressed["log_z"], compressed["scales"],
+                                       compressed["prob"][:, None].to(ref.dtype)], dim=1))
+    means = torch.zeros(M, 5, dtype=ref.dtype, device=ref.device).index_add(0, inst, vals)
+    means = means / n[:, None].to(ref.dtype)
+    quats = average_quaternions(instances.gather(compressed["quaternion"]), inst, M)
+    return {"quaternions": quats, "log_z": means[:, 0], "sizes_m": means[:, 1:4],
+            "scores": means[:, 4]}

@@ -1,0 +1,96 @@
+"""Hough voting for each instance's projected centroid, all instances of a batch at once.
+
+Each pixel p of an instance carries a unit vector d_p towards the centroid. Hypotheses are the
+intersections of the lines of random pixel pairs; a pixel votes for hypothesis h when the cosine
+between d_p and (h - p) is >= cos_threshold; the best hypothesis of each instance is refined by
+least squares over all its inlier pixels: c = argmin sum_p |n_p . (c - p)|^2 with n_p normal to
+d_p, i.e. (sum (I - d d^T)) c = sum (I - d d^T) p. The refinement is differentiable in the vectors.
+"""
+
+import torch
+
+_TINY = 1e-6
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _sample(offsets, areas, n, generator):
+    """(M,) group starts and sizes -> (M, n) random indices into the grouped pixel list."""
+    r = torch.rand(offsets.numel(), n, generator=generator, device=offsets.device)
+    return offsets[:, None] + torch.minimum((r * areas[:, None]).long(), areas[:, None] - 1)
+
+
+def intersect(p_a, d_a, p_b, d_b):
+    """Intersections of lines p_a + s d_a and p_b + t d_b, (..., 2) each -> ((..., 2), valid (...))."""
+    den = _cross(d_a, d_b)
+    valid = den.abs() > _TINY
+    s = _cross(p_b - p_a, d_b) / torch.where(valid, den, torch.ones_like(den))
+    return p_a + s[..., None] * d_a, valid
+
+
+def count_inliers(hyp, p, d, cos_threshold):
+    """Inlier counts: hyp (M, Hn, 2), voters p, d (M, V, 2) -> (M, Hn) int64."""
+    to = hyp[:, :, None, :] - p[:, None, :, :]                       # (M, Hn, V, 2)
+    dot = (to * d[:, None]).sum(-1)
+    ok = dot >= cos_threshold * to.norm(dim=-1)
+    return ok.sum(-1)
+
+
+def least_squares_centroid(p, d, weight, instance, count):
+    """Point closest to the weighted lines of each group.
+
+    p, d (P, 2) points and unit directions; weight (P,) >= 0; instance (P,) group 0..count-1 ->
+    ((count, 2) centroids, (count,) bool solvable: det of the 2x2 normal matrix > 1e-6 * weight).
+    """
+    dx, dy = d[:, 0], d[:, 1]
+    a = 1 - dx * dx
+    b = -dx * dy
+    c = 1 - dy * dy
+    rows = torch.stack([a, b, c, a * p[:, 0] + b * p[:, 1], b * p[:, 0] + c * p[:, 1], torch.ones_like(a)],
+                       dim=1) * weight[:, None]
+    acc = torch.zeros(count, 6, dtype=p.dtype, device=p.device).index_add(0, instance, rows)
+    A, B, Cc, r0, r1, wsum = acc.unbind(1)
+    det = A * Cc - B * B
+    ok = det > 1e-6 * wsum.clamp(min=1) ** 2
+    safe = torch.where(ok, det, torch.ones_like(det))
+    cu = (Cc * r0 - B * r1) / safe
+    cv = (A * r1 - B * r0) / safe
+    return torch.stack([cu, cv], dim=1), ok
+
+
+def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_threshold=0.99,
+                   generator=None):
+    """Projected centroid of every instance by RANSAC voting + least-squares refinement.
+
+    xy (B, 2, H, W) unit vectors (du, dv) towards the centroid (class compression's "xy");
+    instances: fastposecnn.postprocess.instances.Instances. num_hypotheses pairs and num_voters
+    voting pixels are drawn per instance (with replacement) from `generator` (a torch.Generator
+    on xy's device; None = torch's default).
+    Returns dict: centroids (M, 2) (u, v) pixels (differentiable in xy), inlier_fraction (M,)
+    of the instance's pixels that agree with the best hypothesis.
+    """
+    M = instances.count
+    device = xy.device
+    if M == 0:
+        z = torch.zeros(0, 2, dtype=xy.dtype, device=device)
+        return {"centroids": z, "inlier_fraction": z[:, 0]}
+    p_all = instances.pixel_uv().to(xy.dtype)
+    d_all = instances.gather(xy)
+    off, areas = instances.offsets, instances.areas
+    with torch.no_grad():
+        ia = _sample(off, areas, num_hypotheses, generator)
+        ib = _sample(off, areas, num_hypotheses, generator)
+        hyp, valid = intersect(p_all[ia], d_all[ia], p_all[ib], d_all[ib])   # (M, Hn, 2)
+        iv = _sample(off, areas, num_voters, generator)
+        votes = count_inliers(hyp, p_all[iv], d_all[iv], cos_threshold)
+        votes = torch.where(valid, votes, torch.full_like(votes, -1))
+        best = hyp[torch.arange(M, device=device), votes.argmax(dim=1)]          # (M, 2)
+        to = best[instances.pixel_instance] - p_all
+        inlier = (to * d_all).sum(-1) >= cos_threshold * to.norm(dim=-1)
+    w = inlier.to(xy.dtype)
+    cent, ok = least_squares_centroid(p_all, d_all, w, instances.pixel_instance, M)
+    cent = torch.where(ok[:, None], cent, best)
+    n_in = torch.zeros(M, dtype=xy.dtype, device=device).index_add(0, instances.pixel_instance, w)
+    return {"centroids": cent, "inlier_fraction": n_in / areas.clamp(min=1).to(xy.dtype)}

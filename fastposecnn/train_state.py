@@ -1,0 +1,83 @@
+"""Resumable training state: the epoch-seeded sampler, RNG capture and the state file.
+
+The data order of epoch e is a permutation drawn from Generator([seed, e]); a run resumed at
+step n skips exactly the samples already seen, so resumed and uninterrupted runs agree.
+"""
+
+import io
+import math
+import random
+
+import numpy as np
+import torch
+
+from nocs.atomic import atomic_write_bytes
+from nocs.errors import DataError
+
+
+def epoch_order(n, seed, epoch):
+    """(n,) permutation of range(n) for `epoch` of a run seeded `seed`."""
+    return np.random.default_rng([int(seed), int(epoch)]).permutation(n)
+
+
+class ResumableSampler(torch.utils.data.Sampler):
+    """Indices of one epoch for one rank, starting after `start` already-seen batches.
+
+    Each rank takes every world-th index of the epoch's permutation (padded by wrapping so
+    all ranks see the same number of batches); batches of `batch_size` are formed by the loader.
+    """
+
+    def __init__(self, n, seed, epoch, batch_size, start_batch=0, rank=0, world=1):
+        self.n, self.seed, self.epoch = n, seed, epoch
+        self.batch_size, self.start_batch, self.rank, self.world = batch_size, start_batch, rank, world
+
+    @staticmethod
+    def batches_per_epoch(n, batch_size, world=1):
+        return max(1, math.ceil(n / (batch_size * world)))
+
+    def _indices(self):
+        order = epoch_order(self.n, self.seed, self.epoch)
+        per_rank = self.batches_per_epoch(self.n, self.batch_size, self.world) * self.batch_size
+        total = per_rank * self.world
+        order = np.resize(order, total)  # wrap around to fill the last batches
+        return order[self.rank::self.world][self.start_batch * self.batch_size:]
+
+    def __iter__(self):
+        return iter(int(i) for i in self._indices())
+
+    def __len__(self):
+        return len(self._indices())
+
+
+def rng_state():
+    """Capture Python, numpy and torch (CPU and CUDA) global RNG states."""
+    state = {"python": random.getstate(), "numpy": np.random.get_state(),
+             "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state):
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save_state(path, state):
+    """torch.save `state` (dict) atomically."""
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_state(path):
+    """Read a state file written by save_state; DataError if missing or unreadable."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except FileNotFoundError:
+        raise DataError(path, "file not found (nothing to resume)") from None
+    except Exception as err:  # a truncated or foreign file
+        raise DataError(path, f"unreadable training state ({type(err).__name__}: {err})") from None
