@@ -24,11 +24,13 @@ DEFAULTS = {
         "table_size_m": [1.2, 2.4],      # side lengths of the square-ish table top
     },
     "lighting": {
-        "ambient": [0.15, 0.45],
-        "directional": [1, 3],
-        "directional_intensity": [1.0, 4.0],
+        "shading": "baked",              # 'baked': view-independent Lambert in vertex colours, unlit
+                                         # fast pass; 'pbr': pyrender's per-pixel PBR shader (slow on CPU)
+        "ambient": [0.35, 0.6],          # irradiance factors: 1 = the full albedo
+        "directional": [1, 2],
+        "directional_intensity": [0.35, 0.8],
         "point": [0, 2],
-        "point_intensity": [0.5, 3.0],
+        "point_intensity": [0.1, 0.4],   # at 1 m, falling off with 1 / r^2 beyond
     },
     "labels": {
         "min_handle_pixels": 20,         # mug handle pixels for handle_visibility = 1

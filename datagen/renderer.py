@@ -18,9 +18,10 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
-import trimesh  # noqa: E402
 
 from datagen.materials import vertex_colors  # noqa: E402
+from datagen.scene import Material  # noqa: E402
+from datagen.shading import baked_colors, light_irradiance  # noqa: E402
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 _TABLE_CODE = (0, 0, 255)
@@ -34,22 +35,30 @@ def _pbr(material, texture=None):
     return pyrender.MetallicRoughnessMaterial(**kwargs)
 
 
-def _table_primitive(size_xz, material):
-    """A textured quad whose upper face is the plane y = 0 (texture tiled every 0.5 m)."""
+def _table_grid(size_xz, cells=24):
+    """Vertices (V, 3), uv (V, 2) and faces (F, 3) of the table top: a grid on y = 0 whose
+    upper side faces +y; the texture repeats every 0.5 m."""
     sx, sz = size_xz
-    positions = np.array([[-sx / 2, 0, -sz / 2], [sx / 2, 0, -sz / 2], [sx / 2, 0, sz / 2],
-                          [-sx / 2, 0, sz / 2]])
-    uv = np.array([[0, 0], [sx, 0], [sx, sz], [0, sz]], dtype=np.float64) * 2.0
-    return pyrender.Primitive(positions=positions, normals=np.tile([0.0, 1.0, 0.0], (4, 1)),
-                              texcoord_0=uv, indices=np.array([[0, 2, 1], [0, 3, 2]]),
-                              material=material)
+    xs, zs = np.meshgrid(np.linspace(-sx / 2, sx / 2, cells + 1), np.linspace(-sz / 2, sz / 2, cells + 1))
+    vertices = np.stack([xs.ravel(), np.zeros(xs.size), zs.ravel()], axis=1)
+    uv = vertices[:, [0, 2]] * 2.0
+    i = np.arange(cells * (cells + 1)).reshape(cells, cells + 1)[:, :-1].ravel()
+    faces = np.concatenate([np.stack([i, i + cells + 1, i + 1], 1),
+                            np.stack([i + 1, i + cells + 1, i + cells + 2], 1)])
+    return vertices, uv, faces
 
 
 class SceneRenderer:
-    """Owns one offscreen GL context; renders any number of scenes at a fixed image size."""
+    """Owns one offscreen GL context; renders any number of scenes at a fixed image size.
 
-    def __init__(self, width, height, intrinsics, znear_m=0.05, zfar_m=20.0):
-        self.width, self.height = int(width), int(height)
+    shading: 'baked' (Lambert lighting in vertex colours, unlit anti-aliased pass: fast on CPU)
+    or 'pbr' (pyrender's per-pixel metallic-roughness shader with the scene's lights).
+    """
+
+    def __init__(self, width, height, intrinsics, znear_m=0.05, zfar_m=20.0, shading="baked"):
+        if shading not in ("baked", "pbr"):
+            raise ValueError(f"lighting.shading {shading!r}: expected 'baked' or 'pbr'")
+        self.width, self.height, self.shading = int(width), int(height), shading
         self.K = np.asarray(intrinsics.K)
         self.camera = pyrender.IntrinsicsCamera(
             fx=self.K[0, 0], fy=self.K[1, 1], cx=self.K[0, 2] + 0.5, cy=self.K[1, 2] + 0.5,
@@ -59,41 +68,65 @@ class SceneRenderer:
     def close(self):
         self.renderer.delete()
 
+    def _colors(self, scene, vertices_world, normals_world, albedo):
+        """(V, 4) uint8 vertex colours: baked lighting, or the bare albedo for the PBR shader."""
+        if self.shading == "baked":
+            return baked_colors(albedo, light_irradiance(vertices_world, normals_world,
+                                                         scene.lights, scene.ambient))
+        return baked_colors(albedo, np.ones_like(albedo))
+
+    def _material(self, material, texture=None):
+        if self.shading == "baked":
+            material = Material((1.0, 1.0, 1.0, 1.0), 0.0, 1.0)
+        return _pbr(material, texture)
+
     def _build(self, scene):
         gl = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[scene.ambient] * 3)
         seg = {}
-        table = _table_primitive(scene.table_size_m, _pbr(scene.table_material, scene.table_texture))
+        vertices, uv, faces = _table_grid(scene.table_size_m)
+        normals = np.tile([0.0, 1.0, 0.0], (len(vertices), 1))
+        table = pyrender.Primitive(
+            positions=vertices, normals=normals, texcoord_0=uv, indices=faces,
+            color_0=self._colors(scene, vertices, normals, np.ones_like(vertices)),
+            material=self._material(scene.table_material, scene.table_texture))
         seg[gl.add(pyrender.Mesh([table]))] = _TABLE_CODE
         for obj in scene.objects:
             pose = np.eye(4)
             pose[:3, :3] = obj.R_obj2world * obj.scale_m
             pose[:3, 3] = obj.t_obj2world_m
             for (name, mesh), material in zip(obj.parts, obj.materials):
-                tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False,
-                                     vertex_colors=vertex_colors(mesh.vertices, material))
-                node = gl.add(pyrender.Mesh.from_trimesh(tm, material=_pbr(material), smooth=False),
-                              pose=pose)
+                albedo = vertex_colors(mesh.vertices, material)[:, :3] / 255.0 * material.base_color[:3]
+                colors = self._colors(scene, mesh.vertices @ pose[:3, :3].T + pose[:3, 3],
+                                      mesh.vertex_normals @ obj.R_obj2world.T, albedo)
+                prim = pyrender.Primitive(positions=mesh.vertices, normals=mesh.vertex_normals,
+                                          indices=mesh.faces, color_0=colors,
+                                          material=self._material(material))
+                node = gl.add(pyrender.Mesh([prim]), pose=pose)
                 seg[node] = (obj.inst_id, 255 if name == "handle" else 0, 0)
-        for light in scene.lights:
-            cls = pyrender.DirectionalLight if light.kind == "directional" else pyrender.PointLight
-            gl.add(cls(color=np.asarray(light.color), intensity=light.intensity), pose=light.pose_world)
+        if self.shading == "pbr":
+            for light in scene.lights:
+                cls = pyrender.DirectionalLight if light.kind == "directional" else pyrender.PointLight
+                gl.add(cls(color=np.asarray(light.color), intensity=np.pi * light.intensity),
+                       pose=light.pose_world)
         cam_node = gl.add(self.camera, pose=np.eye(4))
         return gl, seg, cam_node
 
     def render(self, scene):
         """Yield the passes dict of every view of `scene`, in view order."""
         gl, seg, cam_node = self._build(scene)
+        background = scene.background.astype(np.uint16)
         flags_color = pyrender.RenderFlags.RGBA
+        if self.shading == "baked":
+            flags_color |= pyrender.RenderFlags.FLAT
         for cam2world in scene.cam2world:
             gl.set_pose(cam_node, np.asarray(cam2world) @ GL_FROM_CV)
             rgba, _ = self.renderer.render(gl, flags=flags_color)
             codes, depth = self.renderer.render(gl, flags=pyrender.RenderFlags.SEG, seg_node_map=seg)
-            alpha = rgba[:, :, 3:4].astype(np.float32) / 255.0
             # The colour pass is premultiplied by coverage (cleared to transparent black).
-            rgb = rgba[:, :, :3].astype(np.float32) + (1.0 - alpha) * scene.background
+            rgb = rgba[:, :, :3] + (255 - rgba[:, :, 3:4].astype(np.uint16)) * background // 255
             table = (codes[:, :, 2] == 255) & (depth > 0)
             yield {
-                "rgb": np.clip(np.rint(rgb), 0, 255).astype(np.uint8),
+                "rgb": np.minimum(rgb, 255).astype(np.uint8),
                 "depth_m": np.where(depth > 0, depth, 0.0).astype(np.float32),
                 "instance": np.where(table | (depth <= 0), 0, codes[:, :, 0]).astype(np.uint8),
                 "handle": (codes[:, :, 1] == 255) & ~table,

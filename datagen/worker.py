@@ -43,7 +43,8 @@ class SceneWorker:
             from datagen.renderer import SceneRenderer  # imports pyrender / opens GL only here
             cam = self.cfg["camera"]
             self._renderer = SceneRenderer(self.cfg["image"]["width"], self.cfg["image"]["height"],
-                                           self.intrinsics, cam["znear_m"], cam["zfar_m"])
+                                           self.intrinsics, cam["znear_m"], cam["zfar_m"],
+                                           self.cfg["lighting"]["shading"])
         return self._renderer
 
     def sample(self, index):

@@ -136,9 +136,9 @@ def encode_coord(coord, params=()):
     Background pixels (all zero) are written as 0 in every channel, as CAMERA does.
     """
     fg = np.any(coord > 0, axis=-1)
-    rgb = np.clip(np.rint(coord * 255.0), 0, 255).astype(np.uint8)
-    rgb[:, :, 2] = np.where(fg, 255 - rgb[:, :, 2], 0)
-    return _imencode("coord", np.ascontiguousarray(rgb[:, :, ::-1]), params)
+    bgr = np.clip(coord[:, :, ::-1] * 255.0 + 0.5, 0, 255).astype(np.uint8)  # round half up
+    np.subtract(255, bgr[:, :, 0], out=bgr[:, :, 0], where=fg)
+    return _imencode("coord", bgr, params)
 
 
 def encode_depth(depth_mm, params=()):

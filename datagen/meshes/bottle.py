@@ -1,4 +1,4 @@
-"""Procedural bottles: a revolved body (base bevel, optional bulge, shoulder, neck, lip) and an optional cap."""
+"""Procedural bottles: a revolved body (bevelled foot, bulge, shoulder, neck, lip) and an optional cap."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""Procedural bowls: hollow revolved vessels with a foot, a curved wall of random thickness and a rounded rim."""
+"""Procedural bowls: hollow revolved vessels with a foot, a curved wall of random thickness, a rounded rim."""
 
 import numpy as np
 

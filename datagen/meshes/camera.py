@@ -1,4 +1,4 @@
-"""Procedural cameras: a rounded body, a stepped revolved lens along +z, a viewfinder bump, a shutter button, a grip."""
+"""Procedural cameras: rounded body, stepped revolved lens along +z, viewfinder bump, shutter button, grip."""
 
 import numpy as np
 
@@ -15,7 +15,8 @@ def _lens(rng, radius, length):
     steps = np.where(rows > 0.9, rng.uniform(1.0, 1.12), steps)
     r = radius * steps
     y = rows * length
-    glass = np.array([[r[-1] * 0.8, length], [r[-1] * 0.7, length - 0.1 * radius], [0.0, length - 0.1 * radius]])
+    recess = length - 0.1 * radius
+    glass = np.array([[r[-1] * 0.8, length], [r[-1] * 0.7, recess], [0.0, recess]])
     return revolve_profile(np.concatenate([[[0.0, 0.0]], np.stack([r, y], 1), glass]))
 
 
@@ -59,6 +60,7 @@ def camera_parts(rng):
     if rng.random() < 0.5:
         grip = np.array([rng.uniform(0.14, 0.22), height * 0.9, depth * 0.3 + 0.05])
         grip_mesh = rounded_box(grip, grip.min() * 0.3, max_edge, 1)
-        grip_mesh.apply_translation([-width / 2 + grip[0] / 2 + 0.02, -height * 0.03, depth / 2 + grip[2] / 2 - 0.06])
+        grip_mesh.apply_translation([-width / 2 + grip[0] / 2 + 0.02, -height * 0.03,
+                                     depth / 2 + grip[2] / 2 - 0.06])
         parts.append(("grip", grip_mesh))
     return parts

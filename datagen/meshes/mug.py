@@ -14,6 +14,23 @@ def _outer_radius(y, height, radius, taper, bulge):
     return radius * (1 + taper * (s - 0.5) + bulge * np.sin(np.pi * s))
 
 
+def _handle_roots(ends_y, section_in, section_out, wall, profile):
+    """x of the handle's two flat end caps, inside the wall over the caps' extent, or None if none fits.
+
+    A cap at x = root spans y +- section_in and z +- section_out; it is hidden when every point of
+    it lies between the inner wall (radius outer - wall) and the outer wall.
+    """
+    roots = []
+    for y in ends_y:
+        outer = _outer_radius(np.linspace(y - section_in, y + section_in, 9), *profile)
+        low = outer.max() - wall  # the cap's nearest point (z = 0) must stay outside the inner wall
+        high = np.sqrt(outer.min() ** 2 - section_out ** 2)  # its corners inside the outer wall
+        if high - low < 0.2 * wall:
+            return None
+        roots.append((low + high) / 2)
+    return roots
+
+
 def mug_parts(rng):
     """Parts [("body", mesh), ("handle", mesh)] of a random mug, height 1, upright at y >= 0.
 
@@ -39,14 +56,15 @@ def mug_parts(rng):
     section_in = rng.uniform(0.035, 0.06) * height
     section_out = section_in * rng.uniform(0.8, 1.5)
     ends = np.array([centre_y - span / 2, centre_y + span / 2])
-    ends_r = _outer_radius(ends, height, radius, taper, bulge)
-    # root of the handle: inside the wall, far enough in that the cap's edge does not show
-    root_x = ends_r.min() - 0.5 * wall + 0.5 * (radius - np.sqrt(max(radius ** 2 - section_out ** 2, 0)))
+    profile = (height, radius, taper, bulge)
+    roots = None
+    while roots is None:  # thin the handle until both ends sit inside the wall
+        roots = _handle_roots(ends, section_in, section_out, wall, profile)
+        if roots is None:
+            section_in, section_out = section_in * 0.9, section_out * 0.9
     t = np.linspace(-np.pi / 2, np.pi / 2, HANDLE_ROWS)
-    path = np.stack([
-        root_x + (reach + ends_r.max() - root_x) * np.cos(t),
-        centre_y + span / 2 * np.sin(t),
-        np.zeros_like(t),
-    ], 1)
+    root = roots[0] + (roots[1] - roots[0]) * (1 + np.sin(t)) / 2
+    far_x = _outer_radius(ends, *profile).max() + reach
+    path = np.stack([root + (far_x - root) * np.cos(t), centre_y + span / 2 * np.sin(t), np.zeros_like(t)], 1)
     handle = sweep_tube(path, section_in, section_out, plane_normal=(0, 0, 1))
     return [("body", body), ("handle", handle)]

@@ -8,12 +8,17 @@ import numpy as np
 import trimesh
 
 
+def signed_volume(vertices, faces):
+    """Signed volume of a closed triangle mesh: positive when the faces wind outward."""
+    tri = np.asarray(vertices, dtype=float)[np.asarray(faces)]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6)
+
+
 def _outward(vertices, faces):
     """Trimesh of (V, 3) vertices and (F, 3) faces, winding flipped if the volume is negative."""
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    if mesh.volume < 0:
-        mesh = trimesh.Trimesh(vertices=vertices, faces=faces[:, ::-1], process=False)
-    return mesh
+    if signed_volume(vertices, faces) < 0:
+        faces = faces[:, ::-1]
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
 def _ring_band_faces(first, second, sections):
@@ -104,7 +109,7 @@ def rounded_box(extents, radius, max_edge=None, corner_subdivisions=1):
     if max_edge is None:
         return hull
     vertices, faces = trimesh.remesh.subdivide_to_size(hull.vertices, hull.faces, max_edge)
-    return _outward(vertices, faces)
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)  # splitting keeps the winding
 
 
 def smoothstep(x):

@@ -45,28 +45,28 @@ def class_compression(outputs):
     B, C, H, W = logits.shape
     K = C - 1
     top, class_map = logits.max(dim=1)
-    prob = torch.exp(top - torch.logsumexp(logits, dim=1))
     k = (class_map - 1).clamp(min=0)
     fg = class_map > 0
     stride = outputs.get("stride")
     picked = {}
     groups = (("quaternion", "quaternion", 4), ("xy", "xy", 2), ("log_z", "z", 1),
               ("scales", "scales", 3))
-    if stride is None:
-        for key, src, n in groups:
-            t = outputs[src].reshape(B, K, n, H, W)
-            idx = k[:, None, None].expand(B, 1, n, H, W)
-            picked[key] = torch.gather(t, 1, idx)[:, 0] * fg[:, None]
-    else:
-        b, y, x = torch.nonzero(fg, as_tuple=True)
-        kk = k[b, y, x]
-        for key, src, n in groups:
-            ch = kk[:, None] * n + torch.arange(n, device=kk.device)
-            vals = _sample_low(outputs[src], b, y, x, ch, stride)
-            dense = torch.zeros(B, H, W, n, dtype=vals.dtype, device=vals.device)
-            dense[b, y, x] = vals
-            picked[key] = dense.permute(0, 3, 1, 2)
+    b, y, x = torch.nonzero(fg, as_tuple=True)
+    kk = k[b, y, x]
+    lg = logits[b, :, y, x]                                                  # (N, C)
+    prob = torch.zeros(B, H, W, dtype=logits.dtype, device=logits.device)
+    prob[b, y, x] = 1.0 / torch.exp(lg - top[b, y, x][:, None]).sum(dim=1)
+    for key, src, n in groups:
+        ch = kk[:, None] * n + torch.arange(n, device=kk.device)
+        t = outputs[src]
+        if stride is None:
+            vals = t[b[:, None], ch, y[:, None], x[:, None]]
+        else:
+            vals = _sample_low(t, b, y, x, ch, stride)
+        dense = torch.zeros(B, H, W, n, dtype=vals.dtype, device=vals.device)
+        dense[b, y, x] = vals
+        picked[key] = dense.permute(0, 3, 1, 2)
     q, xy = picked["quaternion"], picked["xy"]
     picked["quaternion"] = q / q.norm(dim=1, keepdim=True).clamp(min=EPS)
     picked["xy"] = xy / xy.norm(dim=1, keepdim=True).clamp(min=EPS)
-    return {"class_map": class_map, "prob": prob * fg, **picked}
+    return {"class_map": class_map, "prob": prob, **picked}

@@ -87,7 +87,7 @@ def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score)
             masks = instances.labels[b][None] == (sel + 1)[:, None, None]
         out.append(Detections(
             class_ids=instances.class_ids[sel], scores=agg["scores"][sel], RTs=pose["RTs"][sel],
-            extents=pose["extents"][sel], sizes_m=agg["sizes_m"][sel].clamp(min=1e-3),
+            extents=pose["extents"][sel], sizes_m=pose["sizes_m"][sel],
             rotations=pose["rotations"][sel], translations=pose["translations"][sel],
             bboxes=bboxes[sel], centroids=votes["centroids"][sel], masks=masks))
     return out

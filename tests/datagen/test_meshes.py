@@ -84,14 +84,18 @@ def test_revolved_profiles_symmetric_about_y(models, name):
         axis_xz = (low + high)[[0, 2]] / 2  # the mug body's axis is off the box centre (handle)
         if name != "mug":
             np.testing.assert_allclose(axis_xz, 0, atol=1e-9)
-        radius = np.linalg.norm(v[:, [0, 2]] - axis_xz, axis=1)
-        rows = np.round(v[:, 1], 9)
-        unique_rows = np.unique(rows)
-        assert len(unique_rows) >= 24
-        for y in unique_rows:
-            r = radius[(rows == y) & (radius > 1e-9)]  # poles on the axis excluded
-            if len(r) > 1:  # a ring: one radius whatever the azimuth
-                assert np.ptp(r) < 1e-9, (m.model_name, y)
+        d = v[:, [0, 2]] - axis_xz
+        radius = np.linalg.norm(d, axis=1)
+        off_axis = radius > 1e-9  # poles excluded
+        assert len(np.unique(np.round(v[:, 1], 9))) >= 24
+        # every (height, radius) ring is a full circle of evenly spaced azimuths
+        keys = np.round(np.stack([v[:, 1], radius], 1)[off_axis], 8)
+        azimuth = np.arctan2(d[off_axis, 1], d[off_axis, 0])
+        _, ring_of, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        assert len(set(counts)) == 1 and counts[0] >= 32, (m.model_name, set(counts))
+        for ring in range(len(counts)):
+            steps = np.diff(np.sort(azimuth[ring_of.ravel() == ring]))
+            np.testing.assert_allclose(steps, 2 * np.pi / counts[0], atol=1e-6)
 
 
 def test_mug_handle_on_plus_x(models):
@@ -146,3 +150,24 @@ def test_metric_scale_in_range(class_id):
     assert np.all((s >= low) & (s <= high))
     assert np.ptp(s) > 0.5 * (high - low)
     assert 0.05 < low < high < 1.0
+
+
+def test_mug_handle_ends_hidden_in_the_wall(models):
+    """No handle vertex lies in the mug's cavity (inside the inner wall, above the floor)."""
+    for seed in SEEDS:
+        m = models[6, seed]
+        body, handle = m.part("body"), m.part("handle")
+        bv = np.asarray(body.vertices)
+        axis_xz = (bv.min(0) + bv.max(0))[[0, 2]] / 2
+        body_r = np.linalg.norm(bv[:, [0, 2]] - axis_xz, axis=1)
+        rows = np.round(bv[:, 1], 9)
+        ys, inner = [], []
+        for y in np.unique(rows):
+            radii = np.unique(np.round(body_r[(rows == y) & (body_r > 1e-9)], 9))
+            if len(radii) == 2 and y < bv[:, 1].max() - 0.03:  # wall rows below the rim: inner, outer
+                ys.append(y)
+                inner.append(radii[0])
+        hv = np.asarray(handle.vertices)
+        in_rows = (hv[:, 1] > min(ys)) & (hv[:, 1] < max(ys))
+        hr = np.linalg.norm(hv[in_rows][:, [0, 2]] - axis_xz, axis=1)
+        assert np.all(hr > np.interp(hv[in_rows, 1], ys, inner)), m.model_name

@@ -1,0 +1,51 @@
+"""Inference preparation: BatchNorm folded into the preceding convolutions, channels_last."""
+
+import copy
+
+import torch
+from torch import nn
+
+from fastposecnn.model.fpn import ConvBNReLU
+from fastposecnn.model.resnet import BasicBlock, ResNetEncoder
+
+
+def fold_batchnorm(conv, bn):
+    """Fold an eval-mode BatchNorm2d into the Conv2d before it, in place (conv gets a bias)."""
+    with torch.no_grad():
+        scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+        conv.weight.mul_(scale.view(-1, 1, 1, 1))
+        bias = conv.bias if conv.bias is not None else torch.zeros_like(bn.running_mean)
+        new_bias = (bias - bn.running_mean) * scale + bn.bias
+        conv.bias = nn.Parameter(new_bias)
+
+
+def fuse_batchnorm(model):
+    """Return a copy of `model` (a FastPoseCNN, eval mode) with every BatchNorm folded away.
+
+    The copy computes the same outputs (to float rounding) and is for inference only: its
+    parameter names differ from the original, so save checkpoints from the original.
+    """
+    fused = copy.deepcopy(model).eval()
+    for m in fused.modules():
+        if isinstance(m, (ResNetEncoder, BasicBlock)):
+            fold_batchnorm(m.conv1, m.bn1)
+            m.bn1 = nn.Identity()
+        if isinstance(m, BasicBlock):
+            fold_batchnorm(m.conv2, m.bn2)
+            m.bn2 = nn.Identity()
+            if m.downsample is not None:
+                fold_batchnorm(m.downsample[0], m.downsample[1])
+                m.downsample[1] = nn.Identity()
+        if isinstance(m, ConvBNReLU):
+            bn_at = next(i for i, layer in enumerate(m) if isinstance(layer, nn.BatchNorm2d))
+            fold_batchnorm(m[bn_at - 1], m[bn_at])
+            m[bn_at] = nn.Identity()
+    return fused
+
+
+def prepare_for_inference(model, fuse=True, channels_last=True):
+    """Eval-mode copy of `model` for fast inference: BatchNorm folded, channels_last weights."""
+    out = fuse_batchnorm(model) if fuse else copy.deepcopy(model).eval()
+    if channels_last:
+        out = out.to(memory_format=torch.channels_last)
+    return out

@@ -1,0 +1,69 @@
+"""Synthetic raw outputs with known instances: realistic work for post-processing benchmarks and
+tests without a trained network (ellipse blobs, or given instance masks, with noisy fields)."""
+
+import cv2
+import numpy as np
+import torch
+
+from nocs import categories
+from nocs.pose import quaternion_from_matrix, rotation_x, rotation_y, rotation_z
+
+
+def ellipse_scene(height, width, n_objects, rng):
+    """(H, W) int64 instance map (0 = none, 1..n) of n random filled ellipses (later ones on top)
+    and (n,) int64 random class ids 1..K. rng: numpy Generator."""
+    inst = np.zeros((height, width), np.uint8)
+    scale = min(height, width)
+    for i in range(n_objects):
+        c = (int(rng.uniform(0.15, 0.85) * width), int(rng.uniform(0.15, 0.85) * height))
+        axes = (int(rng.uniform(0.06, 0.16) * scale), int(rng.uniform(0.06, 0.16) * scale))
+        cv2.ellipse(inst, c, axes, float(rng.uniform(0, 180)), 0, 360, i + 1, -1)
+    class_ids = rng.integers(1, categories.NUM_CLASSES + 1, n_objects)
+    return inst.astype(np.int64), class_ids.astype(np.int64)
+
+
+def raw_outputs_from_instances(instance_maps, class_ids, rng, noise=0.05, logit=8.0):
+    """Raw outputs (the model's format, full resolution, float32 tensors) for known instances.
+
+    instance_maps (B, H, W) int (0 = none, j = instance j of that image); class_ids: list per image
+    of (n_b,) class ids of instances 1..n_b. Each instance gets a random rotation, depth, size and
+    its mask centroid as projected centre; fields get Gaussian noise of std `noise`.
+    Returns (outputs dict, truth list per image of dicts with quaternions (n, 4), log_z (n,),
+    sizes_m (n, 3), centroids (n, 2)).
+    """
+    B, H, W = instance_maps.shape
+    C = categories.NUM_CLASSES_WITH_BG
+    K = C - 1
+    out = {"mask": np.zeros((B, C, H, W), np.float32), "quaternion": np.zeros((B, 4 * K, H, W), np.float32),
+           "xy": np.zeros((B, 2 * K, H, W), np.float32), "z": np.zeros((B, K, H, W), np.float32),
+           "scales": np.zeros((B, 3 * K, H, W), np.float32)}
+    out["mask"][:, 0] = logit
+    vv, uu = np.mgrid[0:H, 0:W].astype(np.float32)
+    truth = []
+    for b in range(B):
+        n = len(class_ids[b])
+        t = {"quaternions": np.zeros((n, 4)), "log_z": np.zeros(n), "sizes_m": np.zeros((n, 3)),
+             "centroids": np.zeros((n, 2))}
+        for j in range(n):
+            m = instance_maps[b] == j + 1
+            if not m.any():
+                continue
+            k = int(class_ids[b][j])
+            R = rotation_y(rng.uniform(-np.pi, np.pi)) @ rotation_x(rng.uniform(-1, 1)) @ rotation_z(rng.uniform(-0.5, 0.5))
+            q = quaternion_from_matrix(R)
+            c = np.array([uu[m].mean(), vv[m].mean()])
+            logz, size = np.log(rng.uniform(0.4, 1.2)), rng.uniform(0.05, 0.3, 3)
+            t["quaternions"][j], t["log_z"][j], t["sizes_m"][j], t["centroids"][j] = q, logz, size, c
+            out["mask"][b, 0][m] = 0.0
+            out["mask"][b, k][m] = logit
+            d = np.stack([c[0] - uu[m], c[1] - vv[m]])
+            d /= np.maximum(np.linalg.norm(d, axis=0), 1e-6)
+            sl = slice(4 * (k - 1), 4 * k)
+            out["quaternion"][b, sl][:, m] = q[:, None]
+            out["xy"][b, 2 * (k - 1):2 * k][:, m] = d
+            out["z"][b, k - 1][m] = logz
+            out["scales"][b, 3 * (k - 1):3 * k][:, m] = size[:, None]
+        truth.append(t)
+    for key in ("quaternion", "xy", "z", "scales"):
+        out[key] += rng.normal(0, noise, out[key].shape).astype(np.float32)
+    return {k: torch.from_numpy(v) for k, v in out.items()}, truth

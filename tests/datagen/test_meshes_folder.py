@@ -1,0 +1,125 @@
+"""FolderMeshSource: layouts, normalisation into the NOCS frame, broken files, lazy loading."""
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from datagen.meshes import FolderMeshSource, load_normalised_mesh
+from nocs.errors import DataError
+
+NAN_OBJ = "v 0 0 0\nv nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 2 3 4\nf 1 2 4\n"
+TRUNCATED_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n"  # cut off after its vertices
+GARBAGE_OBJ = "this is not\na mesh at all\n"
+
+
+def box(extents, offset):
+    mesh = trimesh.creation.box(extents=extents)
+    mesh.apply_translation(offset)
+    return mesh
+
+
+def write(path, mesh_or_text):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(mesh_or_text, str):
+        path.write_text(mesh_or_text)
+    else:
+        mesh_or_text.export(path)
+    return path
+
+
+@pytest.fixture
+def folder(tmp_path):
+    """A NOCS obj_models tree, category folders (OBJ, PLY, GLB) and a REAL-style file."""
+    root = tmp_path / "meshes"
+    write(root / "obj_models/train/02876657/aaa111/model.obj", box([1, 4, 1], [3, 2, 1]))
+    write(root / "obj_models/val/02876657/bbb222/model.obj", box([1, 3, 1], [0, 0, 0]))
+    write(root / "mug/white mug.ply", box([2, 2, 3], [10, -5, 7]))
+    write(root / "camera/sub/cam.glb", box([3, 2, 1], [0, 0, 0]))
+    write(root / "obj_models/real_test/can_red_norm.obj", box([1, 2, 1], [0, 1, 0]))
+    write(root / "other/chair.obj", box([1, 1, 1], [0, 0, 0]))  # no category: left out
+    return root
+
+
+def test_index_layouts_and_names(folder):
+    src = FolderMeshSource(folder)
+    assert src.class_ids() == [1, 3, 4, 6]
+    assert src.model_names(1) == ["02876657/aaa111", "02876657/bbb222"]
+    assert src.model_names(6) == ["mug/white_mug"]
+    assert src.model_names(3) == ["camera/sub/cam"]
+    assert src.model_names(4) == ["can_red_norm"]
+    assert len(src) == 5
+
+
+@pytest.mark.parametrize("class_id, extents", [(1, None), (6, [2, 2, 3]), (3, [3, 2, 1]), (4, [1, 2, 1])])
+def test_normalised_into_nocs_frame(folder, class_id, extents):
+    src = FolderMeshSource(folder)
+    m = src.sample(class_id, np.random.default_rng(0))
+    assert m.class_id == class_id and m.part_names == ("model",)
+    v = np.asarray(m.mesh.vertices)
+    np.testing.assert_allclose((v.min(0) + v.max(0)) / 2, 0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(v.max(0) - v.min(0)), 1, atol=1e-9)
+    np.testing.assert_allclose(m.extents, v.max(0) - v.min(0), atol=1e-9)
+    if extents is not None:  # orientation kept: the extents keep their axes
+        np.testing.assert_allclose(m.extents, np.array(extents) / np.linalg.norm(extents), atol=1e-6)
+
+
+def test_sampling_is_a_function_of_the_rng_and_cached(folder):
+    src = FolderMeshSource(folder, cache_size=1)
+    names = [src.sample(1, np.random.default_rng(s)).model_name for s in range(12)]
+    assert set(names) == {"02876657/aaa111", "02876657/bbb222"}
+    other = FolderMeshSource(folder)
+    assert names == [other.sample(1, np.random.default_rng(s)).model_name for s in range(12)]
+    a = other.sample(6, np.random.default_rng(0))
+    assert other.sample(6, np.random.default_rng(1)) is a  # cached, not reloaded
+
+
+@pytest.mark.parametrize("text, problem", [
+    (GARBAGE_OBJ, "no triangles"), (TRUNCATED_OBJ, "unreadable"), (NAN_OBJ, "non-finite"),
+    ("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n", "zero extent"), ("", "no triangles"),
+])
+def test_broken_file_raise_mode(tmp_path, text, problem):
+    bad = write(tmp_path / "bowl" / "bad.obj", text)
+    write(tmp_path / "bowl" / "good.obj", box([2, 1, 2], [0, 0, 0]))
+    src = FolderMeshSource(tmp_path, on_error="raise")  # lazy: constructing does not load
+    with pytest.raises(DataError) as err:
+        for seed in range(20):
+            src.sample(2, np.random.default_rng(seed))
+    assert err.value.path == str(bad) and problem in err.value.problem
+    assert str(err.value).startswith(str(bad) + ": ") and "\n" not in str(err.value)
+    with pytest.raises(DataError):
+        load_normalised_mesh(bad)
+
+
+def test_broken_files_skip_mode_warns_once_and_leaves_them_out(tmp_path):
+    for name, text in [("garbage", GARBAGE_OBJ), ("truncated", TRUNCATED_OBJ), ("nan", NAN_OBJ)]:
+        write(tmp_path / "bowl" / f"{name}.obj", text)
+    write(tmp_path / "bowl" / "good.obj", box([2, 1, 2], [0, 0, 0]))
+    src = FolderMeshSource(tmp_path, on_error="skip")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        names = {src.sample(2, np.random.default_rng(s)).model_name for s in range(40)}
+    assert names == {"bowl/good"}
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 3 and len(set(messages)) == 3
+    assert any("nan.obj" in m and "non-finite" in m for m in messages)
+    broken = {str(tmp_path / "bowl" / f"{n}.obj") for n in ("garbage", "truncated", "nan")}
+    assert set(src.check_all()) == broken
+
+
+def test_folder_without_usable_meshes_is_a_data_error(tmp_path):
+    with pytest.raises(DataError, match="no mesh files"):
+        FolderMeshSource(tmp_path)
+    with pytest.raises(DataError, match="not found"):
+        FolderMeshSource(tmp_path / "missing")
+    write(tmp_path / "can" / "bad.obj", NAN_OBJ)
+    src = FolderMeshSource(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(DataError, match="no usable mesh of class 4"):
+            src.sample(4, np.random.default_rng(0))
+    with pytest.raises(DataError, match="no mesh of class 1"):
+        src.sample(1, np.random.default_rng(0))
+    with pytest.raises(ValueError):
+        FolderMeshSource(tmp_path, on_error="ignore")
