@@ -34,6 +34,20 @@ def nocs_map(depth_m, instance, objects, poses, K):
     return out
 
 
+def handle_visible(obj, passes, min_handle_pixels):
+    """1 if the camera sees at least `min_handle_pixels` of a mug's 'handle' part, else 0.
+
+    Non-mugs get 1 (as in REAL275's labels); so does a mug whose model has no part named
+    'handle' (a user's single-part mesh), since its handle cannot be told apart.
+    """
+    if obj.class_id != categories.by_name("mug").id:
+        return 1
+    if not any(name == "handle" for name, _ in obj.parts):
+        return 1
+    count = np.count_nonzero(passes["handle"] & (passes["instance"] == obj.inst_id))
+    return int(count >= min_handle_pixels)
+
+
 def view_labels(passes, objects, cam2world, K, min_handle_pixels):
     """Labels of one view. Returns dict with 'coord' (H, W, 3), 'mask' (H, W) uint8 (255 = none),
     'meta' (list of MetaLine) and 'label' (the `_label.pkl` dict).
@@ -48,9 +62,7 @@ def view_labels(passes, objects, cam2world, K, min_handle_pixels):
     mask = np.where(instance > 0, instance, BACKGROUND_MASK_VALUE).astype(np.uint8)
     meta = [MetaLine(o.inst_id, o.class_id, f"{o.synset}/{o.model_id}") for o in visible]
     labelled = [o for o in visible if o.class_id > 0]
-    mug = categories.by_name("mug").id
-    handles = [int(np.count_nonzero(passes["handle"] & (instance == o.inst_id)) >= min_handle_pixels)
-               if o.class_id == mug else 1 for o in labelled]
+    handles = [handle_visible(o, passes, min_handle_pixels) for o in labelled]
     n = len(labelled)
     label = {
         "class_ids": [o.class_id for o in labelled],

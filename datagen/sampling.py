@@ -137,8 +137,9 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
     for _ in range(n_obj):
         cid = int(rng.choice(available))
         mesh = mesh_source.sample(cid, rng)
-        synset, _, model_id = mesh.model_name.rpartition("/")
-        candidates.append((cid, categories.by_id(cid).synset, model_id.replace(" ", "_"),
+        synset = categories.by_id(cid).synset
+        model_id = mesh.model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
+        candidates.append((cid, synset, model_id,
                            mesh.parts, np.asarray(mesh.extents, float), scale_sampler(cid, rng)))
     for _ in range(n_dis):
         model_id, mesh = sample_distractor(rng)

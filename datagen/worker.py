@@ -6,8 +6,7 @@ created once per process; `render_scene(index)` depends only on the config and t
 
 from datagen.backgrounds import BackgroundSource
 from datagen.labels import view_labels
-from datagen.meshes.procedural import ProceduralMeshSource
-from datagen.meshes.scale import sample_metric_scale_m
+from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.sampling import sample_scene
 from datagen.writer import view_files, write_scene
 from nocs.cameras import parse_intrinsics
@@ -21,7 +20,6 @@ def intrinsics_of(cfg):
 def mesh_source_of(cfg):
     """The embedded procedural meshes, or the user's mesh folder when meshes.dir is set."""
     if cfg["meshes"]["dir"]:
-        from datagen.meshes.folder import FolderMeshSource
         return FolderMeshSource(cfg["meshes"]["dir"], on_error=cfg["meshes"]["on_error"])
     return ProceduralMeshSource()
 

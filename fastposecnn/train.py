@@ -113,6 +113,17 @@ def set_stage(model, stage):
         p.requires_grad_(stage == "all" or name.startswith(MASK_MODULES))
 
 
+def train_mode(model, stage):
+    """model.train(), with the frozen branches of stage "mask" in eval mode (their batch-norm
+    statistics and dropout stay untouched)."""
+    model.train()
+    if stage == "mask":
+        for name, module in model.named_modules():
+            if name and not (name + ".").startswith(MASK_MODULES) and not MASK_MODULES[0].startswith(name + "."):
+                if name.startswith(("decoders.", "heads.")):
+                    module.eval()
+
+
 def make_optimizer(model, cfg):
     opt = cfg["optim"]
     params = [p for p in model.parameters() if p.requires_grad]
@@ -261,7 +272,7 @@ class Trainer:
                                  lc["quaternion_eps"])
 
     def train_step(self, batch):
-        self.net.train()
+        train_mode(self.model, self.stage)
         with autocast(self.device, self.cfg["amp"]):
             outputs = self.net(batch["image"])
         loss, terms = self.loss(outputs, batch, self.stage)

@@ -30,11 +30,20 @@ def result_dict(detections, gt, image_path, image_id):
             "pred_RTs": d["RTs"], "pred_scores": d["scores"], "pred_scales": d["extents"]}
 
 
-def headline_metrics(results):
-    """Result dicts -> {"3D25": .., "3D50": .., "5°5cm": .., "10°5cm": .., "10°10cm": ..} (mean, %)."""
+def headline_metrics(results, names=HEADLINE):
+    """Result dicts -> {name: mean AP in percent} via metrics.evaluate (reference semantics).
+
+    Where the reference mean is NaN (a class with predictions but no GT in this set), the mean
+    over the classes with a number is used instead, so small validation sets still log a value.
+    """
     from metrics.evaluate import evaluate
 
-    return evaluate(results).headline()
+    table = evaluate(results).summary()
+    out = {}
+    for name in names:
+        value = float(table.loc["mean", name])
+        out[name] = value if np.isfinite(value) else float(np.nanmean(table[name].drop("mean")))
+    return out
 
 
 def predict(model, loader, device, decode_config, loss_fn=None, stage="all"):

@@ -13,6 +13,7 @@ import numpy as np
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
+from nocs.pose import make_RT
 
 _ARRAYS = {
     "gt_class_ids": ("gt", ()), "gt_bboxes": ("gt", (4,)), "gt_RTs": ("gt", (4, 4)),
@@ -81,3 +82,27 @@ def load_result(path):
 def save_result(path, result):
     """Validate and write one result dict atomically (pickle protocol 4)."""
     atomic_write_bytes(path, pickle.dumps(validate_result(result, path), protocol=4))
+
+
+def gt_fields_from_label(label, path="<label>"):
+    """Validated `_label.pkl` dict -> the gt_* fields of a result dict.
+
+    gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], gt_RTs (N, 4, 4) = make_RT(scale, R, t),
+    gt_scales (N, 3) the label's `sizes` (NOCS-unit extents), gt_handle_visibility (N,).
+    A label without `sizes` raises DataError(path, ...): extents cannot be derived from it.
+    """
+    if "sizes" not in label:
+        raise DataError(path, "label has no 'sizes' (NOCS-unit extents), needed for gt_scales")
+    n = len(label["class_ids"])
+    rotations = np.asarray(label["rotations"], dtype=np.float64).reshape(n, 3, 3)
+    translations = np.asarray(label["translations"], dtype=np.float64).reshape(n, 3)
+    scales = np.asarray(label["scales"], dtype=np.float64).reshape(n)
+    RTs = np.stack([make_RT(s, R, t) for s, R, t in zip(scales, rotations, translations)]) \
+        if n else np.zeros((0, 4, 4))
+    hv = label.get("handle_visibility")
+    return {"gt_class_ids": np.asarray(label["class_ids"], dtype=np.int64).reshape(n),
+            "gt_bboxes": np.asarray(label["bboxes"], dtype=np.float64).reshape(n, 4),
+            "gt_RTs": RTs,
+            "gt_scales": np.asarray(label["sizes"], dtype=np.float64).reshape(n, 3),
+            "gt_handle_visibility": (np.ones(n, dtype=np.int64) if hv is None
+                                     else np.asarray(hv, dtype=np.int64).reshape(n))}

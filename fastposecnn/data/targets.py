@@ -16,7 +16,7 @@ def instance_list(mask, label, K):
 
     class_ids (N,) int64, masks (N, H, W) bool, rotations (N, 3, 3), translations (N, 3) m,
     scales (N,) s (box diagonal, m), sizes (N, 3) NOCS extents, centroids_px (N, 2) (u, v)
-    projections of t, handle_visibility (N,), symmetry_orders (N,), bboxes (N, 4) [y1 x1 y2 x2].
+    projections of t, handle_visibility (N,), symmetry_orders (N,), bboxes (N, 4) [y1 x1 y2 x2] (nocs.pose.bbox_from_mask).
     """
     keep = [i for i, inst in enumerate(label["instance_ids"])
             if inst != BACKGROUND_MASK_VALUE and np.any(mask == inst)]

@@ -16,7 +16,7 @@ from torch import nn
 
 from nocs import categories
 from fastposecnn.model.fpn import FPNDecoder
-from fastposecnn.model.resnet import ResNetEncoder
+from fastposecnn.model.resnet import ResNetEncoder, load_torchvision_file
 
 DEFAULT_CONFIG = {
     "backbone": "resnet18",
@@ -53,6 +53,15 @@ def output_channels(num_classes):
     k = num_classes - 1
     return {name: (num_classes if per is None else per * k)
             for heads in DECODERS.values() for name, per in heads}
+
+
+def build_model(config=None, backbone_weights=None):
+    """FastPoseCNN from a config (keys of DEFAULT_CONFIG); `backbone_weights` is an optional
+    path to a torchvision ResNet state dict (e.g. resnet18-f37072fd.pth) loaded into the encoder."""
+    model = FastPoseCNN(config)
+    if backbone_weights:
+        load_torchvision_file(model.encoder, backbone_weights)
+    return model
 
 
 class FastPoseCNN(nn.Module):

@@ -1,0 +1,244 @@
+"""The evaluation API: result dicts (or pickle paths) -> EvaluationResult (AP arrays + summary).
+
+Steps 1-9 of NOCS_CONVENTIONS.md, vectorised over all images, pairs and thresholds. Layout of
+the arrays is the reference's: row 0 background (zeros), rows 1..6 the classes by id, the last row
+the mean over the six classes (np.mean, so a NaN class row makes the mean NaN, as in the
+reference). Pose thresholds get 360 degrees and 100 cm appended.
+
+Value conventions kept from the reference: a class with no GT gives AP 0 if it has no
+predictions either and NaN if it has some (recall 0/0); classes left out with `classes=` are NaN
+and the mean is over the classes evaluated. Other reference facts reproduced: IoUs are stored as
+float32 before matching; recall is float32; sorts are reversed stable ascending sorts (ties: the
+later prediction / GT first), the pose walk a stable ascending sort.
+"""
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from nocs import categories
+from nocs.results_io import load_result, validate_result
+from nocs.errors import DataError
+from metrics import ap as ap_mod
+from metrics.iou3d import VARIANTS, iou_3d
+from metrics.matching import match_3d_groups, match_pose_groups, pair_groups
+from metrics.pose_errors import pose_errors
+
+POSE_MODES = ("pose-only", "with-detection")
+DEFAULT_IOU_THRESHOLDS = np.linspace(0, 1, 101)
+DEFAULT_DEGREE_THRESHOLDS = list(range(0, 61, 1))
+DEFAULT_SHIFT_THRESHOLDS = list(np.linspace(0, 1, 31) * 15)
+DEFAULT_IOU_POSE_THRESHOLD = 0.1
+APPENDED_DEGREES, APPENDED_CM = 360, 100
+N_ROWS = categories.NUM_CLASSES + 2
+
+# Headline metrics: name -> ("iou", threshold) or ("pose", degrees, cm).
+HEADLINES = {
+    "3D25": ("iou", 0.25), "3D50": ("iou", 0.5), "3D75": ("iou", 0.75),
+    "5°2cm": ("pose", 5, 2), "5°5cm": ("pose", 5, 5), "5°10cm": ("pose", 5, 10),
+    "10°2cm": ("pose", 10, 2), "10°5cm": ("pose", 10, 5), "10°10cm": ("pose", 10, 10),
+}
+
+
+@dataclass
+class EvaluationResult:
+    """AP arrays in the reference layout and what produced them.
+
+    iou_aps: (8, T) AP per class row and IoU threshold; pose_aps: (8, nd + 1, ns + 1) per degree
+    and cm threshold (360 and 100 appended). counts: per class n_gt, n_pred, n_gt_pose.
+    """
+    iou_thresholds: np.ndarray
+    degree_thresholds: list
+    shift_thresholds: list
+    iou_aps: np.ndarray
+    pose_aps: np.ndarray
+    iou_variant: str
+    pose_mode: str
+    iou_pose_threshold: float
+    classes: tuple
+    n_images: int
+    counts: pd.DataFrame
+    skipped: list = field(default_factory=list)
+
+    def headline(self, name, row=-1):
+        """AP (fraction) of a headline metric at a class row (class id, or -1 = mean); NaN if the
+        metric's thresholds are not among those evaluated."""
+        spec = HEADLINES[name]
+        if spec[0] == "iou":
+            i = _find(self.iou_thresholds, spec[1])
+            return float(self.iou_aps[row, i]) if i is not None else float("nan")
+        d, s = _find(self.degree_thresholds[:-1], spec[1]), _find(self.shift_thresholds[:-1], spec[2])
+        return float(self.pose_aps[row, d, s]) if d is not None and s is not None else float("nan")
+
+    def available_headlines(self):
+        """Names of the headline metrics whose thresholds were evaluated."""
+        out = []
+        for name, spec in HEADLINES.items():
+            if spec[0] == "iou":
+                ok = _find(self.iou_thresholds, spec[1]) is not None
+            else:
+                ok = (_find(self.degree_thresholds[:-1], spec[1]) is not None
+                      and _find(self.shift_thresholds[:-1], spec[2]) is not None)
+            if ok:
+                out.append(name)
+        return out
+
+    def summary(self):
+        """DataFrame of the headline metrics in percent: index = class names + 'mean'."""
+        names = self.available_headlines()
+        rows = list(self.classes) + [-1]
+        index = [categories.CLASS_NAMES[c] for c in self.classes] + ["mean"]
+        data = [[100 * self.headline(n, r) for n in names] for r in rows]
+        return pd.DataFrame(data, index=pd.Index(index, name="class"), columns=names)
+
+
+def _find(values, x):
+    values = np.asarray(values, dtype=np.float64)
+    hit = np.nonzero(np.isclose(values, x, rtol=0, atol=1e-9))[0]
+    return int(hit[0]) if len(hit) else None
+
+
+def _load_all(results, skip_bad):
+    """results: dicts or paths (a folder is not accepted here) -> validated dicts, skipped msgs."""
+    out, skipped = [], []
+    for i, item in enumerate(results):
+        try:
+            if isinstance(item, dict):
+                out.append(validate_result(item, f"<results[{i}]>"))
+            else:
+                out.append(load_result(os.fspath(item)))
+        except DataError as err:
+            if not skip_bad:
+                raise
+            skipped.append(str(err))
+    return out, skipped
+
+
+def _flatten(results, classes):
+    """Concatenate all instances: dict of per-GT and per-prediction arrays, classes filtered."""
+    def cat(key, side, shape):
+        parts = [r[key] for r in results]
+        return np.concatenate(parts) if parts else np.zeros((0,) + shape)
+
+    gt_img = np.concatenate([np.full(len(r["gt_class_ids"]), i) for i, r in enumerate(results)] or [np.zeros(0)]).astype(np.int64)
+    pr_img = np.concatenate([np.full(len(r["pred_class_ids"]), i) for i, r in enumerate(results)] or [np.zeros(0)]).astype(np.int64)
+    gt = dict(img=gt_img, cls=cat("gt_class_ids", "gt", ()).astype(np.int64),
+              RT=cat("gt_RTs", "gt", (4, 4)), scale=cat("gt_scales", "gt", (3,)),
+              hv=cat("gt_handle_visibility", "gt", ()).astype(np.int64))
+    pr = dict(img=pr_img, cls=cat("pred_class_ids", "pred", ()).astype(np.int64),
+              RT=cat("pred_RTs", "pred", (4, 4)), scale=cat("pred_scales", "pred", (3,)),
+              score=cat("pred_scores", "pred", ()).astype(np.float64))
+    keep_g, keep_p = np.isin(gt["cls"], classes), np.isin(pr["cls"], classes)
+    gt = {k: v[keep_g] for k, v in gt.items()}
+    pr = {k: v[keep_p] for k, v in pr.items()}
+    # Group key = image * 8 + class; predictions in descending score order inside each group
+    # (ties: the later one first), GTs in their original order.
+    gt["key"] = gt["img"] * 8 + gt["cls"]
+    pr["key"] = pr["img"] * 8 + pr["cls"]
+    p_order = np.lexsort((-np.arange(len(pr["key"])), -pr["score"], pr["key"]))
+    g_order = np.argsort(gt["key"], kind="stable")
+    return {k: v[g_order] for k, v in gt.items()}, {k: v[p_order] for k, v in pr.items()}
+
+
+def _symmetric(cls, hv):
+    """(n,) class ids and handle visibility -> (n,) bool symmetric about y (evaluation rule)."""
+    cont = np.array([False] + [c.symmetry == categories.SYMMETRY_CONTINUOUS for c in categories.CATEGORIES])
+    handle = np.array([False] + [c.symmetry == categories.SYMMETRY_HANDLE for c in categories.CATEGORIES])
+    return cont[cls] | (handle[cls] & (hv == 0))
+
+
+def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
+    """(T, M) TP flags of all predictions (global order) -> (8, T) AP rows incl. the mean."""
+    aps = np.zeros((N_ROWS, n_thr))
+    for c in range(1, categories.NUM_CLASSES + 1):
+        if c not in classes:
+            aps[c] = np.nan
+            continue
+        cols = np.nonzero(pred_cls == c)[0]
+        aps[c] = ap_mod.average_precision(tp(cols), scores[cols], int(n_gt[c]))
+    aps[-1] = np.mean(aps[list(classes)], axis=0)
+    return aps
+
+
+def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=DEFAULT_DEGREE_THRESHOLDS,
+             shift_thresholds=DEFAULT_SHIFT_THRESHOLDS, iou_variant="reference", pose_mode="pose-only",
+             iou_pose_threshold=DEFAULT_IOU_POSE_THRESHOLD, classes=None, skip_bad=False):
+    """Score per-image NOCS results.
+
+    results: list of result dicts or of pickle paths (in image order); iou_thresholds (T,);
+    degree_thresholds (nd,) and shift_thresholds (ns,) in degrees / cm, without the appended
+    360 / 100; iou_variant "reference" | "per-axis"; pose_mode "pose-only" (pose matching among
+    detections matched at 3D IoU > iou_pose_threshold) | "with-detection" (no pre-filter);
+    classes: ids or names (default all six); skip_bad: leave out bad files (listed in .skipped)
+    instead of raising DataError. An empty input raises DataError.
+    """
+    if iou_variant not in VARIANTS:
+        raise ValueError(f"unknown 3D IoU variant {iou_variant!r} (known: {', '.join(VARIANTS)})")
+    if pose_mode not in POSE_MODES:
+        raise ValueError(f"unknown pose mode {pose_mode!r} (known: {', '.join(POSE_MODES)})")
+    classes = resolve_classes(classes)
+    results = list(results)
+    if not results:
+        raise DataError("<results>", "no result files to evaluate")
+    loaded, skipped = _load_all(results, skip_bad)
+    if not loaded:
+        raise DataError("<results>", f"no usable result files ({len(skipped)} bad)")
+    iou_thr = np.asarray(iou_thresholds, dtype=np.float64)
+    deg_list = list(degree_thresholds) + [APPENDED_DEGREES]
+    cm_list = list(shift_thresholds) + [APPENDED_CM]
+    gt, pr = _flatten(loaded, classes)
+    n_gt = np.bincount(gt["cls"], minlength=N_ROWS)
+
+    # 3D IoU of all (prediction, GT) pairs of one image and class; matched at every threshold
+    # plus the pose pre-filter threshold (last column).
+    groups = pair_groups(pr["key"], gt["key"])
+    sym = _symmetric(gt["cls"][groups.pair_gt], gt["hv"][groups.pair_gt])
+    iou = iou_3d(pr["RT"][groups.pair_pred], pr["scale"][groups.pair_pred],
+                 gt["RT"][groups.pair_gt], gt["scale"][groups.pair_gt], sym, iou_variant)
+    iou = iou.astype(np.float32).astype(np.float64)
+    m3 = match_3d_groups(groups, iou, np.r_[iou_thr, iou_pose_threshold])
+    iou_aps = _class_aps(lambda cols: m3.pred_tp(cols)[:-1], pr["cls"], pr["score"], n_gt,
+                         classes, len(iou_thr))
+
+    # Pose matching, among the detections matched at iou_pose_threshold ("pose only").
+    if pose_mode == "pose-only":
+        keep_p, gt_rows = m3.matched_at(len(iou_thr))
+        keep_g = np.zeros(len(gt["cls"]), dtype=bool)
+        keep_g[gt_rows] = True
+    else:
+        keep_p, keep_g = np.ones(len(pr["cls"]), bool), np.ones(len(gt["cls"]), bool)
+    gp = {k: v[keep_g] for k, v in gt.items()}
+    pp = {k: v[keep_p] for k, v in pr.items()}
+    pgroups = pair_groups(pp["key"], gp["key"])
+    psym = _symmetric(gp["cls"][pgroups.pair_gt], gp["hv"][pgroups.pair_gt])
+    deg, cm = pose_errors(pp["RT"][pgroups.pair_pred], gp["RT"][pgroups.pair_gt], psym)
+    mp = match_pose_groups(pgroups, deg, cm, deg_list, cm_list)
+    n_gt_pose = np.bincount(gp["cls"], minlength=N_ROWS)
+    nd, ns = len(deg_list), len(cm_list)
+    pose_aps = _class_aps(lambda cols: mp.pred_tp(cols).reshape(nd * ns, -1), pp["cls"], pp["score"],
+                          n_gt_pose, classes, nd * ns).reshape(N_ROWS, nd, ns)
+
+    counts = pd.DataFrame(
+        {"n_gt": n_gt[list(classes)], "n_pred": np.bincount(pr["cls"], minlength=N_ROWS)[list(classes)],
+         "n_gt_pose": n_gt_pose[list(classes)], "n_pred_pose": np.bincount(pp["cls"], minlength=N_ROWS)[list(classes)]},
+        index=pd.Index([categories.CLASS_NAMES[c] for c in classes], name="class"))
+    return EvaluationResult(iou_thr, deg_list, cm_list, iou_aps, pose_aps, iou_variant, pose_mode,
+                            float(iou_pose_threshold), classes, len(loaded), counts, skipped)
+
+
+def resolve_classes(classes):
+    """None (all), or ids / names -> sorted tuple of class ids; ValueError for unknown ones."""
+    if classes is None:
+        return tuple(c.id for c in categories.CATEGORIES)
+    ids = set()
+    for c in classes:
+        try:
+            ids.add(categories.by_id(c).id if isinstance(c, (int, np.integer)) or str(c).isdigit()
+                    else categories.by_name(str(c)).id)
+        except KeyError as err:
+            raise ValueError(str(err).strip("'\"")) from None
+    if not ids:
+        raise ValueError("no classes selected")
+    return tuple(sorted(ids))

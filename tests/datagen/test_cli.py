@@ -1,0 +1,76 @@
+"""The datagen CLI: render with user meshes and backgrounds, preview, verify, and bad input."""
+
+import os
+import pickle
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+
+from datagen.cli import main
+
+
+def _render(out, *extra):
+    return main(["render", "--scenes", "1", "--out", str(out), "--size", "160x120",
+                 "--views-per-scene", "2", "--quiet", *extra])
+
+
+def test_user_meshes_and_backgrounds_and_overrides(tmp_path, capsys):
+    meshes = tmp_path / "meshes"
+    for name in ("bottle", "can"):
+        (meshes / name).mkdir(parents=True)
+        trimesh.creation.cylinder(radius=0.2, height=1.0, sections=16).export(meshes / name / "a.obj")
+    bgs = tmp_path / "bgs"
+    bgs.mkdir()
+    cv2.imwrite(str(bgs / "room.png"), np.full((300, 400, 3), (10, 200, 30), np.uint8))
+    out = tmp_path / "data"
+    assert _render(out, "--meshes", str(meshes), "--backgrounds", str(bgs), "scene.distractors=[0,0]",
+                   "scene.classes=[1,4]") == 0
+    label = pickle.load(open(out / "00000" / "0000_label.pkl", "rb"))
+    assert set(label["class_ids"]) <= {1, 4} and len(label["class_ids"]) >= 1
+    assert all(m.startswith(("bottle_", "can_")) for m in label["model_list"])
+    color = cv2.imread(str(out / "00000" / "0000_color.png"))
+    mask = cv2.imread(str(out / "00000" / "0000_mask.png"), cv2.IMREAD_UNCHANGED)
+    depth = cv2.imread(str(out / "00000" / "0000_depth.png"), cv2.IMREAD_UNCHANGED)
+    beyond = ((mask == 255) & (depth == 0)).astype(np.uint8)  # neither object nor table
+    beyond = cv2.erode(beyond, np.ones((3, 3), np.uint8)).astype(bool)  # away from anti-aliased edges
+    assert beyond.any() and np.all(np.abs(color[beyond].astype(int) - (10, 200, 30)).max(1) <= 2)
+    assert main(["verify", str(out)]) == 0
+    assert main(["preview", str(out), "--views", "2"]) == 0
+    sheet = cv2.imread(str(out / "preview.png"))
+    assert sheet is not None and sheet.shape[0] > 200
+    assert "verify" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--size", "abc"], "--size"),
+    (["--shard", "3/2"], "--shard"),
+])
+def test_bad_arguments_exit_2(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as err:
+        main(["render", "--scenes", "1", "--out", str(tmp_path / "o"), *args])
+    assert err.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_unknown_override_and_missing_folders_are_one_line_errors(tmp_path, capsys):
+    assert _render(tmp_path / "o", "scene.nothing=1") == 2
+    assert "scene.nothing" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as err:
+        _render(tmp_path / "o2", "--backgrounds", str(tmp_path / "none"))
+    assert err.value.code == 2
+    text = capsys.readouterr().err.strip()
+    assert text.count("\n") == 0 and "none" in text and "not found" in text
+    assert not os.path.exists(tmp_path / "o2" / "00000")
+
+
+def test_verify_reports_broken_files(tmp_path, capsys):
+    out = tmp_path / "d"
+    assert _render(out) == 0
+    (out / "00000" / "0001_label.pkl").write_bytes(b"\x80\x04trunc")
+    assert main(["verify", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "FAILED" in text and "0001_label.pkl" in text and "unreadable pickle" in text
+    with pytest.raises(SystemExit) as err:
+        main(["verify", str(tmp_path / "empty_dir_that_is_missing")])
+    assert err.value.code == 2

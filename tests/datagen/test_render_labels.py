@@ -1,0 +1,102 @@
+"""Labels agree with pixels: exact NOCS at pixel centres, masks, boxes, handle visibility."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from datagen.labels import view_labels
+from datagen.materials import sample_table_material, table_texture
+from datagen.renderer import SceneRenderer
+from datagen.sampling import look_at_cam2world
+from datagen.scene import Light, Material, Scene, SceneObject
+from nocs.cameras import CAMERA
+from nocs.pose import project
+
+INTR = CAMERA.resized(320, 240)
+
+
+def _object(inst_id, class_id, parts, t, yaw=0.4, scale=0.3):
+    extents = np.ptp(np.concatenate([m.vertices for _, m in parts]), axis=0)
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    mat = Material((0.8, 0.5, 0.3, 1.0), 0.0, 0.6)
+    return SceneObject(inst_id, class_id, "x", f"m{inst_id}", tuple(parts), extents, scale, R,
+                       np.asarray(t, float), tuple(mat for _ in parts))
+
+
+def _scene(objects, eye, target=(0, 0.05, 0)):
+    rng = np.random.default_rng(0)
+    light = Light("directional", (1.0, 1.0, 1.0), 0.6, np.eye(4))
+    pose = look_at_cam2world(np.asarray(eye, float), np.asarray(target, float), 0.0)
+    return Scene(0, (0, 0), tuple(objects), (2.0, 2.0), table_texture(rng), sample_table_material(rng),
+                 (light,), 0.4, np.zeros((240, 320, 3), np.uint8), (pose,))
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    r = SceneRenderer(320, 240, INTR)
+    yield r
+    r.close()
+
+
+def _box_parts(extents):
+    box = trimesh.creation.box(extents=extents)
+    box = box.subdivide().subdivide()
+    return [("body", box)]
+
+
+def test_nocs_of_a_box_lies_on_its_surface_at_every_pixel(renderer):
+    extents = np.array([0.5, 0.6, 0.62]) / np.linalg.norm([0.5, 0.6, 0.62])
+    obj = _object(1, 3, _box_parts(extents), t=[0.0, 0.15 * extents[1], 0.0])
+    scene = _scene([obj], eye=[0.25, 0.45, 0.55])
+    passes = next(renderer.render(scene))
+    labels = view_labels(passes, scene.objects, scene.cam2world[0], INTR.K, 20)
+    sel = passes["instance"] == 1
+    assert sel.sum() > 2000
+    nocs = labels["coord"][sel].astype(np.float64) - 0.5
+    # Every back-projected pixel lies on one face of the box: its largest normalised coordinate
+    # is at the half extent. A 0.5 px principal point error would move points ~4e-3 off it.
+    off_surface = np.min(np.abs(np.abs(nocs) - extents / 2), axis=1)
+    assert np.percentile(off_surface, 99) < 1e-3
+    assert np.all(np.abs(nocs) <= extents / 2 + 2e-3)
+    # The mask's box matches the projected box corners' footprint (within a pixel).
+    R, t = labels["label"]["rotations"][0], labels["label"]["translations"][0]
+    corners = np.array([[x, y, z] for x in (-.5, .5) for y in (-.5, .5) for z in (-.5, .5)]) * extents
+    uv = project(INTR.K, 0.3 * corners @ R.T.astype(float) + t)
+    y1, x1, y2, x2 = labels["label"]["bboxes"][0]
+    assert abs(x1 - uv[:, 0].min()) < 1.5 and abs((x2 - 1) - uv[:, 0].max()) < 1.5
+    assert abs(y1 - uv[:, 1].min()) < 1.5 and abs((y2 - 1) - uv[:, 1].max()) < 1.5
+
+
+def test_depth_covers_the_table_and_mask_ids_match_labels(renderer):
+    a = _object(1, 1, _box_parts([0.3, 0.9, 0.3]), t=[-0.1, 0.135, 0])
+    b = _object(2, 0, _box_parts([0.5, 0.5, 0.7]), t=[0.12, 0.1, 0.0])  # a distractor
+    scene = _scene([a, b], eye=[0.0, 0.6, 0.6])
+    passes = next(renderer.render(scene))
+    labels = view_labels(passes, scene.objects, scene.cam2world[0], INTR.K, 20)
+    assert passes["table"].sum() > 0.3 * passes["table"].size
+    assert np.all(passes["depth_m"][passes["table"]] > 0)
+    assert set(np.unique(labels["mask"])) == {1, 2, 255}
+    assert labels["label"]["instance_ids"] == [1] and labels["label"]["class_ids"] == [1]
+    assert [(m.inst_id, m.class_id) for m in labels["meta"]] == [(1, 1), (2, 0)]
+    assert np.all(labels["coord"][labels["mask"] == 2] == 0)  # distractors carry no NOCS
+    assert labels["label"]["symmetry_orders"].tolist() == [0]  # bottle: continuous
+
+
+def test_mug_handle_visibility_follows_what_the_camera_sees(renderer):
+    body = trimesh.creation.cylinder(radius=0.3, height=0.8, sections=32)
+    body.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    handle = trimesh.creation.box(extents=[0.2, 0.4, 0.08])
+    handle.apply_translation([0.38, 0, 0])
+    parts = [("body", body), ("handle", handle)]
+
+    def labels_from(eye):
+        mug = _object(1, 6, parts, t=[0, 0.12, 0], yaw=0.0)
+        scene = _scene([mug], eye=eye, target=(0, 0.1, 0))
+        passes = next(renderer.render(scene))
+        return view_labels(passes, scene.objects, scene.cam2world[0], INTR.K, 20)["label"]
+
+    seen = labels_from([0.6, 0.3, 0.05])    # camera on the handle's side (+x)
+    hidden = labels_from([-0.6, 0.3, 0.0])  # handle behind the body
+    assert seen["handle_visibility"].tolist() == [1] and seen["symmetry_orders"].tolist() == [1]
+    assert hidden["handle_visibility"].tolist() == [0] and hidden["symmetry_orders"].tolist() == [0]

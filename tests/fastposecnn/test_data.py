@@ -1,0 +1,129 @@
+"""The dataset reader: resize with intrinsics, augmentation, collate, bad views, real-data labels."""
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from nocs import dataset_io, pose
+from nocs.cameras import CAMERA
+from nocs.errors import DataError
+from fastposecnn.data import NocsViews, collate
+from fastposecnn.data.augment import photometric
+from fastposecnn.data.dataset import sizes_from_coord
+from fastposecnn.data.toy import write_toy_dataset
+
+
+@pytest.fixture(scope="module")
+def toy_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("toy")
+    write_toy_dataset(root, 6, np.random.default_rng(0), size=(160, 120))
+    return str(root)
+
+
+def test_resize_scales_intrinsics_and_targets(toy_root):
+    full = NocsViews(toy_root)
+    half = NocsViews(toy_root, size=(80, 60))
+    a, b = full[0], half[0]
+    assert a["image"].shape == (3, 120, 160) and b["image"].shape == (3, 60, 80)
+    np.testing.assert_allclose(b["K"].numpy(), CAMERA.resized(80, 60).K, rtol=1e-6)
+    centre = pose.project(b["K"].numpy().astype(float), b["instances"]["translations"].numpy())
+    np.testing.assert_allclose(b["instances"]["centroids_px"].numpy(), centre, atol=1e-6)
+    assert np.allclose(centre, (a["instances"]["centroids_px"].numpy() + 0.5) / 2 - 0.5, atol=1e-6)
+    assert b["class_map"].shape == (60, 80)
+
+
+def test_augmentation_changes_pixels_only_and_is_seeded(toy_root):
+    plain = NocsViews(toy_root, size=(80, 60))
+    aug = NocsViews(toy_root, size=(80, 60), augment={}, seed=3)
+    a, b = plain[1], aug[1]
+    assert not torch.equal(a["image"], b["image"])
+    for key in ("class_map", "quaternion", "xy", "z", "scales", "K"):
+        assert torch.equal(a[key], b[key])
+    assert torch.equal(aug[1]["image"], b["image"])  # same seed, epoch, index -> same draw
+    aug.set_epoch(1)
+    assert not torch.equal(aug[1]["image"], b["image"])
+
+
+def test_photometric_keeps_shape_and_dtype():
+    rgb = np.random.default_rng(0).integers(0, 255, (20, 30, 3)).astype(np.uint8)
+    out = photometric(rgb, np.random.default_rng(1), {"blur_prob": 1.0, "noise_prob": 1.0})
+    assert out.shape == rgb.shape and out.dtype == np.uint8 and not np.array_equal(out, rgb)
+
+
+def test_collate_variable_instances_and_bad_views(toy_root):
+    ds = NocsViews(toy_root, size=(80, 60))
+    batch = collate([ds[0], ds[1], {"bad": ("x_color.png", "unreadable image"), "path": "x"}])
+    assert batch["image"].shape == (2, 3, 60, 80) and batch["K"].shape == (2, 3, 3)
+    assert len(batch["instances"]) == 2 and batch["bad"] == [("x_color.png", "unreadable image")]
+    empty = collate([{"bad": ("y", "z"), "path": "y"}])
+    assert empty["image"] is None and empty["paths"] == []
+
+
+def test_corrupt_file_is_reported_by_path(tmp_path):
+    prefixes = write_toy_dataset(tmp_path, 2, np.random.default_rng(1), size=(64, 48))
+    with open(prefixes[1] + "_color.png", "wb") as f:
+        f.write(b"not a png")
+    sample = NocsViews(tmp_path)[1]
+    assert sample["bad"] == (prefixes[1] + "_color.png", "unreadable image")
+
+
+def test_missing_label_names_the_needed_files(tmp_path):
+    prefixes = write_toy_dataset(tmp_path, 3, np.random.default_rng(2), size=(64, 48))
+    os.remove(prefixes[0] + "_label.pkl")
+    with open(prefixes[0] + "_meta.txt", "w") as f:
+        f.write("1 1 02876657 abc\n")
+    with pytest.raises(DataError) as err:
+        NocsViews(tmp_path)
+    assert err.value.path == prefixes[0] + "_label.pkl"
+    assert "_label.pkl" in err.value.problem and "_meta.txt" in err.value.problem
+    ds = NocsViews(tmp_path, skip_bad=True)
+    assert len(ds) == 2 and [p for p, _ in ds.skipped] == [prefixes[0] + "_label.pkl"]
+    for p in prefixes[1:]:
+        os.remove(p + "_label.pkl")
+    with pytest.raises(DataError, match="no usable views"):
+        NocsViews(tmp_path, skip_bad=True)
+
+
+def test_real_style_view_three_channel_mask_and_label_without_sizes(tmp_path):
+    """REAL275-like view: 3-channel mask, REAL meta line, label without `sizes` (estimated
+    from the NOCS map)."""
+    prefixes = write_toy_dataset(tmp_path, 1, np.random.default_rng(3), size=(64, 48), n_objects=(1, 1))
+    p = prefixes[0]
+    mask = dataset_io.read_mask(p + "_mask.png")
+    import cv2
+    cv2.imwrite(p + "_mask.png", np.stack([np.zeros_like(mask), np.zeros_like(mask), mask], -1))
+    with open(p + "_label.pkl", "rb") as f:
+        label = pickle.load(f)
+    true_sizes = label.pop("sizes")
+    with open(p + "_label.pkl", "wb") as f:
+        pickle.dump(label, f)
+    with open(p + "_meta.txt", "w") as f:
+        f.write("1 %d bottle_red\n" % label["class_ids"][0])
+    bad = NocsViews(tmp_path)[0]["bad"]
+    assert bad[0] == p + "_label.pkl" and "sizes" in bad[1] and "_coord.png" in bad[1]
+    coord = np.zeros(mask.shape + (3,), np.float32)
+    sel = mask == label["instance_ids"][0]
+    vs, us = np.nonzero(sel)
+    # a NOCS map spanning the box: corners of the extents reached at the mask's extremes
+    ext = true_sizes[0]
+    coord[sel] = 0.5 + np.stack([(us - us.mean()) / np.ptp(us), (vs - vs.mean()) / np.ptp(vs),
+                                 np.zeros(len(us))], 1) * ext * 0.999 + np.array([0, 0, ext[2] / 2])
+    with open(p + "_coord.png", "wb") as f:
+        f.write(dataset_io.encode_coord(coord))
+    sample = NocsViews(tmp_path)[0]
+    assert "bad" not in sample and int(sample["class_map"].max()) == label["class_ids"][0]
+    est = sample["instances"]["sizes"].numpy()[0]
+    assert abs(np.linalg.norm(est) - 1) < 1e-6
+
+
+def test_sizes_from_coord_unit_diagonal():
+    coord = np.zeros((4, 4, 3), np.float32)
+    mask = np.full((4, 4), 255, np.uint8)
+    mask[1:3, 1:3] = 1
+    coord[1, 1] = [0.2, 0.1, 0.45]
+    coord[2, 2] = [0.8, 0.9, 0.55]
+    est = sizes_from_coord(coord, mask, [1])[0]
+    np.testing.assert_allclose(est, np.array([0.6, 0.8, 0.1]) / np.linalg.norm([0.6, 0.8, 0.1]), rtol=1e-4)

@@ -1,0 +1,114 @@
+"""Training: the loss falls on a tiny set, runs are deterministic, resume continues the same run,
+bad views are reported or skipped, the CLI writes its outputs."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from nocs.config import resolve_config
+from nocs.errors import DataError
+from fastposecnn.cli.train import main as train_main
+from fastposecnn.data.toy import write_toy_dataset
+from fastposecnn.train import DEFAULTS, train
+from fastposecnn.train_state import load_state
+
+TINY = ["data.size=[64,48]", "data.workers=0", "data.augment=null", "model.pyramid_channels=16",
+        "model.segmentation_channels=16", "model.dropout=0.1", "optim.batch_size=2", "optim.lr=0.002",
+        "schedule.log_every_steps=1", "schedule.val_every_steps=1000", "schedule.ckpt_every_steps=1000",
+        "val.min_instance_area=4", "val.num_hypotheses=32", "loss.min_instance_area=2"]
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    root = tmp_path_factory.mktemp("toy_train")
+    write_toy_dataset(root / "train", 4, np.random.default_rng(10), size=(128, 96))
+    write_toy_dataset(root / "val", 2, np.random.default_rng(11), size=(128, 96))
+    return root
+
+
+def _cfg(toy, out, *extra):
+    return resolve_config(DEFAULTS, None, TINY + [f"data.train={toy / 'train'}", f"data.val={toy / 'val'}",
+                                                  f"output_dir={out}", *extra])
+
+
+def _rows(out, kind="train"):
+    with open(os.path.join(out, "log.csv"), newline="") as f:
+        return [r for r in csv.DictReader(f) if r["kind"] == kind]
+
+
+def test_few_steps_lower_the_loss_and_write_outputs(toy, tmp_path):
+    out = tmp_path / "run"
+    summary = train(_cfg(toy, out, "schedule.stage1_steps=12", "schedule.stage2_steps=6",
+                         "data.val=null"))
+    assert summary["steps"] == 18
+    rows = _rows(out)
+    mask_ce = [float(r["mask_ce"]) for r in rows]
+    assert np.mean(mask_ce[-3:]) < 0.8 * np.mean(mask_ce[:3])
+    assert [r["stage"] for r in rows] == ["mask"] * 12 + ["all"] * 6
+    assert all(float(r["quaternion"]) > 0 for r in rows[12:])
+    for name in ("config.yaml", "run.json", "log.csv", "curves.png", "checkpoints/last.pt",
+                 "checkpoints/last_state.pt"):
+        assert os.path.isfile(out / name), name
+
+
+def test_stage_one_trains_only_the_mask_branch(toy, tmp_path):
+    out = tmp_path / "s1"
+    train(_cfg(toy, out, "schedule.stage1_steps=2", "schedule.stage2_steps=0", "data.val=null"))
+    state = load_state(out / "checkpoints" / "last_state.pt")
+    torch.manual_seed(0)
+    from fastposecnn.model import FastPoseCNN
+    init = FastPoseCNN(state["config"]["model"]).state_dict()
+    changed = {k.split(".")[0] + "." + k.split(".")[1] for k, v in state["model"].items()
+               if v.is_floating_point() and not torch.equal(v, init[k])}
+    assert "decoders.mask" in changed and "heads.mask" in changed
+    assert any(k.startswith("encoder.") for k in changed)
+    assert not any(k.startswith(("decoders.rotation", "heads.size", "decoders.translation")) for k in changed)
+
+
+def test_deterministic_and_resume_continues_the_same_run(toy, tmp_path):
+    steps = ["schedule.stage1_steps=2", "schedule.stage2_steps=3", "schedule.val_every_steps=2"]
+    train(_cfg(toy, tmp_path / "a", *steps))
+    train(_cfg(toy, tmp_path / "b", *steps))
+    train(_cfg(toy, tmp_path / "c", *steps, "schedule.stop_at_step=3"))
+    assert load_state(tmp_path / "c" / "checkpoints" / "last_state.pt")["step"] == 3
+    train(_cfg(toy, tmp_path / "c", *steps), resume=True)
+    a, b, c = (load_state(tmp_path / x / "checkpoints" / "last_state.pt") for x in "abc")
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+        assert torch.equal(a["model"][k], c["model"][k]), k
+    assert a["step"] == c["step"] == 5
+    la, lc = _rows(tmp_path / "a"), _rows(tmp_path / "c")
+    assert [r["loss"] for r in la] == [r["loss"] for r in lc]
+    val = _rows(tmp_path / "a", "val")
+    assert [int(r["step"]) for r in val] == [2, 4, 5] and "3D25" in val[-1]
+    assert os.path.isfile(tmp_path / "a" / "checkpoints" / "best.pt")
+
+
+def test_bad_view_raises_or_is_skipped(toy, tmp_path):
+    data = tmp_path / "data"
+    prefixes = write_toy_dataset(data, 3, np.random.default_rng(12), size=(64, 48))
+    with open(prefixes[1] + "_color.png", "wb") as f:
+        f.write(b"garbage")
+    base = TINY + [f"data.train={data}", "schedule.stage1_steps=2", "schedule.stage2_steps=0",
+                   "optim.batch_size=3"]
+    with pytest.raises(DataError) as err:
+        train(resolve_config(DEFAULTS, None, base + [f"output_dir={tmp_path / 'x'}"]))
+    assert err.value.path == prefixes[1] + "_color.png" and "--skip-bad" in err.value.problem
+    summary = train(resolve_config(DEFAULTS, None, base + [f"output_dir={tmp_path / 'y'}", "data.skip_bad=true"]))
+    assert summary["skipped"] == 1 and summary["steps"] == 2
+
+
+def test_cli_errors_and_run(toy, tmp_path, capsys):
+    assert train_main(["no.such.key=1"]) == 2
+    assert "unknown config key" in capsys.readouterr().err
+    assert train_main(TINY[:1]) == 2
+    with pytest.raises(SystemExit) as ex:
+        train_main([f"data.train={tmp_path / 'missing'}", f"output_dir={tmp_path / 'o'}"])
+    assert ex.value.code == 2 and "not a directory" in capsys.readouterr().err
+    out = tmp_path / "cli"
+    assert train_main(TINY + [f"data.train={toy / 'train'}", f"output_dir={out}", "schedule.stage1_steps=1",
+                              "schedule.stage2_steps=1"]) == 0
+    assert "trained 2 steps" in capsys.readouterr().out
