@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from nocs import categories
 from nocs.results_io import load_result, validate_result
@@ -100,10 +101,11 @@ def _find(values, x):
     return int(hit[0]) if len(hit) else None
 
 
-def _load_all(results, skip_bad):
+def _load_all(results, skip_bad, progress):
     """results: dicts or paths (a folder is not accepted here) -> validated dicts, skipped msgs."""
     out, skipped = [], []
-    for i, item in enumerate(results):
+    items = tqdm(results, desc="reading results", unit="file", disable=not progress, leave=False)
+    for i, item in enumerate(items):
         try:
             if isinstance(item, dict):
                 out.append(validate_result(item, f"<results[{i}]>"))
@@ -164,7 +166,7 @@ def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
 
 def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=DEFAULT_DEGREE_THRESHOLDS,
              shift_thresholds=DEFAULT_SHIFT_THRESHOLDS, iou_variant="reference", pose_mode="pose-only",
-             iou_pose_threshold=DEFAULT_IOU_POSE_THRESHOLD, classes=None, skip_bad=False):
+             iou_pose_threshold=DEFAULT_IOU_POSE_THRESHOLD, classes=None, skip_bad=False, progress=False):
     """Score per-image NOCS results.
 
     results: list of result dicts or of pickle paths (in image order); iou_thresholds (T,);
@@ -172,7 +174,8 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     360 / 100; iou_variant "reference" | "per-axis"; pose_mode "pose-only" (pose matching among
     detections matched at 3D IoU > iou_pose_threshold) | "with-detection" (no pre-filter);
     classes: ids or names (default all six); skip_bad: leave out bad files (listed in .skipped)
-    instead of raising DataError. An empty input raises DataError.
+    instead of raising DataError; progress: a tqdm bar while reading. An empty input raises
+    DataError.
     """
     if iou_variant not in VARIANTS:
         raise ValueError(f"unknown 3D IoU variant {iou_variant!r} (known: {', '.join(VARIANTS)})")
@@ -182,7 +185,7 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     results = list(results)
     if not results:
         raise DataError("<results>", "no result files to evaluate")
-    loaded, skipped = _load_all(results, skip_bad)
+    loaded, skipped = _load_all(results, skip_bad, progress)
     if not loaded:
         raise DataError("<results>", f"no usable result files ({len(skipped)} bad)")
     iou_thr = np.asarray(iou_thresholds, dtype=np.float64)

@@ -66,13 +66,24 @@ def validate_result(result, path):
     return out
 
 
+def _read_pickle(path):
+    """Unpickle a file; Python 2 pickles of numpy arrays (as NOCS-era tools wrote) via latin1."""
+    with open(path, "rb") as f:
+        data = f.read()
+    try:
+        return pickle.loads(data)
+    except UnicodeDecodeError:
+        return pickle.loads(data, encoding="latin1")
+
+
 def load_result(path):
     """Read and validate one result pickle -> dict of numpy arrays."""
     try:
-        with open(path, "rb") as f:
-            result = pickle.load(f)
+        result = _read_pickle(path)
     except FileNotFoundError:
         raise DataError(path, "file not found") from None
+    except OSError as err:
+        raise DataError(path, f"cannot read ({err.strerror or err})") from None
     except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError,
             ImportError, IndexError) as err:
         raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None

@@ -27,7 +27,7 @@ class Detections:
 
     class_ids (M,) int64 1..K; scores (M,) mean class probability; RTs (M, 4, 4) [[sR, t], [0, 1]]
     (t metres); extents (M, 3) NOCS units; sizes_m (M, 3) metric size; rotations (M, 3, 3)
-    R_obj2cam; translations (M, 3) metres; bboxes (M, 4) int64 [y1, x1, y2, x2];
+    R_obj2cam; translations (M, 3) metres; bboxes (M, 4) int64 [y1, x1, y2, x2] (y2, x2 exclusive);
     centroids (M, 2) (u, v) px; masks (M, H, W) bool (or None).
     """
 

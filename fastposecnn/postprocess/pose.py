@@ -43,7 +43,8 @@ def recover_pose(quaternions, log_z, sizes_m, centroids, K, batch_index):
 
 
 def instance_bboxes(instances):
-    """(M, 4) int64 [y1, x1, y2, x2] inclusive pixel bounds of each instance's pixels."""
+    """(M, 4) int64 [y1, x1, y2, x2] pixel bounds of each instance's pixels, y2 and x2 exclusive
+    (one past the last row / column), as nocs.pose.bbox_from_mask."""
     M = instances.count
     uv = instances.pixel_uv().long()
     inst = instances.pixel_instance
@@ -53,4 +54,4 @@ def instance_bboxes(instances):
     idx = inst[:, None].expand(-1, 2)
     lo.scatter_reduce_(0, idx, uv, "amin")
     hi.scatter_reduce_(0, idx, uv, "amax")
-    return torch.stack([lo[:, 1], lo[:, 0], hi[:, 1], hi[:, 0]], dim=1)
+    return torch.stack([lo[:, 1], lo[:, 0], hi[:, 1] + 1, hi[:, 0] + 1], dim=1)

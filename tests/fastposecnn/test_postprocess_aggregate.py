@@ -49,7 +49,7 @@ def test_aggregate_equals_per_instance_loop():
         ref = v[:, -1] * np.sign(v[0, -1])
         assert np.allclose(agg["quaternions"][i].numpy(), ref, atol=1e-6)
         ys, xs = np.nonzero(m)
-        assert instance_bboxes(inst)[i].tolist() == [ys.min(), xs.min(), ys.max(), xs.max()]
+        assert instance_bboxes(inst)[i].tolist() == [ys.min(), xs.min(), ys.max() + 1, xs.max() + 1]
 
 
 def test_recover_pose_projects_back_to_the_centroid_with_the_given_intrinsics():

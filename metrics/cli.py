@@ -1,0 +1,126 @@
+"""`fpc-metrics eval` and `fpc-metrics compare`: thin command lines over metrics.evaluate/compare."""
+
+import argparse
+import glob
+import os
+import sys
+
+import numpy as np
+
+from nocs.errors import DataError, exit_on_data_error
+from metrics.compare import compare
+from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, DEFAULT_IOU_POSE_THRESHOLD,
+                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate)
+from metrics.iou3d import VARIANTS
+from metrics.published import DATASETS
+from metrics.report_files import check_output_folder, markdown_table, write_run
+
+
+def parse_thresholds(text, integers=False):
+    """'start:stop:step' (inclusive, evenly spaced) or 'a,b,c' -> list of floats (or ints)."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(x) for x in text.split(":"))
+            if step <= 0 or stop < start:
+                raise ValueError
+            n = int(round((stop - start) / step)) + 1
+            values = list(np.linspace(start, stop, n))
+        else:
+            values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad threshold list {text!r} (use start:stop:step or a,b,c)") from None
+    if not values or not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"bad threshold list {text!r}")
+    if integers and all(float(v).is_integer() for v in values):
+        return [int(v) for v in values]
+    return [float(v) for v in values]
+
+
+def collect_result_files(paths):
+    """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty."""
+    files = []
+    for p in paths:
+        if os.path.isdir(p):
+            found = sorted(glob.glob(os.path.join(p, "results_*.pkl")))
+            if not found:
+                raise DataError(p, "no results_*.pkl files in this folder")
+            files += found
+        elif os.path.exists(p):
+            files.append(p)
+        else:
+            raise DataError(p, "not found")
+    return files
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="fpc-metrics", description="NOCS-compatible evaluation.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    ev = sub.add_parser("eval", help="score result pickles; write AP pickles, summary, report, plots")
+    ev.add_argument("results", nargs="+", help="folders of results_*.pkl and/or pickle files")
+    ev.add_argument("--out", required=True, help="output folder (written atomically)")
+    ev.add_argument("--force", action="store_true", help="replace an existing output folder")
+    ev.add_argument("--skip-bad", action="store_true", help="warn about bad files and leave them out")
+    ev.add_argument("--iou-variant", choices=VARIANTS, default="reference")
+    ev.add_argument("--pose-mode", choices=POSE_MODES, default="pose-only")
+    ev.add_argument("--iou-thresholds", type=parse_thresholds, default=None,
+                    help="3D IoU thresholds (default 0:1:0.01)")
+    ev.add_argument("--degrees", type=lambda t: parse_thresholds(t, True), default=None,
+                    help="rotation thresholds, degrees (default 0:60:1; 360 is appended)")
+    ev.add_argument("--shifts", type=parse_thresholds, default=None,
+                    help="translation thresholds, cm (default 0:15:0.5; 100 is appended)")
+    ev.add_argument("--iou-pose-threshold", type=float, default=DEFAULT_IOU_POSE_THRESHOLD,
+                    help="3D IoU of the pose-only pre-filter (default 0.1)")
+    ev.add_argument("--classes", default=None, help="comma-separated class names or ids (default all)")
+    ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    cp = sub.add_parser("compare", help="compare eval runs with the published numbers")
+    cp.add_argument("runs", nargs="+", help="fpc-metrics eval output folders")
+    cp.add_argument("--dataset", choices=DATASETS + ("all",), default="CAMERA25")
+    cp.add_argument("--out", default=None, help="folder for comparison.csv/.md/.png")
+    cp.add_argument("--force", action="store_true", help="replace an existing output folder")
+    return ap
+
+
+def run_eval(args):
+    check_output_folder(os.path.abspath(args.out), args.force)
+    files = collect_result_files(args.results)
+    classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
+    try:
+        result = evaluate(
+            files,
+            iou_thresholds=args.iou_thresholds if args.iou_thresholds is not None else DEFAULT_IOU_THRESHOLDS,
+            degree_thresholds=args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS,
+            shift_thresholds=args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS,
+            iou_variant=args.iou_variant, pose_mode=args.pose_mode,
+            iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
+            progress=True)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for msg in result.skipped:
+        print(f"warning: {msg} (skipped)", file=sys.stderr)
+    written = write_run(result, args.out, plots_too=not args.no_plots, force=args.force)
+    print(markdown_table(result.summary()))
+    print(f"{result.n_images} images ({len(result.skipped)} skipped), 3D IoU variant "
+          f"{result.iou_variant}, {result.pose_mode}; {len(written)} files in {args.out}")
+    return 0
+
+
+def run_compare(args):
+    table, text = compare(args.runs, args.dataset, args.out, args.force)
+    print(text)
+    if args.out:
+        print(f"written: {os.path.join(args.out, 'comparison.csv')}, comparison.md, comparison.png")
+    return 0
+
+
+@exit_on_data_error
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    code = run_eval(args) if args.command == "eval" else run_compare(args)
+    if code:
+        raise SystemExit(code)
+    return 0
+
+
+if __name__ == "__main__":
+    main()

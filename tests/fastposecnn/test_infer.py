@@ -1,0 +1,145 @@
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from nocs.dataset_io import encode_color, encode_mask, read_mask
+from nocs.label_io import load_label, save_label
+from nocs.pose import bbox_from_mask, rotation_y
+from nocs.results_io import load_result
+from fastposecnn.checkpoint import checkpoint_dict, save_checkpoint
+from fastposecnn.cli.infer import main
+from fastposecnn.infer import collect_inputs, run_inference
+from fastposecnn.model import FastPoseCNN
+from fastposecnn.postprocess.synthetic import raw_outputs_from_instances
+
+TINY = {"pyramid_channels": 8, "segmentation_channels": 8}
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, FastPoseCNN(TINY))
+    return str(path)
+
+
+def _view(prefix, rng, size=(640, 480)):
+    """Write a view with two box-shaped instances (ids 1, 2; classes 2, 5) and its label."""
+    w, h = size
+    mask = np.full((h, w), 255, np.uint8)
+    mask[h // 8: h // 2, w // 8: w // 3] = 1
+    mask[h // 2: 7 * h // 8, w // 2: 7 * w // 8] = 2
+    os.makedirs(os.path.dirname(prefix), exist_ok=True)
+    with open(prefix + "_color.png", "wb") as f:
+        f.write(encode_color(rng.integers(0, 255, (h, w, 3), dtype=np.uint8)))
+    with open(prefix + "_mask.png", "wb") as f:
+        f.write(encode_mask(mask))
+    sizes = np.array([[0.5, 0.7, 0.5], [0.6, 0.3, 0.74]])
+    sizes /= np.linalg.norm(sizes, axis=1, keepdims=True)
+    save_label(prefix + "_label.pkl", {
+        "class_ids": [2, 5], "instance_ids": [1, 2], "model_list": ["a", "b"],
+        "bboxes": np.stack([bbox_from_mask(mask == 1), bbox_from_mask(mask == 2)]),
+        "scales": np.array([0.2, 0.3]), "rotations": np.stack([rotation_y(0.3), np.eye(3)]),
+        "translations": np.array([[0.1, 0.0, 0.8], [-0.1, 0.1, 1.0]]), "sizes": sizes,
+        "handle_visibility": np.array([1, 1])})
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data") / "val"
+    rng = np.random.default_rng(0)
+    for scene in range(2):
+        _view(str(root / f"{scene:05d}" / "0000"), rng)
+    return str(root)
+
+
+def test_dataset_run_writes_results_with_gt_json_and_overlays(ckpt, dataset, tmp_path):
+    out = tmp_path / "out"
+    assert main(["--checkpoint", ckpt, "--dataset", dataset, "--out", str(out), "--batch", "2",
+                 "--set", "min_area=400"]) == 0
+    names = sorted(os.listdir(out))
+    assert names == ["detections.json", "infer_config.json", "overlays",
+                     "results_00000_0000.pkl", "results_00001_0000.pkl"]
+    res = load_result(out / "results_00000_0000.pkl")
+    label = load_label(os.path.join(dataset, "00000", "0000_label.pkl"))
+    assert res["gt_class_ids"].tolist() == [2, 5]
+    assert np.allclose(res["gt_scales"], label["sizes"])
+    assert np.allclose(res["gt_RTs"][0, :3, :3], 0.2 * rotation_y(0.3))
+    assert res["image_id"] == os.path.join("00000", "0000")
+    report = json.loads((out / "detections.json").read_text())
+    assert len(report["images"]) == 2 and report["run"]["decode"]["min_area"] == 400
+    assert len(report["images"][0]["detections"]) == len(res["pred_class_ids"])
+    overlay = cv2.imread(str(out / "overlays" / "00000_0000.png"))
+    assert overlay.shape == (480, 640, 3)
+
+
+def test_a_replacement_source_flows_through_to_the_results(dataset, tmp_path):
+    """A source built from the masks (as an oracle would be): predictions match the GT boxes,
+    also when the images are processed at half size."""
+    def source(batch):
+        maps, cids = [], []
+        for prefix, (w, h) in zip(batch["prefixes"], batch["sizes_wh"]):
+            m = read_mask(prefix + "_mask.png")
+            m = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)
+            maps.append(np.where(m == 255, 0, m).astype(np.int64))
+            cids.append(np.array(load_label(prefix + "_label.pkl")["class_ids"]))
+        return raw_outputs_from_instances(np.stack(maps), cids, np.random.default_rng(0))[0]
+
+    items = collect_inputs(dataset=dataset)
+    for size in (None, (320, 240)):
+        out = tmp_path / f"out{size}"
+        run_inference(items, source, out, size_wh=size, with_gt=True, overlays=False)
+        res = load_result(out / "results_00001_0000.pkl")
+        assert res["pred_class_ids"].tolist() == res["gt_class_ids"].tolist()
+        assert np.allclose(res["pred_bboxes"], res["gt_bboxes"], atol=1.0)
+        assert np.allclose(np.linalg.norm(res["pred_scales"], axis=1), 1.0)
+
+
+def _fails(argv, capsys, match):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert match in err, err
+    return err
+
+
+def test_bad_inputs_give_one_line_errors_and_write_nothing(ckpt, dataset, tmp_path, capsys):
+    imgs = tmp_path / "imgs"
+    imgs.mkdir()
+    rng = np.random.default_rng(1)
+    cv2.imwrite(str(imgs / "a.png"), rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
+    out = tmp_path / "out"
+    _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out)], capsys,
+           "a.png: image is 320x240, not CAMERA's 640x480: give --intrinsics")
+    cv2.imwrite(str(imgs / "b.png"), rng.integers(0, 255, (200, 300, 3), dtype=np.uint8))
+    _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
+            "300,300,160,120"], capsys, "b.png: image is 300x200, expected 320x240")
+    (imgs / "b.png").write_bytes(b"\x89PNG broken")
+    _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
+            "camera"], capsys, "b.png: unreadable image")
+    assert not out.exists() or os.listdir(out) == []
+    other = checkpoint_dict(FastPoseCNN(TINY))
+    other["class_names"] = ["BG", "bottle", "bowl"]
+    torch.save(other, tmp_path / "other.pt")
+    _fails(["--checkpoint", str(tmp_path / "other.pt"), "--dataset", dataset, "--out", str(out)],
+           capsys, "other.pt: checkpoint made for classes BG, bottle, bowl")
+    _fails(["--checkpoint", ckpt, "--images", str(tmp_path / "none.png"), "--out", str(out)],
+           capsys, "none.png: no such file or folder")
+    with pytest.raises(SystemExit) as exc:
+        main(["--checkpoint", ckpt, "--dataset", dataset, "--out", str(out), "--set", "bogus=1"])
+    assert exc.value.code == 2
+    assert not out.exists() or os.listdir(out) == []
+
+
+def test_collect_inputs_skips_non_color_files(tmp_path):
+    d = tmp_path / "v"
+    d.mkdir()
+    for name in ("0000_color.png", "0000_mask.png", "0001_color.png", "0001_coord.png"):
+        (d / name).write_bytes(b"")
+    items = collect_inputs(images=[str(d)])
+    assert [i.name for i in items] == ["results_0000", "results_0001"]
