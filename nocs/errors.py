@@ -12,6 +12,9 @@ class DataError(Exception):
         self.problem = " ".join(str(problem).split())
         super().__init__(f"{self.path}: {self.problem}")
 
+    def __reduce__(self):  # keeps the error intact across worker processes
+        return DataError, (self.path, self.problem)
+
 
 def exit_on_data_error(main):
     """Decorate a CLI `main(argv)`: a DataError prints 'error: <path>: <problem>' and exits 2."""
