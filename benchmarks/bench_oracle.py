@@ -22,6 +22,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks.results_md import update_section
+from metrics.report_files import markdown_table
 from fastposecnn.data import NocsViews, collate
 from fastposecnn.oracle import oracle_outputs
 from fastposecnn.postprocess import DECODE_DEFAULTS, decode
@@ -105,7 +106,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     table, misses, n_gt, n_views, decode_s = run(args.scenes, args.size, args.min_area, args.seed, args.dataset)
     cols = [c for c in METRICS if c in table.columns]
-    md = table[cols].to_markdown(floatfmt=".1f") if hasattr(table, "to_markdown") else table[cols].round(1).to_string()
+    md = markdown_table(table[cols], digits=1)
     mean = table.loc["mean"]
     ok = mean["3D50"] >= 90 and mean["5°2cm"] >= 90
     body = (f"Oracle raw outputs (the dense targets built from the labels: one-hot logits, exact "

@@ -98,12 +98,13 @@ def resolve_intrinsics(text, width, height, path):
 
 
 def network_source(model, device, amp=None, full_resolution=False):
-    """Source calling `model` under inference_mode (autocast with dtype `amp` on CUDA:
-    torch.float16 / torch.bfloat16 / None). Returns the stride form unless full_resolution."""
+    """Source calling `model` under inference_mode, with autocast to `amp` (torch.float16 /
+    torch.bfloat16 / None) on the model's device type (bf16 on a CPU with AMX or AVX512-BF16 runs
+    the network ~3x faster). Returns the stride form unless full_resolution."""
     dev = torch.device(device)
 
     def source(batch):
-        ctx = (torch.autocast("cuda", dtype=amp) if amp is not None and dev.type == "cuda"
+        ctx = (torch.autocast(dev.type, dtype=amp) if amp is not None
                else contextlib.nullcontext())
         with torch.inference_mode(), ctx:
             return model(batch["images"], full_resolution=full_resolution)

@@ -108,18 +108,27 @@ def match_instances(pred_labels, instance_map, num_gt):
     return masks & (best_iou > 0)[:, None, None], best_iou
 
 
-def _gather_class_block(field, batch_index, class_ids, width):
-    """field (B, width*K, H, W) -> (M, width, H, W) block of class class_ids[m] in image batch_index[m]."""
-    b, c, h, w = field.shape
-    return field.view(b, c // width, width, h, w)[batch_index, class_ids - 1]
+def _pixels(field, width, b, k, v, u):
+    """Values (P, width) of class block k (0-based) of field (B, width*K, H, W) at pixels (b, v, u)."""
+    ch = k[:, None] * width + torch.arange(width, device=field.device)[None]
+    return field[b[:, None], ch, v[:, None], u[:, None]].float()
+
+
+def _group_mean(values, group, count):
+    """(P, n) values, (P,) group ids 0..count-1 -> (count, n) means (0 for empty groups)."""
+    sums = torch.zeros(count, values.shape[1], dtype=values.dtype, device=values.device).index_add(0, group, values)
+    n = torch.bincount(group, minlength=count).clamp(min=1).to(values.dtype)
+    return sums / n[:, None]
 
 
 def instance_losses(outputs, batch, pred_labels=None, min_iou=0.0, fallback_to_gt=True, eps=0.1):
     """Per-term mean instance losses -> dict of scalars (+ "num_instances", "matched_fraction").
 
     outputs: raw network dict (B, ...); batch: collated targets; pred_labels (B, H, W) int
-    predicted instances (None: aggregate over the GT masks). GT instances whose best match has
-    IoU <= min_iou use their GT mask when fallback_to_gt, else are left out.
+    predicted instances (None: aggregate over the GT masks). Each GT instance is paired with the
+    predicted instance of highest mask IoU; its pose values are aggregated over that predicted
+    mask, in the GT class's channels. GT instances whose best IoU is <= min_iou use their GT
+    mask when fallback_to_gt, else are left out. The dense vector loss uses the GT masks.
     """
     device = outputs["mask"].device
     b_idx, supports, gt, matched = [], [], [], []
@@ -142,37 +151,38 @@ def instance_losses(outputs, batch, pred_labels=None, min_iou=0.0, fallback_to_g
     zero = outputs["mask"].sum() * 0.0
     names = ("quaternion", "xy_voted", "xy_dense", "z", "scales")
     if not b_idx or sum(len(x) for x in b_idx) == 0:
-        return {**{k: zero for k in names}, "num_instances": 0, "matched_fraction": 0.0}
+        return {**{k: zero for k in names}, "num_instances": 0,
+                "matched_fraction": float(torch.cat(matched).mean()) if matched else 0.0}
     b_idx = torch.cat(b_idx)
-    support = torch.cat(supports).float()
     gt = {k: torch.cat([g[k] for g in gt]) for k in gt[0]}
-    cls = gt["class_ids"].long()
-    area = support.sum((1, 2)).clamp(min=1)
+    M = len(b_idx)
+    cls0 = gt["class_ids"].long() - 1
 
-    def masked_mean(field):  # (M, C, H, W) -> (M, C)
-        return (field.float() * support[:, None]).sum((2, 3)) / area[:, None]
-
-    m_idx, vs, us = torch.nonzero(support > 0, as_tuple=True)  # support pixels, grouped by m
-    q = _gather_class_block(outputs["quaternion"], b_idx, cls, 4).float()[m_idx, :, vs, us]
-    q_inst = average_quaternions(F.normalize(q, dim=1, eps=1e-8), m_idx, len(cls))
+    m, v, u = torch.nonzero(torch.cat(supports), as_tuple=True)  # support pixels, grouped by m
+    b, k = b_idx[m], cls0[m]
+    q = F.normalize(_pixels(outputs["quaternion"], 4, b, k, v, u), dim=1, eps=1e-8)
+    q_inst = average_quaternions(q, m, M)
     loss_q = sym_quaternion_loss(q_inst, gt["rotations"].float(), gt["symmetry_orders"], eps).mean()
 
-    dirs = F.normalize(_gather_class_block(outputs["xy"], b_idx, cls, 2).float(), dim=1, eps=1e-8)
-    centre, solvable = least_squares_centroid(torch.stack([us, vs], 1).float(), dirs[m_idx, :, vs, us],
-                                              torch.ones_like(m_idx, dtype=torch.float32), m_idx, len(cls))
+    dirs = F.normalize(_pixels(outputs["xy"], 2, b, k, v, u), dim=1, eps=1e-8)
+    centre, solvable = least_squares_centroid(torch.stack([u, v], 1).float(), dirs,
+                                              torch.ones_like(m, dtype=torch.float32), m, M)
     err = (centre - gt["centroids_px"].float()).abs().sum(1)
     loss_voted = (err * solvable).sum() / solvable.sum().clamp(min=1)
-    gt_support = gt["masks"].float()
-    xy_target = batch["xy"][b_idx].float()
-    loss_dense = ((dirs - xy_target).abs().sum(1) * gt_support).sum((1, 2)) / gt_support.sum((1, 2)).clamp(min=1)
 
-    z_inst = masked_mean(_gather_class_block(outputs["z"], b_idx, cls, 1))[:, 0]
+    z_inst = _group_mean(_pixels(outputs["z"], 1, b, k, v, u), m, M)[:, 0]
     loss_z = (z_inst - torch.log(gt["translations"][:, 2].float())).abs().mean()
-    s_inst = masked_mean(_gather_class_block(outputs["scales"], b_idx, cls, 3))
+    s_inst = _group_mean(_pixels(outputs["scales"], 3, b, k, v, u), m, M)
     s_gt = gt["scales"].float()[:, None] * gt["sizes"].float()
     loss_s = (s_inst - s_gt).abs().mean(1).mean()
-    return {"quaternion": loss_q, "xy_voted": loss_voted, "xy_dense": loss_dense.mean(),
-            "z": loss_z, "scales": loss_s, "num_instances": int(len(cls)),
+
+    gm, gv, gu = torch.nonzero(gt["masks"], as_tuple=True)
+    gb = b_idx[gm]
+    gdirs = F.normalize(_pixels(outputs["xy"], 2, gb, cls0[gm], gv, gu), dim=1, eps=1e-8)
+    target = batch["xy"][gb, :, gv, gu].float()
+    loss_dense = _group_mean((gdirs - target).abs().sum(1, keepdim=True), gm, M)[:, 0].mean()
+    return {"quaternion": loss_q, "xy_voted": loss_voted, "xy_dense": loss_dense,
+            "z": loss_z, "scales": loss_s, "num_instances": int(M),
             "matched_fraction": float(torch.cat(matched).mean())}
 
 

@@ -12,6 +12,7 @@ import torch
 
 from nocs import categories
 from nocs.dataset_io import read_mask
+from nocs.errors import DataError
 from fastposecnn.data.dataset import load_view_label, resize_view
 from fastposecnn.data.targets import build_targets
 
@@ -52,3 +53,20 @@ def oracle_targets_for_views(prefixes, sizes_wh, Ks):
         for key in fields:
             fields[key].append(torch.from_numpy(t[key]))
     return {k: torch.stack(v) for k, v in fields.items()}
+
+
+def oracle_source(device="cpu"):
+    """A raw-output source for fastposecnn.infer.run_inference (`source(batch) -> outputs`) that
+    ignores the images and returns the oracle outputs of the batch's views (batch["prefixes"],
+    batch["sizes_wh"], batch["K"]); needs dataset input (every item has a view prefix)."""
+    dev = torch.device(device)
+
+    def source(batch):
+        prefixes = batch["prefixes"]
+        missing = [p for p in zip(prefixes, batch["paths"]) if p[0] is None]
+        if missing:
+            raise DataError(missing[0][1], "the oracle needs dataset views (--dataset) with masks and labels")
+        targets = oracle_targets_for_views(prefixes, batch["sizes_wh"], batch["K"])
+        return {k: v.to(dev) for k, v in oracle_outputs(targets).items()}
+
+    return source

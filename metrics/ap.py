@@ -12,6 +12,8 @@ predictions gives NaN (recall 0/0); predictions but no TP gives 0.
 
 import numpy as np
 
+_CHUNK_ELEMENTS = 1 << 22   # bound on the temporaries of one block (elements)
+
 
 def score_order(scores):
     """(N,) scores -> (N,) indices, descending; ties keep the later index first (reference)."""
@@ -25,21 +27,39 @@ def recall_steps(n_gt):
 
 
 def average_precision_sorted(tp, n_gt):
-    """AP of each row of tp (T, N) bool, columns already in descending score order -> (T,)."""
+    """AP of each column of tp (N, T) bool: rows = predictions in descending score order,
+    columns = thresholds -> (T,).
+
+    Only TP positions contribute (recall changes exactly there), and the envelope at a TP is the
+    best precision at that TP or a later one, so non-TP precisions are zeroed before the running
+    maximum. Prediction-major layout keeps the cumulative operations contiguous.
+    """
     tp = np.asarray(tp, dtype=bool)
-    T, N = tp.shape
+    N, T = tp.shape
     if n_gt == 0:
         return np.full(T, np.nan if N else 0.0)
     if N == 0:
         return np.zeros(T)
-    count = np.cumsum(tp, axis=1, dtype=np.int32)
-    precision = count / np.arange(1, N + 1, dtype=np.float64)
-    envelope = np.maximum.accumulate(precision[:, ::-1], axis=1)[:, ::-1]
     steps = np.concatenate([[0.0], recall_steps(n_gt)])
-    return np.sum(np.where(tp, steps[count] * envelope, 0.0), axis=1)
+    out = np.empty(T)
+    width = max(1, _CHUNK_ELEMENTS // N)
+    for a in range(0, T, width):                            # columns are independent
+        out[a:a + width] = _ap_columns(tp[:, a:a + width], steps)
+    return out
+
+
+def _ap_columns(tp, steps):
+    """AP of the columns of tp (N, t) given the recall increments `steps` (n_gt + 1,)."""
+    count = np.cumsum(tp, axis=0, dtype=np.int32)
+    envelope = count / np.arange(1, len(tp) + 1, dtype=np.float64)[:, None]
+    envelope[~tp] = 0.0
+    np.maximum.accumulate(envelope[::-1], axis=0, out=envelope[::-1])
+    weight = steps[np.where(tp, count, 0)]
+    return np.einsum("nt,nt->t", weight, envelope)
 
 
 def average_precision(tp, scores, n_gt):
     """AP of each row of tp (T, N) bool given the scores (N,) of its columns -> (T,)."""
-    tp = np.asarray(tp, dtype=bool).reshape(-1, len(scores))
-    return average_precision_sorted(tp[:, score_order(scores)], n_gt)
+    tp = np.asarray(tp, dtype=bool)
+    tp = tp[None] if tp.ndim == 1 else tp
+    return average_precision_sorted(tp.T[score_order(scores)], n_gt)

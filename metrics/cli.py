@@ -1,15 +1,14 @@
 """`fpc-metrics eval` and `fpc-metrics compare`: thin command lines over metrics.evaluate/compare."""
 
 import argparse
-import glob
 import os
 import sys
 
 import numpy as np
 
-from nocs.errors import DataError, exit_on_data_error
+from nocs.errors import exit_on_data_error
 from metrics.compare import compare
-from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, DEFAULT_IOU_POSE_THRESHOLD,
+from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
                               DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate)
 from metrics.iou3d import VARIANTS
 from metrics.published import DATASETS
@@ -34,22 +33,6 @@ def parse_thresholds(text, integers=False):
     if integers and all(float(v).is_integer() for v in values):
         return [int(v) for v in values]
     return [float(v) for v in values]
-
-
-def collect_result_files(paths):
-    """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty."""
-    files = []
-    for p in paths:
-        if os.path.isdir(p):
-            found = sorted(glob.glob(os.path.join(p, "results_*.pkl")))
-            if not found:
-                raise DataError(p, "no results_*.pkl files in this folder")
-            files += found
-        elif os.path.exists(p):
-            files.append(p)
-        else:
-            raise DataError(p, "not found")
-    return files
 
 
 def _parser():

@@ -81,9 +81,10 @@ def comparison_markdown(table, runs, entries, caveat):
                   markdown_table(per_class, na=""), ""]
     lines += ["## Runs", ""]
     for name, rec in runs:
-        lines.append(f"- `{name}`: {rec.get('n_images', '?')} images; 3D IoU "
-                     f"{VARIANT_TEXT.get(rec.get('iou_variant'), rec.get('iou_variant'))}; "
-                     f"{MODE_TEXT.get(rec.get('pose_mode'), str(rec.get('pose_mode'))).format(thr=rec.get('iou_pose_threshold', 0.1))}")
+        variant = VARIANT_TEXT.get(rec.get("iou_variant"), str(rec.get("iou_variant")))
+        mode = MODE_TEXT.get(rec.get("pose_mode"), str(rec.get("pose_mode")))
+        mode = mode.format(thr=rec.get("iou_pose_threshold", 0.1))
+        lines.append(f"- `{name}`: {rec.get('n_images', '?')} images; 3D IoU {variant}; {mode}")
     lines += ["", "## Sources", ""]
     for e in entries:
         mark = " (*)" if e.own_evaluation_caveat else ""

@@ -12,6 +12,7 @@ float32 before matching; recall is float32; sorts are reversed stable ascending 
 later prediction / GT first), the pose walk a stable ascending sort.
 """
 
+import glob
 import os
 from dataclasses import dataclass, field
 
@@ -101,6 +102,22 @@ def _find(values, x):
     return int(hit[0]) if len(hit) else None
 
 
+def collect_result_files(paths):
+    """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty."""
+    files = []
+    for p in paths:
+        if os.path.isdir(p):
+            found = sorted(glob.glob(os.path.join(p, "results_*.pkl")))
+            if not found:
+                raise DataError(p, "no results_*.pkl files in this folder")
+            files += found
+        elif os.path.exists(p):
+            files.append(p)
+        else:
+            raise DataError(p, "not found")
+    return files
+
+
 def _load_all(results, skip_bad, progress):
     """results: dicts or paths (a folder is not accepted here) -> validated dicts, skipped msgs."""
     out, skipped = [], []
@@ -120,18 +137,19 @@ def _load_all(results, skip_bad, progress):
 
 def _flatten(results, classes):
     """Concatenate all instances: dict of per-GT and per-prediction arrays, classes filtered."""
-    def cat(key, side, shape):
+    def cat(key, shape, dtype=np.float64):
         parts = [r[key] for r in results]
-        return np.concatenate(parts) if parts else np.zeros((0,) + shape)
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros((0,) + shape, dtype)
 
-    gt_img = np.concatenate([np.full(len(r["gt_class_ids"]), i) for i, r in enumerate(results)] or [np.zeros(0)]).astype(np.int64)
-    pr_img = np.concatenate([np.full(len(r["pred_class_ids"]), i) for i, r in enumerate(results)] or [np.zeros(0)]).astype(np.int64)
-    gt = dict(img=gt_img, cls=cat("gt_class_ids", "gt", ()).astype(np.int64),
-              RT=cat("gt_RTs", "gt", (4, 4)), scale=cat("gt_scales", "gt", (3,)),
-              hv=cat("gt_handle_visibility", "gt", ()).astype(np.int64))
-    pr = dict(img=pr_img, cls=cat("pred_class_ids", "pred", ()).astype(np.int64),
-              RT=cat("pred_RTs", "pred", (4, 4)), scale=cat("pred_scales", "pred", (3,)),
-              score=cat("pred_scores", "pred", ()).astype(np.float64))
+    def image_index(key):
+        return np.repeat(np.arange(len(results)), [len(r[key]) for r in results]).astype(np.int64)
+
+    gt = dict(img=image_index("gt_class_ids"), cls=cat("gt_class_ids", (), np.int64),
+              RT=cat("gt_RTs", (4, 4)), scale=cat("gt_scales", (3,)),
+              hv=cat("gt_handle_visibility", (), np.int64))
+    pr = dict(img=image_index("pred_class_ids"), cls=cat("pred_class_ids", (), np.int64),
+              RT=cat("pred_RTs", (4, 4)), scale=cat("pred_scales", (3,)),
+              score=cat("pred_scores", ()))
     keep_g, keep_p = np.isin(gt["cls"], classes), np.isin(pr["cls"], classes)
     gt = {k: v[keep_g] for k, v in gt.items()}
     pr = {k: v[keep_p] for k, v in pr.items()}
@@ -152,14 +170,15 @@ def _symmetric(cls, hv):
 
 
 def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
-    """(T, M) TP flags of all predictions (global order) -> (8, T) AP rows incl. the mean."""
+    """tp(rows) -> (n, T) TP flags of predictions (global order) -> (8, T) AP rows incl. mean."""
     aps = np.zeros((N_ROWS, n_thr))
     for c in range(1, categories.NUM_CLASSES + 1):
         if c not in classes:
             aps[c] = np.nan
             continue
-        cols = np.nonzero(pred_cls == c)[0]
-        aps[c] = ap_mod.average_precision(tp(cols), scores[cols], int(n_gt[c]))
+        rows = np.nonzero(pred_cls == c)[0]
+        rows = rows[ap_mod.score_order(scores[rows])]
+        aps[c] = ap_mod.average_precision_sorted(tp(rows), int(n_gt[c]))
     aps[-1] = np.mean(aps[list(classes)], axis=0)
     return aps
 
@@ -169,7 +188,8 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
              iou_pose_threshold=DEFAULT_IOU_POSE_THRESHOLD, classes=None, skip_bad=False, progress=False):
     """Score per-image NOCS results.
 
-    results: list of result dicts or of pickle paths (in image order); iou_thresholds (T,);
+    results: list of result dicts or of pickle paths (in image order), or one folder of
+    results_*.pkl (read in sorted order); iou_thresholds (T,);
     degree_thresholds (nd,) and shift_thresholds (ns,) in degrees / cm, without the appended
     360 / 100; iou_variant "reference" | "per-axis"; pose_mode "pose-only" (pose matching among
     detections matched at 3D IoU > iou_pose_threshold) | "with-detection" (no pre-filter);
@@ -182,6 +202,8 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     if pose_mode not in POSE_MODES:
         raise ValueError(f"unknown pose mode {pose_mode!r} (known: {', '.join(POSE_MODES)})")
     classes = resolve_classes(classes)
+    if isinstance(results, (str, os.PathLike)):
+        results = collect_result_files([results])
     results = list(results)
     if not results:
         raise DataError("<results>", "no result files to evaluate")
@@ -202,7 +224,7 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
                  gt["RT"][groups.pair_gt], gt["scale"][groups.pair_gt], sym, iou_variant)
     iou = iou.astype(np.float32).astype(np.float64)
     m3 = match_3d_groups(groups, iou, np.r_[iou_thr, iou_pose_threshold])
-    iou_aps = _class_aps(lambda cols: m3.pred_tp(cols)[:-1], pr["cls"], pr["score"], n_gt,
+    iou_aps = _class_aps(lambda rows: m3.pred_tp(rows)[:, :-1], pr["cls"], pr["score"], n_gt,
                          classes, len(iou_thr))
 
     # Pose matching, among the detections matched at iou_pose_threshold ("pose only").
@@ -220,12 +242,13 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     mp = match_pose_groups(pgroups, deg, cm, deg_list, cm_list)
     n_gt_pose = np.bincount(gp["cls"], minlength=N_ROWS)
     nd, ns = len(deg_list), len(cm_list)
-    pose_aps = _class_aps(lambda cols: mp.pred_tp(cols).reshape(nd * ns, -1), pp["cls"], pp["score"],
-                          n_gt_pose, classes, nd * ns).reshape(N_ROWS, nd, ns)
+    pose_aps = _class_aps(lambda rows: mp.pred_tp(rows).reshape(len(rows), nd * ns), pp["cls"],
+                          pp["score"], n_gt_pose, classes, nd * ns).reshape(N_ROWS, nd, ns)
 
+    sel = list(classes)
     counts = pd.DataFrame(
-        {"n_gt": n_gt[list(classes)], "n_pred": np.bincount(pr["cls"], minlength=N_ROWS)[list(classes)],
-         "n_gt_pose": n_gt_pose[list(classes)], "n_pred_pose": np.bincount(pp["cls"], minlength=N_ROWS)[list(classes)]},
+        {"n_gt": n_gt[sel], "n_pred": np.bincount(pr["cls"], minlength=N_ROWS)[sel],
+         "n_gt_pose": n_gt_pose[sel], "n_pred_pose": np.bincount(pp["cls"], minlength=N_ROWS)[sel]},
         index=pd.Index([categories.CLASS_NAMES[c] for c in classes], name="class"))
     return EvaluationResult(iou_thr, deg_list, cm_list, iou_aps, pose_aps, iou_variant, pose_mode,
                             float(iou_pose_threshold), classes, len(loaded), counts, skipped)

@@ -19,6 +19,7 @@ prediction right-multiplied by rotations about the object's y axis by 2 pi i / 2
 import numpy as np
 
 VARIANTS = ("reference", "per-axis")
+_CHUNK_PAIRS = 8192
 N_SYMMETRY_ROTATIONS = 20
 
 # The reference's corner order (+y face first; x, then z): it matters for the "reference" variant.
@@ -80,12 +81,13 @@ def iou_3d(RT_pred, scales_pred, RT_gt, scales_gt, symmetric, variant="reference
     if plain.any():
         lo_p, hi_p = box_bounds(box_corners_camera(RT_pred[plain], scales_pred[plain]), variant)
         out[plain] = iou_from_bounds(lo_p, hi_p, lo_g[plain], hi_g[plain])
-    if symmetric.any():
-        rot = np.tile(np.eye(4), (N_SYMMETRY_ROTATIONS, 1, 1))
-        rot[:, :3, :3] = symmetry_rotations()
-        RT_rot = RT_pred[symmetric][:, None] @ rot[None]                   # (S, 20, 4, 4)
-        corners = box_corners_camera(RT_rot, scales_pred[symmetric][:, None, :])
-        lo_p, hi_p = box_bounds(corners, variant)                          # (S, 20, D)
-        ious = iou_from_bounds(lo_p, hi_p, lo_g[symmetric][:, None], hi_g[symmetric][:, None])
-        out[symmetric] = np.maximum(ious.max(axis=1), 0.0)
+    rot = np.tile(np.eye(4), (N_SYMMETRY_ROTATIONS, 1, 1))
+    rot[:, :3, :3] = symmetry_rotations()
+    sym_idx = np.nonzero(symmetric)[0]
+    for a in range(0, len(sym_idx), _CHUNK_PAIRS):          # bounded temporaries
+        i = sym_idx[a:a + _CHUNK_PAIRS]
+        RT_rot = RT_pred[i][:, None] @ rot[None]                            # (S, 20, 4, 4)
+        lo_p, hi_p = box_bounds(box_corners_camera(RT_rot, scales_pred[i][:, None, :]), variant)
+        ious = iou_from_bounds(lo_p, hi_p, lo_g[i][:, None], hi_g[i][:, None])   # (S, 20)
+        out[i] = np.maximum(ious.max(axis=1), 0.0)
     return out

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_CHUNK_ELEMENTS = 1 << 22   # bound on temporary index arrays (elements)
+
 
 @dataclass
 class PairGroups:
@@ -176,13 +178,12 @@ class Matches3D:
     gt_matched: np.ndarray
 
     def pred_tp(self, pred_rows):
-        """(n,) prediction rows -> (T, n) bool: matched at each threshold (False outside groups)."""
-        T = self.cells.rank.shape[1]
-        return _expand(self.groups, self.pred_match, T, pred_rows,
-                       lambda g: self.base[g][None] + self.cells.rank[g].T)
+        """(n,) prediction rows -> (n, T) bool: matched at each threshold (False outside groups)."""
+        return _expand(self.groups, self.pred_match, self.cells.rank.shape[1], pred_rows,
+                       lambda g: self.base[g][:, None] + self.cells.rank[g])
 
     def matched_at(self, t):
-        """Threshold column t -> (pred (M,) bool, gt (N_rows,) bool) matched, in caller rows."""
+        """Threshold column t -> (pred (M,) bool matched, gt_rows (n,) caller rows of matched GTs)."""
         g = self.groups
         prob = self.base + self.cells.rank[:, t]
         pred = np.zeros(g.n_pred, dtype=bool)
@@ -197,20 +198,24 @@ class Matches3D:
 
 
 def _expand(g, pred_match, T, pred_rows, problems_of):
-    """Gather (T, n) TP flags for caller prediction rows; problems_of(groups) -> (T, n) problems."""
+    """Gather (n, T) TP flags for caller prediction rows; problems_of(groups) -> (n, T) problems."""
     pred_rows = np.asarray(pred_rows, dtype=np.int64)
-    out = np.zeros((T, len(pred_rows)), dtype=bool)
+    out = np.zeros((len(pred_rows), T), dtype=bool)
     if g.n_groups == 0 or len(pred_rows) == 0:
         return out
     grp = np.searchsorted(g.pred_start, pred_rows, side="right") - 1
     grp_c = np.clip(grp, 0, None)
     k = pred_rows - g.pred_start[grp_c]
     inside = (grp >= 0) & (k < g.K[grp_c])
-    cols = np.nonzero(inside)[0]
-    if len(cols) == 0:
+    rows = np.nonzero(inside)[0]
+    if len(rows) == 0:
         return out
-    prob = problems_of(grp_c[cols])                                # (T, n_in)
-    out[:, cols] = pred_match[prob, k[cols][None]] >= 0
+    matched = (pred_match >= 0).reshape(-1)
+    step = max(1, _CHUNK_ELEMENTS // max(T, 1))
+    for a in range(0, len(rows), step):                     # bounded index arrays
+        r = rows[a:a + step]
+        flat = problems_of(grp_c[r]).reshape(len(r), T) * pred_match.shape[1] + k[r][:, None]
+        out[r] = matched[flat]
     return out
 
 
@@ -241,16 +246,15 @@ class MatchesPose:
     pred_match: np.ndarray
 
     def pred_tp(self, pred_rows):
-        """(n,) prediction rows -> (nd, ns, n) bool matched at each (degree, cm) threshold."""
+        """(n,) prediction rows -> (n, nd, ns) bool matched at each (degree, cm) threshold."""
         nd, ns = self.deg_cells.rank.shape[1], self.cm_cells.rank.shape[1]
         n_s = self.cm_cells.count
 
         def problems(g):
-            p = (self.base[g][None, None] + self.deg_cells.rank[g].T[:, None] * n_s[g][None, None]
-                 + self.cm_cells.rank[g].T[None])
-            return p.reshape(nd * ns, len(g))
+            return (self.base[g][:, None, None] + self.deg_cells.rank[g][:, :, None] * n_s[g][:, None, None]
+                    + self.cm_cells.rank[g][:, None, :])
 
-        return _expand(self.groups, self.pred_match, nd * ns, pred_rows, problems).reshape(nd, ns, -1)
+        return _expand(self.groups, self.pred_match, nd * ns, pred_rows, problems).reshape(-1, nd, ns)
 
 
 def match_pose_groups(groups, deg, cm, degree_thresholds, shift_thresholds):

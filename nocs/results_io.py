@@ -22,6 +22,7 @@ _ARRAYS = {
     "pred_scores": ("pred", ()), "pred_scales": ("pred", (3,)),
 }
 REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def validate_result(result, path):
@@ -46,16 +47,16 @@ def validate_result(result, path):
             arr = arr.reshape((0,) + shape)
         if arr.shape != (n[side],) + shape:
             raise DataError(path, f"{key} has shape {arr.shape}, expected {(n[side],) + shape}")
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise DataError(path, f"{key} holds non-finite values")
         out[key] = arr
     for side in ("gt", "pred"):
         RTs = out[f"{side}_RTs"]
-        if np.any(np.abs(RTs[:, 3, :] - [0, 0, 0, 1]) > 1e-6):
+        if (np.abs(RTs[:, 3, :] - _LAST_ROW) > 1e-6).any():
             raise DataError(path, f"{side}_RTs: last row is not [0 0 0 1]")
-        if np.any(np.linalg.det(RTs[:, :3, :3]) <= 0):
+        if len(RTs) and (np.linalg.det(RTs[:, :3, :3]) <= 0).any():
             raise DataError(path, f"{side}_RTs: scale (cube root of det) is zero or negative")
-        if np.any(out[f"{side}_scales"] <= 0):
+        if (out[f"{side}_scales"] <= 0).any():
             raise DataError(path, f"{side}_scales: zero or negative extent")
         ids = out[f"{side}_class_ids"]
         bad = ids[(ids != np.round(ids)) | (ids < 1) | (ids > categories.NUM_CLASSES)]

@@ -46,7 +46,7 @@ def build_parser():
     p.add_argument("--batch", type=int, default=1, help="images per forward pass")
     p.add_argument("--size", type=parse_size, default=None, metavar="WxH",
                    help="resize the images to WxH before the network (intrinsics follow)")
-    p.add_argument("--amp", choices=sorted(AMP), default="none", help="autocast dtype on CUDA")
+    p.add_argument("--amp", choices=sorted(AMP), default="none", help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",

@@ -23,7 +23,7 @@ DEFAULT_CONFIG = {
     "num_classes": categories.NUM_CLASSES_WITH_BG,
     "pyramid_channels": 64,
     "segmentation_channels": 32,
-    "separable": False,
+    "separable": True,
     "dropout": 0.2,
     "pad_multiple": 32,
 }

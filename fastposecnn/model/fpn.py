@@ -1,9 +1,11 @@
 """A thin FPN decoder: one per output group, so the four decoders share nothing but the encoder.
 
-Design (for CPU speed, see README): pyramid channels P (default 64) instead of 256, segmentation
-channels S (default 32) instead of 128, each pyramid level smoothed by one 3x3 conv (optionally
-depthwise-separable) at its own resolution and upsampled straight to stride 4, merged by
-addition. The output stays at stride 4; the heads upsample once, after their 1x1 convs.
+Design (for CPU speed): pyramid channels P (default 64) instead of the original 256,
+segmentation channels S (default 32) instead of 128; each pyramid level is smoothed by one
+3x3 conv (depthwise-separable by default) + BN + ReLU at its own resolution, and the levels are
+merged by addition coarse to fine (out = smooth(P_i) + up2(out)), so that upsampling runs on
+the smaller maps instead of every level being upsampled to stride 4. The output stays at
+stride 4; the heads upsample once, after their 1x1 convs.
 """
 
 import torch.nn.functional as F
@@ -44,9 +46,8 @@ class FPNDecoder(nn.Module):
         for i in range(len(feats) - 2, -1, -1):
             p = self.lateral[i](feats[i]) + F.interpolate(p, size=feats[i].shape[-2:], mode="nearest")
             pyramid.insert(0, p)
-        out = self.smooth[0](pyramid[0])
-        size = out.shape[-2:]
-        for i in range(1, len(pyramid)):
-            out = out + F.interpolate(self.smooth[i](pyramid[i]), size=size, mode="bilinear",
-                                      align_corners=False)
+        out = self.smooth[-1](pyramid[-1])
+        for i in range(len(pyramid) - 2, -1, -1):
+            out = self.smooth[i](pyramid[i]) + F.interpolate(out, size=pyramid[i].shape[-2:],
+                                                             mode="bilinear", align_corners=False)
         return self.dropout(out)

@@ -25,7 +25,9 @@ def average_quaternions(q, instance, count):
 def aggregate(compressed, instances):
     """Per-instance values from class compression's maps.
 
-    compressed: dict of class_compression; instances: Instances.
+    compressed: dict of class_compression (per-pixel tables at compressed["pixels"]);
+    instances: Instances whose pixels are foreground pixels of `compressed` (from break_masks
+    of its class map, or any instances, located through compressed["pixels"]).
     Returns dict of (M, .) tensors: quaternions (M, 4) (w, x, y, z) unit, w >= 0 (sign-invariant
     mean); log_z (M,) mean log depth (log metres); sizes_m (M, 3) mean metric size; scores (M,)
     mean class probability over the instance's pixels.
@@ -34,10 +36,12 @@ def aggregate(compressed, instances):
     inst = instances.pixel_instance
     n = instances.areas.clamp(min=1)
     ref = compressed["log_z"]
-    vals = instances.gather(torch.cat([compressed["log_z"], compressed["scales"],
-                                       compressed["prob"][:, None].to(ref.dtype)], dim=1))
-    means = torch.zeros(M, 5, dtype=ref.dtype, device=ref.device).index_add(0, inst, vals)
+    pixels = None if instances.pixel_rows is not None else compressed["pixels"]
+    table = torch.cat([compressed["log_z"], compressed["scales"],
+                       compressed["prob"][:, None].to(ref.dtype), compressed["quaternion"]], dim=1)
+    vals = instances.gather(table, pixels)
+    means = torch.zeros(M, 5, dtype=ref.dtype, device=ref.device).index_add(0, inst, vals[:, :5])
     means = means / n[:, None].to(ref.dtype)
-    quats = average_quaternions(instances.gather(compressed["quaternion"]), inst, M)
+    quats = average_quaternions(vals[:, 5:], inst, M)
     return {"quaternions": quats, "log_z": means[:, 0], "sizes_m": means[:, 1:4],
             "scores": means[:, 4]}

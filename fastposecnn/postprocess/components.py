@@ -1,29 +1,17 @@
 """Mask breaking: batched 4-connected components of each class's mask, on the tensor's device.
 
-Algorithm (no compiled code, works on CPU and CUDA alike): the foreground pixels become a graph
-whose edges join 4-neighbours of the same class; each pixel holds a parent label (initially
-itself); every round hooks, for each edge whose endpoints still have different roots, the larger
-root onto the smaller one (scatter-min), then pointer-jumps (L = L[L]) until every tree is a star.
-Edges whose endpoints share a root are dropped for good. Rounds grow with log(component size)
-for compact blobs.
+Algorithm (no compiled code, works on CPU and CUDA alike): each foreground pixel holds a parent
+label, initially the first pixel of its horizontal run of same-class pixels (a running max, so
+horizontal adjacency is solved at once); vertical same-class neighbours are the graph's edges.
+Every round hooks, for each edge whose endpoints still have different roots, the larger root
+onto the smaller one (scatter-min), then pointer-jumps (L = L[L]) until every tree is a star;
+edges whose endpoints share a root are dropped for good. Labels only decrease and stay inside
+their component, so the loop ends with one root per component.
 """
 
 import torch
 
 from fastposecnn.postprocess.instances import instances_from_pixels
-
-
-def _edges(class_map):
-    """(B, H, W) classes -> flat index pairs (u, v) of 4-adjacent same-class foreground pixels."""
-    B, H, W = class_map.shape
-    cm = class_map
-    same_h = (cm[:, :, 1:] == cm[:, :, :-1]) & (cm[:, :, 1:] > 0)
-    b, y, x = torch.nonzero(same_h, as_tuple=True)
-    left = (b * H + y) * W + x
-    same_v = (cm[:, 1:, :] == cm[:, :-1, :]) & (cm[:, 1:, :] > 0)
-    b, y, x = torch.nonzero(same_v, as_tuple=True)
-    top = (b * H + y) * W + x
-    return torch.cat([left, top]), torch.cat([left + 1, top + W])
 
 
 def connected_components(class_map):
@@ -32,31 +20,45 @@ def connected_components(class_map):
 
     Two pixels share a component iff a 4-connected path of pixels of their (same) class joins them.
     """
-    flat = class_map.reshape(-1)
-    pix = torch.nonzero(flat > 0).squeeze(1)
-    n = pix.numel()
-    device = class_map.device
+    B, H, W = class_map.shape
+    cm = class_map
+    fg = cm > 0
+    flat_fg = fg.reshape(-1)
+    pixels = torch.nonzero(flat_fg).squeeze(1)
+    n = pixels.numel()
+    device = cm.device
     if n == 0:
-        return pix, pix.clone(), 0
-    compact = torch.full_like(flat, -1)
-    compact[pix] = torch.arange(n, device=device)
-    u, v = _edges(class_map)
-    u, v = compact[u], compact[v]
-    L = torch.arange(n, device=device)
+        return pixels, pixels.clone(), 0
+    # compact id of every foreground pixel (its rank in raster order)
+    cid = (torch.cumsum(flat_fg, 0) - 1).view(B, H, W)
+    # horizontal runs: a pixel continues its left neighbour's run when both share a class;
+    # consecutive foreground pixels of a run have consecutive ids, so each pixel's initial
+    # label is the id of its run's first pixel (a running maximum over run starts)
+    same_h = torch.zeros_like(fg)
+    same_h[:, :, 1:] = (cm[:, :, 1:] == cm[:, :, :-1]) & fg[:, :, 1:]
+    starts = ~same_h.reshape(-1)[pixels]
+    idx = torch.arange(n, device=device)
+    L = torch.cummax(torch.where(starts, idx, torch.zeros_like(idx)), 0).values
+    # vertical edges join runs; hook roots along them until every edge has one root
+    same_v = (cm[:, 1:, :] == cm[:, :-1, :]) & fg[:, 1:, :]
+    u = cid[:, :-1, :][same_v]
+    v = cid[:, 1:, :][same_v]
     while u.numel():
-        lu, lv = L[u], L[v]
-        diff = lu != lv
-        if not bool(diff.any()):
+        lu, lv = L.index_select(0, u), L.index_select(0, v)
+        keep = torch.nonzero(lu != lv).squeeze(1)
+        if keep.numel() == 0:
             break
-        u, v, lu, lv = u[diff], v[diff], lu[diff], lv[diff]
+        u, v = u.index_select(0, keep), v.index_select(0, keep)
+        lu, lv = lu.index_select(0, keep), lv.index_select(0, keep)
         L.scatter_reduce_(0, torch.maximum(lu, lv), torch.minimum(lu, lv), "amin")
         while True:
-            jumped = L[L]
+            jumped = L.index_select(0, L)
             if torch.equal(jumped, L):
                 break
             L = jumped
-    roots, comp = torch.unique(L, return_inverse=True)
-    return pix, comp, int(roots.numel())
+    is_root = L == idx
+    rank = torch.cumsum(is_root, 0) - 1          # roots in raster order -> 0..n-1
+    return pixels, rank.index_select(0, L), int(is_root.sum())
 
 
 def break_masks(class_map, min_area=64):
@@ -75,5 +77,7 @@ def break_masks(class_map, min_area=64):
     if n:
         first.scatter_reduce_(0, comp, torch.arange(pix.numel(), device=device), "amin")
     class_ids = class_map.reshape(-1)[pix[first[keep]]] if n else comp
-    sel = keep[comp] if n else comp.bool()
-    return instances_from_pixels((B, H, W), pix[sel], new_id[comp[sel]], class_ids, device)
+    rows = torch.nonzero(keep.index_select(0, comp)).squeeze(1) if n else comp
+    return instances_from_pixels((B, H, W), pix.index_select(0, rows),
+                                 new_id.index_select(0, comp.index_select(0, rows)), class_ids,
+                                 device, rows)

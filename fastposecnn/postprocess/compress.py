@@ -1,72 +1,95 @@
-"""Class compression: each pixel keeps the channels of its argmax class, normalised."""
+"""Class compression: each foreground pixel keeps the channels of its argmax class, normalised.
+
+The result is sparse: the dense class map plus, for the N foreground pixels in raster order,
+their values as (N, n) tables; `dense_map` turns a table back into a (B, n, H, W) map.
+"""
 
 import torch
+import torch.nn.functional as F
 
 EPS = 1e-8
+FIELDS = (("quaternion", "quaternion", 4), ("xy", "xy", 2), ("log_z", "z", 1), ("scales", "scales", 3))
 
 
-def _sample_low(low, idx_b, idx_y, idx_x, channels, stride):
-    """Bilinear samples of `low` (B, n, h, w) at full-resolution pixels (idx_y, idx_x), exactly as
-    F.interpolate(scale=stride, mode="bilinear", align_corners=False) would give them.
+def _sample_low(outputs, b, y, x, k, stride):
+    """Bilinear samples of the stride-form fields at full-resolution pixels, exactly as
+    F.interpolate(scale=stride, mode="bilinear", align_corners=False) would give them: one
+    grid_sample per (image, class) present, over that class's 10 channels only.
 
-    channels (N, c) int64 channel numbers per pixel -> (N, c) values.
+    b, y, x (N,) pixel coordinates; k (N,) class index 0..K-1 -> {field key: (N, n)}.
     """
-    B, n, h, w = low.shape
-    sy = ((idx_y.to(low.dtype) + 0.5) / stride - 0.5).clamp(min=0)
-    sx = ((idx_x.to(low.dtype) + 0.5) / stride - 0.5).clamp(min=0)
-    y0 = sy.floor().long().clamp(max=h - 1)
-    x0 = sx.floor().long().clamp(max=w - 1)
-    y1 = (y0 + 1).clamp(max=h - 1)
-    x1 = (x0 + 1).clamp(max=w - 1)
-    fy = (sy - y0.to(low.dtype))[:, None]
-    fx = (sx - x0.to(low.dtype))[:, None]
-    flat = low.reshape(-1)
-    base = (idx_b[:, None] * n + channels) * (h * w)
+    low = outputs["quaternion"]
+    h, w = low.shape[-2:]
+    res = torch.empty(b.numel(), 10, dtype=low.dtype, device=low.device)
+    # grid_sample (align_corners=False, border) at source pixel (x + 0.5) / s - 0.5, clamped at 0
+    gx = ((x.to(low.dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / w) - 1
+    gy = ((y.to(low.dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / h) - 1
+    n_k = outputs["z"].shape[1]
+    group = b * n_k + k
+    present = torch.nonzero(torch.bincount(group, minlength=1)).squeeze(1).tolist()
+    for key in present:
+        bi, ki = divmod(key, n_k)
+        sel = torch.nonzero(group == key).squeeze(1)
+        fields = torch.cat([outputs[src][bi:bi + 1, n * ki:n * (ki + 1)] for _, src, n in FIELDS], 1)
+        grid = torch.stack([gx[sel], gy[sel]], 1).view(1, 1, -1, 2)
+        vals = F.grid_sample(fields.to(low.dtype), grid, mode="bilinear", padding_mode="border",
+                             align_corners=False)
+        res[sel] = vals[0, :, 0].t()
+    out, c = {}, 0
+    for key, _, n in FIELDS:
+        out[key] = res[:, c:c + n]
+        c += n
+    return out
 
-    def at(y, x):
-        return flat[base + (y * w + x)[:, None]]
 
-    return ((1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x1))
-            + fy * ((1 - fx) * at(y1, x0) + fx * at(y1, x1)))
+def _gather_full(t, idx_b, idx_y, idx_x, channels):
+    """Values of `t` (B, n, H, W) (any strides) at pixels (idx_b, idx_y, idx_x), channels (N, c)."""
+    sb, sc, sh, sw = t.stride()
+    src = torch.as_strided(t, (t.untyped_storage().nbytes() // t.element_size()
+                               - t.storage_offset(),), (1,))
+    return src[(idx_b * sb + idx_y * sh + idx_x * sw)[:, None] + channels * sc]
 
 
 def class_compression(outputs):
-    """Raw outputs -> per-pixel maps of the argmax class.
+    """Raw outputs -> the argmax class of every pixel and, at the foreground pixels, its values.
 
     outputs: the model's dict ("mask" (B, C, H, W) logits; "quaternion" (B, 4K, .), "xy"
     (B, 2K, .), "z" (B, K, .), "scales" (B, 3K, .) either at H x W, or at stride s of the
-    padded image when outputs["stride"] = s, see FastPoseCNN.decode).
-    Returns a dict of tensors at H x W, zero on background:
-      class_map (B, H, W) int64 0..K; prob (B, H, W) softmax probability of that class;
-      quaternion (B, 4, H, W) unit (w, x, y, z); xy (B, 2, H, W) unit (du, dv);
-      log_z (B, 1, H, W) log metres; scales (B, 3, H, W) metres.
+    padded image when outputs["stride"] = s, see FastPoseCNN.decode; both give the same numbers).
+    Returns dict: class_map (B, H, W) int64 0..K (0 = background); pixels (N,) int64 flat indices
+    into B*H*W of the foreground pixels in raster order; and per foreground pixel:
+    prob (N,) softmax probability of its class; quaternion (N, 4) unit (w, x, y, z);
+    xy (N, 2) unit (du, dv); log_z (N, 1) log metres; scales (N, 3) metres.
     """
     logits = outputs["mask"]
     B, C, H, W = logits.shape
-    K = C - 1
     top, class_map = logits.max(dim=1)
-    k = (class_map - 1).clamp(min=0)
-    fg = class_map > 0
+    pixels = torch.nonzero(class_map.reshape(-1) > 0).squeeze(1)
+    b = pixels // (H * W)
+    rem = pixels - b * (H * W)
+    y = rem // W
+    x = rem - y * W
+    k = class_map.reshape(-1)[pixels] - 1
+    lg = _gather_full(logits, b, y, x, torch.arange(C, device=logits.device)[None])   # (N, C)
+    out = {"class_map": class_map, "pixels": pixels,
+           "prob": 1.0 / torch.exp(lg - top.reshape(-1)[pixels][:, None]).sum(dim=1)}
     stride = outputs.get("stride")
-    picked = {}
-    groups = (("quaternion", "quaternion", 4), ("xy", "xy", 2), ("log_z", "z", 1),
-              ("scales", "scales", 3))
-    b, y, x = torch.nonzero(fg, as_tuple=True)
-    kk = k[b, y, x]
-    lg = logits[b, :, y, x]                                                  # (N, C)
-    prob = torch.zeros(B, H, W, dtype=logits.dtype, device=logits.device)
-    prob[b, y, x] = 1.0 / torch.exp(lg - top[b, y, x][:, None]).sum(dim=1)
-    for key, src, n in groups:
-        ch = kk[:, None] * n + torch.arange(n, device=kk.device)
-        t = outputs[src]
-        if stride is None:
-            vals = t[b[:, None], ch, y[:, None], x[:, None]]
-        else:
-            vals = _sample_low(t, b, y, x, ch, stride)
-        dense = torch.zeros(B, H, W, n, dtype=vals.dtype, device=vals.device)
-        dense[b, y, x] = vals
-        picked[key] = dense.permute(0, 3, 1, 2)
-    q, xy = picked["quaternion"], picked["xy"]
-    picked["quaternion"] = q / q.norm(dim=1, keepdim=True).clamp(min=EPS)
-    picked["xy"] = xy / xy.norm(dim=1, keepdim=True).clamp(min=EPS)
-    return {"class_map": class_map, "prob": prob, **picked}
+    if stride is None:
+        for key, src, n in FIELDS:
+            ch = k[:, None] * n + torch.arange(n, device=k.device)
+            out[key] = _gather_full(outputs[src], b, y, x, ch)
+    else:
+        out.update(_sample_low(outputs, b, y, x, k, stride))
+    out["quaternion"] = out["quaternion"] / out["quaternion"].norm(dim=1, keepdim=True).clamp(min=EPS)
+    out["xy"] = out["xy"] / out["xy"].norm(dim=1, keepdim=True).clamp(min=EPS)
+    return out
+
+
+def dense_map(compressed, key):
+    """A per-pixel table of class_compression's result -> (B, n, H, W) map, zero on background."""
+    B, H, W = compressed["class_map"].shape
+    vals = compressed[key]
+    vals = vals[:, None] if vals.ndim == 1 else vals
+    dense = torch.zeros(B * H * W, vals.shape[1], dtype=vals.dtype, device=vals.device)
+    dense[compressed["pixels"]] = vals
+    return dense.view(B, H, W, -1).permute(0, 3, 1, 2)

@@ -12,8 +12,8 @@ from fastposecnn.postprocess.voting import vote_centroids
 
 DECODE_DEFAULTS = {
     "min_area": 64,            # pixels; smaller components are dropped
-    "num_hypotheses": 256,     # voting hypotheses (pixel pairs) per instance
-    "num_voters": 512,         # pixels per instance that score the hypotheses
+    "num_hypotheses": 128,     # voting hypotheses (pixel pairs) per instance
+    "num_voters": 256,         # pixels per instance that score the hypotheses
     "cos_threshold": 0.99,     # inlier: cos(angle(d_p, h - p)) >= this
     "min_score": 0.0,          # detections below this mean class probability are dropped
     "seed": 0,                 # voting's random generator (per decode call)

@@ -31,11 +31,24 @@ def intersect(p_a, d_a, p_b, d_b):
 
 
 def count_inliers(hyp, p, d, cos_threshold):
-    """Inlier counts: hyp (M, Hn, 2), voters p, d (M, V, 2) -> (M, Hn) int64."""
-    to = hyp[:, :, None, :] - p[:, None, :, :]                       # (M, Hn, V, 2)
-    dot = (to * d[:, None]).sum(-1)
-    ok = dot >= cos_threshold * to.norm(dim=-1)
+    """Inlier counts: hyp (M, Hn, 2), voters p, d (M, V, 2) -> (M, Hn) int64.
+
+    Voter v supports h when d.(h - p) >= cos_threshold |h - p|, evaluated without the
+    (M, Hn, V, 2) difference tensor: d.(h - p) = d.h - d.p and |h - p|^2 = |h|^2 - 2 h.p + |p|^2
+    are batched matrix products.
+    """
+    dot = torch.bmm(hyp, d.transpose(1, 2)) - (d * p).sum(-1)[:, None, :]          # (M, Hn, V)
+    sq = ((hyp * hyp).sum(-1)[:, :, None] - 2 * torch.bmm(hyp, p.transpose(1, 2))
+          + (p * p).sum(-1)[:, None, :])
+    ok = (dot > 0) & (dot * dot >= (cos_threshold * cos_threshold) * sq)
     return ok.sum(-1)
+
+
+def _supports(h, p, d, cos_threshold):
+    """(P,) bool: pixel direction d (P, 2) points within the cosine threshold at h (P, 2) from p."""
+    tx, ty = h[:, 0] - p[:, 0], h[:, 1] - p[:, 1]
+    dot = tx * d[:, 0] + ty * d[:, 1]
+    return (dot > 0) & (dot * dot >= (cos_threshold * cos_threshold) * (tx * tx + ty * ty))
 
 
 def least_squares_centroid(p, d, weight, instance, count):
@@ -61,10 +74,12 @@ def least_squares_centroid(p, d, weight, instance, count):
 
 
 def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_threshold=0.99,
-                   generator=None):
+                   generator=None, pixels=None):
     """Projected centroid of every instance by RANSAC voting + least-squares refinement.
 
-    xy (B, 2, H, W) unit vectors (du, dv) towards the centroid (class compression's "xy");
+    xy: unit vectors (du, dv) towards the centroid, a (B, 2, H, W) map, or an (N, 2) table at
+    the sorted flat pixel indices `pixels` (class compression's "xy" and "pixels"; pixels=None
+    for instances that break_masks made from the same class map);
     instances: fastposecnn.postprocess.instances.Instances. num_hypotheses pairs and num_voters
     voting pixels are drawn per instance (with replacement) from `generator` (a torch.Generator
     on xy's device; None = torch's default).
@@ -77,7 +92,7 @@ def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_thresh
         z = torch.zeros(0, 2, dtype=xy.dtype, device=device)
         return {"centroids": z, "inlier_fraction": z[:, 0]}
     p_all = instances.pixel_uv().to(xy.dtype)
-    d_all = instances.gather(xy)
+    d_all = instances.gather(xy, pixels)
     off, areas = instances.offsets, instances.areas
     with torch.no_grad():
         ia = _sample(off, areas, num_hypotheses, generator)
@@ -87,8 +102,8 @@ def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_thresh
         votes = count_inliers(hyp, p_all[iv], d_all[iv], cos_threshold)
         votes = torch.where(valid, votes, torch.full_like(votes, -1))
         best = hyp[torch.arange(M, device=device), votes.argmax(dim=1)]          # (M, 2)
-        to = best[instances.pixel_instance] - p_all
-        inlier = (to * d_all).sum(-1) >= cos_threshold * to.norm(dim=-1)
+        inlier = _supports(best.index_select(0, instances.pixel_instance), p_all, d_all,
+                           cos_threshold)
     w = inlier.to(xy.dtype)
     cent, ok = least_squares_centroid(p_all, d_all, w, instances.pixel_instance, M)
     cent = torch.where(ok[:, None], cent, best)

@@ -5,7 +5,7 @@ import torch.nn.functional as F
 from nocs import categories
 from nocs.cameras import CAMERA, REAL
 from nocs.pose import matrix_from_quaternion as np_matrix, project, quaternion_from_matrix, rotation_x, rotation_y
-from fastposecnn.postprocess import (aggregate, average_quaternions, break_masks, class_compression,
+from fastposecnn.postprocess import (aggregate, average_quaternions, break_masks, class_compression, dense_map,
                                      decode, instance_bboxes, matrix_from_quaternion, recover_pose)
 from fastposecnn.postprocess.synthetic import ellipse_scene, raw_outputs_from_instances
 
@@ -30,20 +30,28 @@ def test_aggregate_equals_per_instance_loop():
     cm = np.zeros((B, H, W), np.int64)
     cm[0, 2:10, 3:12], cm[0, 14:20, 5:25], cm[1, 4:20, 4:20] = 1, 3, 6
     comp = {"class_map": torch.from_numpy(cm),
-            "prob": torch.rand(B, H, W, dtype=torch.float64),
+            "prob": torch.rand(B, 1, H, W, dtype=torch.float64),
             "quaternion": F.normalize(torch.randn(B, 4, H, W, dtype=torch.float64) + torch.tensor(
                 [3.0, 0.5, 0, 0], dtype=torch.float64).view(1, 4, 1, 1), dim=1),
             "xy": F.normalize(torch.randn(B, 2, H, W, dtype=torch.float64), dim=1),
             "log_z": torch.randn(B, 1, H, W, dtype=torch.float64),
             "scales": torch.rand(B, 3, H, W, dtype=torch.float64)}
+    pixels = torch.nonzero(comp["class_map"].reshape(-1) > 0).squeeze(1)
+    table = {k: v.permute(0, 2, 3, 1).reshape(B * H * W, -1)[pixels] for k, v in comp.items()
+             if k != "class_map"}
+    table["prob"] = table["prob"][:, 0]
     inst = break_masks(comp["class_map"], 1)
-    agg = aggregate(comp, inst)
+    agg = aggregate({"class_map": comp["class_map"], "pixels": pixels, **table}, inst)
+    # instances from elsewhere (no pixel_rows) are located through "pixels": same result
+    inst.pixel_rows = None
+    agg2 = aggregate({"class_map": comp["class_map"], "pixels": pixels, **table}, inst)
+    assert all(torch.allclose(agg[k], agg2[k]) for k in agg)
     for i in range(inst.count):
         b = int(inst.batch_index[i])
         m = (inst.labels[b] == i + 1).numpy()
         assert np.isclose(agg["log_z"][i].item(), comp["log_z"][b, 0].numpy()[m].mean())
         assert np.allclose(agg["sizes_m"][i].numpy(), comp["scales"][b].numpy()[:, m].mean(1))
-        assert np.isclose(agg["scores"][i].item(), comp["prob"][b].numpy()[m].mean())
+        assert np.isclose(agg["scores"][i].item(), comp["prob"][b, 0].numpy()[m].mean())
         qs = comp["quaternion"][b].numpy()[:, m].T
         w, v = np.linalg.eigh(qs.T @ qs)
         ref = v[:, -1] * np.sign(v[0, -1])
@@ -81,15 +89,18 @@ def test_class_compression_picks_the_argmax_class_channels():
     out["mask"][0, 4, 1, 2] = 5.0        # pixel (v=1, u=2) is class 4
     comp = class_compression(out)
     assert comp["class_map"][0, 1, 2] == 4 and int((comp["class_map"] > 0).sum()) == 1
+    assert comp["pixels"].tolist() == [1 * W + 2]
     q = out["quaternion"][0, 12:16, 1, 2]
-    assert torch.allclose(comp["quaternion"][0, :, 1, 2], q / q.norm())
+    assert torch.allclose(comp["quaternion"][0], q / q.norm())
     v = out["xy"][0, 6:8, 1, 2]
-    assert torch.allclose(comp["xy"][0, :, 1, 2], v / v.norm())
-    assert comp["log_z"][0, 0, 1, 2] == out["z"][0, 3, 1, 2]
-    assert torch.equal(comp["scales"][0, :, 1, 2], out["scales"][0, 9:12, 1, 2])
+    assert torch.allclose(comp["xy"][0], v / v.norm())
+    assert comp["log_z"][0, 0] == out["z"][0, 3, 1, 2]
+    assert torch.equal(comp["scales"][0], out["scales"][0, 9:12, 1, 2])
     p = torch.softmax(out["mask"][0, :, 1, 2], 0)[4]
-    assert torch.isclose(comp["prob"][0, 1, 2], p)
-    assert comp["quaternion"][0, :, 0, 0].abs().sum() == 0          # background stays zero
+    assert torch.isclose(comp["prob"][0], p)
+    dense = dense_map(comp, "quaternion")
+    assert dense.shape == (1, 4, H, W) and torch.allclose(dense[0, :, 1, 2], q / q.norm())
+    assert dense[0, :, 0, 0].abs().sum() == 0          # background stays zero
 
 
 def test_stride_form_outputs_give_the_same_maps_as_upsampled_ones():

@@ -112,3 +112,24 @@ def test_cli_errors_and_run(toy, tmp_path, capsys):
     assert train_main(TINY + [f"data.train={toy / 'train'}", f"output_dir={out}", "schedule.stage1_steps=1",
                               "schedule.stage2_steps=1"]) == 0
     assert "trained 2 steps" in capsys.readouterr().out
+
+
+def test_checkpoint_round_trips_through_fpc_infer(toy, tmp_path):
+    from fastposecnn.checkpoint import load_checkpoint
+    from fastposecnn.cli.infer import main as infer_main
+    from nocs.results_io import load_result
+
+    out = tmp_path / "rt"
+    train(_cfg(toy, out, "schedule.stage1_steps=1", "schedule.stage2_steps=1", "data.val=null"))
+    model, ckpt = load_checkpoint(out / "checkpoints" / "last.pt")
+    state = load_state(out / "checkpoints" / "last_state.pt")
+    for k, v in model.state_dict().items():
+        assert torch.equal(v, state["model"][k]), k
+    assert ckpt["extra"]["step"] == 2
+    res = tmp_path / "infer"
+    assert infer_main(["--checkpoint", str(out / "checkpoints" / "last.pt"), "--dataset", str(toy / "val"),
+                       "--out", str(res), "--intrinsics", "camera", "--size", "64x48", "--no-overlays"]) == 0
+    files = sorted(res.glob("results_*.pkl"))
+    assert len(files) == 2
+    r = load_result(files[0])
+    assert len(r["gt_class_ids"]) >= 1 and r["pred_RTs"].shape[1:] == (4, 4)

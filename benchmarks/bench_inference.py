@@ -1,0 +1,232 @@
+"""Inference speed of FastPoseCNN, stage by stage, as the paper's timing table.
+
+    python benchmarks/bench_inference.py --size WxH --device cpu|cuda [--checkpoint CKPT]
+        [--batch B] [--runs N] [--warmup N] [--dataset DIR] [--amp none|fp16|bf16]
+        [--model KEY=VALUE ...] [--no-write]
+
+The network runs on real images (the first views of --dataset, else random pixels: its cost does
+not depend on content). An untrained network's masks are noise, so post-processing is fed
+realistic work instead: the network's outputs with the mask logits and fields replaced by those
+of known instances (the --dataset views' instance masks and classes, else 3-6 random ellipses per
+image), in the same stride-4 form the inference pipeline decodes. Each stage is timed with the
+device synchronised before and after, warm, over --runs runs; the table holds medians.
+The last line: `inference WxH <device>: <ms> ms/image (<fps> fps), post-processing <p>%`.
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from benchmarks.results_md import update_section  # noqa: E402
+from nocs.cameras import CAMERA  # noqa: E402
+from nocs.dataset_io import find_views, read_color, read_mask  # noqa: E402
+from nocs.label_io import load_label  # noqa: E402
+from fastposecnn.checkpoint import load_checkpoint  # noqa: E402
+from fastposecnn.model import FastPoseCNN, images_to_tensor, prepare_for_inference  # noqa: E402
+from fastposecnn.postprocess import (aggregate, break_masks, class_compression, decode_config,  # noqa: E402
+                                     instance_bboxes, make_generator, recover_pose, vote_centroids)
+from fastposecnn.postprocess.decode import split_detections  # noqa: E402
+from fastposecnn.postprocess.synthetic import ellipse_scene, raw_outputs_from_instances  # noqa: E402
+
+STAGES = ("feature extractor", "class compression", "mask breaking", "hough voting",
+          "aggregation", "RT calculation")
+PAPER_MS = {"feature extractor": 18.6, "class compression": 2.7, "mask breaking": None,
+            "hough voting": 12.9, "aggregation": 4.8, "RT calculation": 3.8, "total": 43.4}
+AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--size", default="640x480", help="WxH of the images")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--checkpoint", default=None, help="time this model instead of the default")
+    p.add_argument("--batch", type=int, default=1)
+    p.add_argument("--runs", type=int, default=20)
+    p.add_argument("--warmup", type=int, default=3)
+    p.add_argument("--dataset", default=None, help="rendered NOCS-layout folder for images + masks")
+    p.add_argument("--amp", choices=sorted(AMP), default="none",
+                   help="autocast dtype of the network (CUDA, or CPU: bf16 uses AMX where present)")
+    p.add_argument("--model", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="model config overrides for an untrained model (e.g. pyramid_channels=256)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-write", action="store_true", help="do not update benchmarks/RESULTS.md")
+    args = p.parse_args(argv)
+    try:
+        args.width, args.height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        p.error(f"--size {args.size!r}: expected WxH")
+    return args
+
+
+def load_inputs(args, rng):
+    """-> (B, H, W, 3) uint8 images, list of (H, W) int64 instance maps, list of class-id arrays."""
+    W, H, B = args.width, args.height, args.batch
+    if args.dataset:
+        views = find_views(args.dataset)
+        if not views:
+            raise SystemExit(f"error: {args.dataset}: no views found")
+        views = [views[i % len(views)] for i in range(B)]
+        images, maps, cids = [], [], []
+        for v in views:
+            images.append(cv2.resize(read_color(v + "_color.png"), (W, H), interpolation=cv2.INTER_AREA))
+            m = cv2.resize(read_mask(v + "_mask.png"), (W, H), interpolation=cv2.INTER_NEAREST)
+            label = load_label(v + "_label.pkl")
+            imap = np.zeros((H, W), np.int64)
+            for j, inst in enumerate(label["instance_ids"]):
+                imap[m == inst] = j + 1
+            maps.append(imap)
+            cids.append(np.asarray(label["class_ids"], np.int64))
+        return np.stack(images), maps, cids, f"{len(set(views))} rendered view(s) of {args.dataset}"
+    images = rng.integers(0, 256, (B, H, W, 3), dtype=np.uint8)
+    maps, cids = [], []
+    for _ in range(B):
+        m, c = ellipse_scene(H, W, int(rng.integers(3, 7)), rng)
+        maps.append(m)
+        cids.append(c)
+    return images, maps, cids, "random images; 3-6 random ellipse instances per image"
+
+
+def seeded_outputs(net_out, maps, cids, rng):
+    """The network's stride-form outputs with known instances drawn in (same shapes)."""
+    full, _ = raw_outputs_from_instances(np.stack(maps), cids, rng, noise=0.05)
+    dev = net_out["mask"].device
+    out = {"mask": full["mask"].to(dev), "stride": net_out["stride"]}
+    for k in ("quaternion", "xy", "z", "scales"):
+        h, w = net_out[k].shape[-2:]
+        s = net_out["stride"]
+        t = F.pad(full[k], (0, w * s - full[k].shape[-1], 0, h * s - full[k].shape[-2]))
+        out[k] = F.avg_pool2d(t, s).to(dev, net_out[k].dtype)
+    return out
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        print(f"skipped: --device {args.device} but CUDA is not available here")
+        return 0
+    if device.type == "cuda":
+        torch.backends.cudnn.benchmark = True
+    rng = np.random.default_rng(args.seed)
+    if args.checkpoint:
+        model, ckpt = load_checkpoint(args.checkpoint, device)
+        model_desc = f"checkpoint {args.checkpoint}"
+    else:
+        cfg = {}
+        for item in args.model:
+            k, v = item.split("=", 1)
+            cfg[k] = v.lower() == "true" if v.lower() in ("true", "false") else (
+                int(v) if v.lstrip("-").isdigit() else v)
+        torch.manual_seed(args.seed)
+        model = FastPoseCNN(cfg).to(device).eval()
+        model_desc = "untrained"
+    net = prepare_for_inference(model, channels_last=device.type == "cpu")
+    images, maps, cids, input_desc = load_inputs(args, rng)
+    x = images_to_tensor(images, device)
+    if device.type == "cpu":
+        x = x.contiguous(memory_format=torch.channels_last)
+    K = torch.as_tensor(CAMERA.resized(args.width, args.height).K, dtype=torch.float32,
+                        device=device).expand(args.batch, 3, 3)
+    dcfg = decode_config()
+    amp = AMP[args.amp]
+
+    def sync():
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+
+    def network():
+        with torch.autocast(device.type, dtype=amp, enabled=amp is not None):
+            return net(x, full_resolution=False)
+
+    def encoder_only():
+        with torch.autocast(device.type, dtype=amp, enabled=amp is not None):
+            return net.encoder(net.pad(x))
+
+    with torch.inference_mode():
+        seeded = seeded_outputs(network(), maps, cids, rng)
+
+        def one_run():
+            times = {}
+            state = {}
+            gen = make_generator(device, args.seed)
+            steps = (
+                ("feature extractor", lambda: network()),
+                ("class compression", lambda: class_compression(seeded)),
+                ("mask breaking", lambda: break_masks(state["class compression"]["class_map"], dcfg["min_area"])),
+                ("hough voting", lambda: vote_centroids(state["class compression"]["xy"], state["mask breaking"],
+                                                        dcfg["num_hypotheses"], dcfg["num_voters"],
+                                                        dcfg["cos_threshold"], gen)),
+                ("aggregation", lambda: aggregate(state["class compression"], state["mask breaking"])),
+                ("RT calculation", lambda: split_detections(
+                    state["mask breaking"], state["aggregation"], state["hough voting"],
+                    recover_pose(state["aggregation"]["quaternions"], state["aggregation"]["log_z"],
+                                 state["aggregation"]["sizes_m"], state["hough voting"]["centroids"], K,
+                                 state["mask breaking"].batch_index),
+                    instance_bboxes(state["mask breaking"]), False, 0.0)),
+            )
+            for name, fn in steps:
+                sync()
+                t0 = time.perf_counter()
+                state[name] = fn()
+                sync()
+                times[name] = (time.perf_counter() - t0) * 1e3
+            sync()
+            t0 = time.perf_counter()
+            encoder_only()
+            sync()
+            times["encoder"] = (time.perf_counter() - t0) * 1e3
+            return times, state
+
+        for _ in range(args.warmup):
+            one_run()
+        runs, n_inst = [], 0
+        for _ in range(args.runs):
+            t, state = one_run()
+            runs.append(t)
+            n_inst = state["mask breaking"].count
+    med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    totals = [sum(r[s] for s in STAGES) for r in runs]
+    total = statistics.median(totals)
+    post = statistics.median(sum(r[s] for s in STAGES[1:]) for r in runs)
+    B = args.batch
+    ms_img = total / B
+    fps = 1e3 / ms_img
+    post_pct = 100.0 * post / total
+    threads = torch.get_num_threads() if device.type == "cpu" else "-"
+    dev_name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
+    lines = [f"{args.width}x{args.height}, batch {B}, device {args.device} ({dev_name}), "
+             f"torch {torch.__version__}, threads {threads}, amp {args.amp}; "
+             f"model: {model_desc}, config {net.config}, BatchNorm folded"
+             f"{', channels_last' if device.type == 'cpu' else ''}; inputs: {input_desc}; "
+             f"{n_inst / B:.1f} instances per image after mask breaking; "
+             f"{args.warmup} warm-up + {args.runs} timed runs, medians, device synchronised "
+             f"around each stage.", "",
+             "| stage | ms per batch | ms per image | paper (GPU, ms/image) |", "|---|---|---|---|"]
+    for s in STAGES:
+        paper = PAPER_MS[s]
+        lines.append(f"| {s} | {med[s]:.2f} | {med[s] / B:.2f} | {'-' if paper is None else paper} |")
+        if s == "feature extractor":
+            lines.append(f"| (of which encoder) | {med['encoder']:.2f} | {med['encoder'] / B:.2f} | - |")
+    lines.append(f"| **total** | {total:.2f} | {ms_img:.2f} | {PAPER_MS['total']} |")
+    lines += ["", f"Post-processing: {post / B:.2f} ms/image = {post_pct:.1f}% of the total; "
+                  f"{fps:.1f} fps. The machine may be shared with other jobs: timings are noisy."]
+    body = "\n".join(lines)
+    print(body)
+    if not args.no_write:
+        update_section(f"Inference speed (bench_inference.py): {args.width}x{args.height} {args.device}", body)
+    print(f"inference {args.width}x{args.height} {args.device}: {ms_img:.1f} ms/image "
+          f"({fps:.1f} fps), post-processing {post_pct:.1f}%")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""The oracle: dense targets as raw outputs, through decode and evaluation, recover the labels."""
+
+import glob
+
+import numpy as np
+import pytest
+import torch
+
+from nocs import categories, pose
+from nocs.results_io import load_result
+from fastposecnn.data import NocsViews, collate
+from fastposecnn.data.toy import write_toy_dataset
+from fastposecnn.model import output_channels
+from fastposecnn.oracle import oracle_outputs, oracle_source
+from fastposecnn.postprocess import decode
+from fastposecnn.validate import gt_from_instances, headline_metrics, result_dict
+
+
+@pytest.fixture(scope="module")
+def single(tmp_path_factory):
+    root = tmp_path_factory.mktemp("oracle")
+    rng = np.random.default_rng(20)
+    for c in range(1, 7):  # one view per class: the mean AP is over all six classes
+        write_toy_dataset(root / f"class{c}", 1, rng, size=(128, 96), class_ids=[c])
+    return root
+
+
+def test_oracle_outputs_follow_the_contract(single):
+    batch = collate([NocsViews(single)[i] for i in range(2)])
+    out = oracle_outputs(batch)
+    chans = output_channels(categories.NUM_CLASSES_WITH_BG)
+    for key, n in chans.items():
+        assert out[key].shape == (2, n, 96, 128) and out[key].dtype == torch.float32
+    assert torch.equal(out["mask"].argmax(1), batch["class_map"])
+    b, v, u = [int(x[0]) for x in torch.nonzero(batch["class_map"] > 0, as_tuple=True)]
+    k = int(batch["class_map"][b, v, u])
+    np.testing.assert_allclose(out["quaternion"][b, 4 * (k - 1):4 * k, v, u], batch["quaternion"][b, :, v, u])
+    others = [c for c in range(4 * 6) if not 4 * (k - 1) <= c < 4 * k]
+    assert torch.all(out["quaternion"][b, others, v, u] == 0)
+
+
+def test_oracle_through_decode_recovers_the_poses(single):
+    ds = NocsViews(single)
+    batch = collate([ds[i] for i in range(len(ds))])
+    dets = decode(oracle_outputs(batch), batch["K"], {"min_area": 4})
+    results = []
+    for det, inst, path in zip(dets, batch["instances"], batch["paths"]):
+        d = det.numpy()
+        assert len(d["class_ids"]) == 1 and d["class_ids"][0] == int(inst["class_ids"][0])
+        RT = pose.make_RT(float(inst["scales"][0]), inst["rotations"][0].numpy(), inst["translations"][0].numpy())
+        np.testing.assert_allclose(d["RTs"][0], RT, atol=2e-3)
+        np.testing.assert_allclose(d["extents"][0], inst["sizes"][0].numpy(), atol=1e-4)
+        results.append(result_dict(det, gt_from_instances(inst), path, path))
+    scores = headline_metrics(results, ("3D50", "5°2cm"))
+    assert scores["3D50"] == pytest.approx(100) and scores["5°2cm"] == pytest.approx(100)
+
+
+def test_oracle_source_in_run_inference(single, tmp_path):
+    from fastposecnn.infer import collect_inputs, run_inference
+
+    items = collect_inputs(dataset=str(single))
+    run_inference(items, oracle_source("cpu"), tmp_path / "res", intrinsics="camera", batch_size=3,
+                  decode_cfg={"min_area": 4}, with_gt=True, overlays=False)
+    files = sorted(glob.glob(str(tmp_path / "res" / "results_*.pkl")))
+    assert len(files) == 6
+    for f in files:
+        r = load_result(f)
+        assert list(r["pred_class_ids"]) == list(r["gt_class_ids"])
+        np.testing.assert_allclose(r["pred_RTs"], r["gt_RTs"], atol=2e-3)
+
+
+def test_oracle_source_refuses_plain_images():
+    src = oracle_source()
+    with pytest.raises(Exception, match="--dataset"):
+        src({"prefixes": [None], "paths": ["a.png"], "sizes_wh": [(4, 4)], "K": np.eye(3)[None]})

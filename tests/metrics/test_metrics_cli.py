@@ -1,0 +1,141 @@
+import json
+import os
+import pickle
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from metrics.cli import main, parse_thresholds
+import metrics_fixtures as fixtures
+
+
+@pytest.fixture()
+def results_dir(tmp_path):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    rng = np.random.default_rng(4)
+    for r in fixtures.random_results(rng, 12):
+        with open(folder / f"results_{r['image_id']:04d}.pkl", "wb") as f:
+            pickle.dump(r, f)
+    return folder
+
+
+def _run(argv):
+    try:
+        return main([str(a) for a in argv])
+    except SystemExit as e:
+        return e.code
+
+
+def test_eval_writes_the_nocs_files_summary_report_and_plots(results_dir, tmp_path, capsys):
+    out = tmp_path / "eval"
+    assert _run(["eval", results_dir, "--out", out]) == 0
+    names = set(os.listdir(out))
+    assert {"IoU_3D_AP_0.0-1.0.pkl", "Pose_Only_AP_0-60degree_0.0-15.0cm.pkl", "summary.csv",
+            "report.md", "evaluation.json", "IoU_3D_AP_0.0-1.0.png", "Pose_AP_vs_degrees.png",
+            "Pose_AP_vs_cm.png", "Pose_AP_heatmaps.png"} <= names
+    with open(out / "IoU_3D_AP_0.0-1.0.pkl", "rb") as f:
+        iou = pickle.load(f)
+    assert set(iou) == {"thres_list", "aps"} and iou["aps"].shape == (8, 101)
+    np.testing.assert_allclose(iou["aps"][-1], iou["aps"][1:7].mean(axis=0))
+    with open(out / "Pose_Only_AP_0-60degree_0.0-15.0cm.pkl", "rb") as f:
+        pose = pickle.load(f)
+    assert set(pose) == {"degree_thres", "shift_thres_list", "aps"}
+    assert pose["aps"].shape == (8, 62, 32)
+    assert pose["degree_thres"][-1] == 360 and pose["shift_thres_list"][-1] == 100
+    summary = pd.read_csv(out / "summary.csv", index_col=0)
+    assert list(summary.index)[-1] == "mean" and "5°5cm" in summary.columns
+    report = (out / "report.md").read_text()
+    assert "3D IoU variant: reference" in report and "pose only" in report
+    assert "| mean |" in capsys.readouterr().out
+
+
+def test_eval_options_show_in_names_and_report(results_dir, tmp_path):
+    out = tmp_path / "eval"
+    argv = ["eval", results_dir, "--out", out, "--iou-variant", "per-axis", "--pose-mode",
+            "with-detection", "--degrees", "0:30:5", "--shifts", "0,2,5,10", "--classes",
+            "bottle,mug", "--no-plots"]
+    assert _run(argv) == 0
+    assert (out / "Pose_Detection_AP_0-30degree_0.0-10.0cm.pkl").exists()
+    report = (out / "report.md").read_text()
+    assert "per-axis" in report and "pose with detection" in report
+    record = json.loads((out / "evaluation.json").read_text())
+    assert record["classes"] == [1, 6] and list(record["summary_percent"]) == ["bottle", "mug", "mean"]
+
+
+def test_bad_file_fails_with_its_name_and_leaves_nothing(results_dir, tmp_path, capsys):
+    bad = results_dir / "results_9999.pkl"
+    bad.write_bytes(b"\x80\x04truncated")
+    out = tmp_path / "eval"
+    assert _run(["eval", results_dir, "--out", out, "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "results_9999.pkl" in err and err.count("\n") == 1
+    assert not out.exists() and not [p for p in os.listdir(tmp_path) if p.startswith(".tmp")]
+    assert _run(["eval", results_dir, "--out", out, "--no-plots", "--skip-bad"]) == 0
+    assert "warning:" in capsys.readouterr().err
+    assert "bad files skipped: 1" in (out / "report.md").read_text()
+
+
+def test_empty_folder_and_existing_output(tmp_path, results_dir):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert _run(["eval", empty, "--out", tmp_path / "o1"]) == 2
+    out = tmp_path / "o2"
+    assert _run(["eval", results_dir, "--out", out, "--no-plots"]) == 0
+    assert _run(["eval", results_dir, "--out", out, "--no-plots"]) == 2
+    (out / "marker").write_text("old")
+    assert _run(["eval", results_dir, "--out", out, "--no-plots", "--force"]) == 0
+    assert not (out / "marker").exists() and (out / "report.md").exists()
+
+
+def test_compare_against_published(results_dir, tmp_path, capsys):
+    run = tmp_path / "ours"
+    assert _run(["eval", results_dir, "--out", run, "--no-plots"]) == 0
+    cmp_dir = tmp_path / "cmp"
+    assert _run(["compare", run, "--out", cmp_dir]) == 0
+    text = capsys.readouterr().out
+    assert "NOCS (CAMERA25)" in text and "quaternion chord" in text
+    table = pd.read_csv(cmp_dir / "comparison.csv", index_col=[0, 1])
+    assert table.loc[("mean", "3D50"), "NOCS (CAMERA25)"] == pytest.approx(87.58)
+    assert table.loc[("bottle", "5°5cm"), "FastPoseCNN (CAMERA25)"] == pytest.approx(77.15)
+    ours = table.loc[("mean", "3D50"), "ours"]
+    assert table.loc[("mean", "3D50"), "ours − NOCS (CAMERA25)"] == pytest.approx(ours - 87.58, abs=0.01)
+    assert (cmp_dir / "comparison.png").exists() and (cmp_dir / "comparison.md").exists()
+    assert _run(["compare", tmp_path / "results", "--dataset", "REAL275"]) == 2
+
+
+def test_parse_thresholds():
+    assert parse_thresholds("0:15:0.5")[-1] == 15.0 and len(parse_thresholds("0:15:0.5")) == 31
+    assert parse_thresholds("0:60:1", integers=True)[:3] == [0, 1, 2]
+    assert parse_thresholds("0.25,0.5") == [0.25, 0.5]
+    with pytest.raises(Exception, match="bad threshold"):
+        parse_thresholds("1:0:0.1")
+
+
+def test_evaluate_accepts_a_folder(results_dir):
+    from metrics.evaluate import evaluate
+    files = sorted(str(p) for p in results_dir.glob("results_*.pkl"))
+    np.testing.assert_array_equal(evaluate(results_dir).pose_aps, evaluate(files).pose_aps)
+
+
+def test_compare_two_runs_and_all_datasets(results_dir, tmp_path):
+    from metrics.compare import compare
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _run(["eval", results_dir, "--out", a, "--no-plots"]) == 0
+    assert _run(["eval", results_dir, "--out", b, "--no-plots", "--iou-variant", "per-axis"]) == 0
+    table, text = compare([a, b], dataset="all")
+    assert {"a", "b", "NOCS (REAL275)", "FastPoseCNN (REAL275)", "b − NOCS (REAL275)"} <= set(table.columns)
+    assert "per-axis" in text and "REAL275" in text
+
+
+def test_benchmark_script_runs_small(capsys):
+    import importlib.util
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks", "bench_metrics.py")
+    spec = importlib.util.spec_from_file_location("bench_metrics", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    bench.main(["--images", "15", "--repeats", "1", "--no-write"])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("metrics: ") and "speed-up x" in last
+    assert float(last.rsplit(" ", 1)[1]) <= 1e-9

@@ -1,0 +1,71 @@
+import pickle
+
+import numpy as np
+import pytest
+
+from nocs.errors import DataError
+from nocs.pose import make_RT
+from nocs.results_io import load_result, save_result, validate_result
+
+
+def _result(n_gt=2, n_pred=1):
+    RT = make_RT(0.2, np.eye(3), [0, 0, 1])
+    return {
+        "image_id": 3, "image_path": "scene/0003",
+        "gt_class_ids": np.arange(1, n_gt + 1), "gt_bboxes": np.zeros((n_gt, 4)),
+        "gt_RTs": np.tile(RT, (n_gt, 1, 1)), "gt_scales": np.full((n_gt, 3), 0.5),
+        "pred_class_ids": np.ones(n_pred, int), "pred_bboxes": np.zeros((n_pred, 4)),
+        "pred_RTs": np.tile(RT, (n_pred, 1, 1)), "pred_scores": np.full(n_pred, 0.7),
+        "pred_scales": np.full((n_pred, 3), 0.5),
+    }
+
+
+def test_round_trip_and_default_handle_visibility(tmp_path):
+    path = tmp_path / "results_0.pkl"
+    save_result(path, _result())
+    r = load_result(path)
+    np.testing.assert_array_equal(r["gt_handle_visibility"], [1, 1])
+    assert r["gt_RTs"].dtype == np.float64 and r["pred_class_ids"].dtype == np.int64
+
+
+def test_empty_result_is_valid():
+    r = validate_result(_result(0, 0), "p")
+    assert r["gt_RTs"].shape == (0, 4, 4) and r["pred_scales"].shape == (0, 3)
+
+
+@pytest.mark.parametrize("change,message", [
+    (lambda r: r.pop("pred_RTs"), "missing key"),
+    (lambda r: r.update(pred_scores=np.zeros(3)), "pred_scores has shape"),
+    (lambda r: r["gt_RTs"].__setitem__((0, 0, 3), np.nan), "non-finite"),
+    (lambda r: r["gt_RTs"].__setitem__((1, 3, 0), 0.5), "last row"),
+    (lambda r: r["pred_RTs"].__setitem__((0, slice(0, 3), slice(0, 3)), 0.0), "zero or negative"),
+    (lambda r: r["gt_scales"].__setitem__((0, 1), 0.0), "zero or negative extent"),
+    (lambda r: r.update(gt_class_ids=np.array([1, 9])), "unknown class id 9"),
+])
+def test_bad_results_name_the_file_and_the_problem(change, message):
+    r = _result()
+    change(r)
+    with pytest.raises(DataError, match=message) as err:
+        validate_result(r, "some/results_1.pkl")
+    assert str(err.value).startswith("some/results_1.pkl: ") and "\n" not in str(err.value)
+
+
+def test_truncated_and_non_dict_pickles(tmp_path):
+    path = tmp_path / "results_t.pkl"
+    path.write_bytes(pickle.dumps(_result())[:50])
+    with pytest.raises(DataError, match="unreadable pickle"):
+        load_result(path)
+    path.write_bytes(pickle.dumps([1, 2]))
+    with pytest.raises(DataError, match="must be a dict"):
+        load_result(path)
+    with pytest.raises(DataError, match="not found"):
+        load_result(tmp_path / "nope.pkl")
+
+
+def test_python2_pickles_are_read_with_latin1(tmp_path):
+    # protocol 2 as Python 2 writes it: a dict with a byte string key 'k' -> non-ASCII str value
+    data = b"\x80\x02}q\x00U\x01kq\x01U\x02\xe9\xe9q\x02s."
+    path = tmp_path / "results_py2.pkl"
+    path.write_bytes(data)
+    with pytest.raises(DataError, match="missing key"):          # read, then validated
+        load_result(path)
