@@ -104,7 +104,7 @@ def seeded_outputs(net_out, maps, cids, rng):
         h, w = net_out[k].shape[-2:]
         s = net_out["stride"]
         t = F.pad(full[k], (0, w * s - full[k].shape[-1], 0, h * s - full[k].shape[-2]))
-        out[k] = F.avg_pool2d(t, s).to(dev, net_out[k].dtype)
+        out[k] = F.avg_pool2d(t, s).to(dev)
     return out
 
 
@@ -117,6 +117,7 @@ def main(argv=None):
     if device.type == "cuda":
         torch.backends.cudnn.benchmark = True
     rng = np.random.default_rng(args.seed)
+    load_start = os.getloadavg()[0]
     if args.checkpoint:
         model, ckpt = load_checkpoint(args.checkpoint, device)
         model_desc = f"checkpoint {args.checkpoint}"
@@ -129,11 +130,9 @@ def main(argv=None):
         torch.manual_seed(args.seed)
         model = FastPoseCNN(cfg).to(device).eval()
         model_desc = "untrained"
-    net = prepare_for_inference(model, channels_last=device.type == "cpu")
+    net = prepare_for_inference(model, channels_last=True)
     images, maps, cids, input_desc = load_inputs(args, rng)
-    x = images_to_tensor(images, device)
-    if device.type == "cpu":
-        x = x.contiguous(memory_format=torch.channels_last)
+    x = images_to_tensor(images, device).contiguous(memory_format=torch.channels_last)
     K = torch.as_tensor(CAMERA.resized(args.width, args.height).K, dtype=torch.float32,
                         device=device).expand(args.batch, 3, 3)
     dcfg = decode_config()
@@ -197,6 +196,7 @@ def main(argv=None):
     totals = [sum(r[s] for s in STAGES) for r in runs]
     total = statistics.median(totals)
     post = statistics.median(sum(r[s] for s in STAGES[1:]) for r in runs)
+    load_end = os.getloadavg()[0]
     B = args.batch
     ms_img = total / B
     fps = 1e3 / ms_img
@@ -205,8 +205,8 @@ def main(argv=None):
     dev_name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
     lines = [f"{args.width}x{args.height}, batch {B}, device {args.device} ({dev_name}), "
              f"torch {torch.__version__}, threads {threads}, amp {args.amp}; "
-             f"model: {model_desc}, config {net.config}, BatchNorm folded"
-             f"{', channels_last' if device.type == 'cpu' else ''}; inputs: {input_desc}; "
+             f"model: {model_desc}, config {net.config}, BatchNorm folded, channels_last; "
+             f"inputs: {input_desc}; "
              f"{n_inst / B:.1f} instances per image after mask breaking; "
              f"{args.warmup} warm-up + {args.runs} timed runs, medians, device synchronised "
              f"around each stage.", "",
@@ -218,7 +218,9 @@ def main(argv=None):
             lines.append(f"| (of which encoder) | {med['encoder']:.2f} | {med['encoder'] / B:.2f} | - |")
     lines.append(f"| **total** | {total:.2f} | {ms_img:.2f} | {PAPER_MS['total']} |")
     lines += ["", f"Post-processing: {post / B:.2f} ms/image = {post_pct:.1f}% of the total; "
-                  f"{fps:.1f} fps. The machine may be shared with other jobs: timings are noisy."]
+                  f"{fps:.1f} fps. 1-minute load average {load_start:.1f} before, {load_end:.1f} "
+                  f"after the run on {os.cpu_count()} cores (other jobs share the machine: "
+                  f"timings are noisy)."]
     body = "\n".join(lines)
     print(body)
     if not args.no_write:

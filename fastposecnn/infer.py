@@ -107,7 +107,8 @@ def network_source(model, device, amp=None, full_resolution=False):
         ctx = (torch.autocast(dev.type, dtype=amp) if amp is not None
                else contextlib.nullcontext())
         with torch.inference_mode(), ctx:
-            return model(batch["images"], full_resolution=full_resolution)
+            images = batch["images"].contiguous(memory_format=torch.channels_last)
+            return model(images, full_resolution=full_resolution)
 
     return source
 

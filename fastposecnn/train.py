@@ -40,6 +40,7 @@ DEFAULTS = {
     "device": "auto",             # auto | cpu | cuda
     "amp": "bf16",                # autocast dtype on CUDA: bf16 | fp16 | none (CPU: always fp32)
     "deterministic": True,        # deterministic algorithms on CPU
+    "threads": None,              # torch CPU threads (None: torch's default, one per core)
     "data": {
         "train": None,            # NOCS-layout folder (required)
         "val": None,              # held-out folder validated in-process (optional)
@@ -180,6 +181,8 @@ class Trainer:
         self.out_dir = cfg["output_dir"]
         self.ckpt_dir = os.path.join(self.out_dir, "checkpoints")
         self.main = self.rank == 0
+        if cfg["threads"]:
+            torch.set_num_threads(int(cfg["threads"]))
         if self.device.type == "cpu" and cfg["deterministic"]:
             torch.use_deterministic_algorithms(True, warn_only=True)
         torch.manual_seed(cfg["seed"])

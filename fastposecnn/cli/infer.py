@@ -65,9 +65,10 @@ def check_device(parser, device):
 
 
 def make_source(args, device):
-    """The raw-output source for this run: the checkpoint's network (BatchNorm folded)."""
+    """The raw-output source for this run: the checkpoint's network (BatchNorm folded,
+    channels_last)."""
     model, ckpt = load_checkpoint(args.checkpoint, device)
-    fast = prepare_for_inference(model, channels_last=device.type == "cpu")
+    fast = prepare_for_inference(model)
     info = {"checkpoint": args.checkpoint, "model_config": ckpt["model_config"], "source": "network"}
     return network_source(fast, device, AMP[args.amp]), info
 

@@ -20,10 +20,11 @@ def _sample_low(outputs, b, y, x, k, stride):
     """
     low = outputs["quaternion"]
     h, w = low.shape[-2:]
-    res = torch.empty(b.numel(), 10, dtype=low.dtype, device=low.device)
+    dtype = torch.float64 if low.dtype == torch.float64 else torch.float32   # never bf16 here
+    res = torch.empty(b.numel(), 10, dtype=dtype, device=low.device)
     # grid_sample (align_corners=False, border) at source pixel (x + 0.5) / s - 0.5, clamped at 0
-    gx = ((x.to(low.dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / w) - 1
-    gy = ((y.to(low.dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / h) - 1
+    gx = ((x.to(dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / w) - 1
+    gy = ((y.to(dtype) + 0.5) / stride).clamp(min=0.5) * (2.0 / h) - 1
     n_k = outputs["z"].shape[1]
     group = b * n_k + k
     present = torch.nonzero(torch.bincount(group, minlength=1)).squeeze(1).tolist()
@@ -32,7 +33,7 @@ def _sample_low(outputs, b, y, x, k, stride):
         sel = torch.nonzero(group == key).squeeze(1)
         fields = torch.cat([outputs[src][bi:bi + 1, n * ki:n * (ki + 1)] for _, src, n in FIELDS], 1)
         grid = torch.stack([gx[sel], gy[sel]], 1).view(1, 1, -1, 2)
-        vals = F.grid_sample(fields.to(low.dtype), grid, mode="bilinear", padding_mode="border",
+        vals = F.grid_sample(fields.to(dtype), grid, mode="bilinear", padding_mode="border",
                              align_corners=False)
         res[sel] = vals[0, :, 0].t()
     out, c = {}, 0
@@ -62,6 +63,8 @@ def class_compression(outputs):
     xy (N, 2) unit (du, dv); log_z (N, 1) log metres; scales (N, 3) metres.
     """
     logits = outputs["mask"]
+    if logits.dtype in (torch.float16, torch.bfloat16):
+        logits = logits.float()
     B, C, H, W = logits.shape
     top, class_map = logits.max(dim=1)
     pixels = torch.nonzero(class_map.reshape(-1) > 0).squeeze(1)
@@ -77,7 +80,7 @@ def class_compression(outputs):
     if stride is None:
         for key, src, n in FIELDS:
             ch = k[:, None] * n + torch.arange(n, device=k.device)
-            out[key] = _gather_full(outputs[src], b, y, x, ch)
+            out[key] = _gather_full(outputs[src], b, y, x, ch).to(logits.dtype)
     else:
         out.update(_sample_low(outputs, b, y, x, k, stride))
     out["quaternion"] = out["quaternion"] / out["quaternion"].norm(dim=1, keepdim=True).clamp(min=EPS)

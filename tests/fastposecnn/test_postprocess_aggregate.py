@@ -106,7 +106,7 @@ def test_class_compression_picks_the_argmax_class_channels():
 def test_stride_form_outputs_give_the_same_maps_as_upsampled_ones():
     torch.manual_seed(0)
     B, h, w, H, W = 2, 8, 10, 30, 40   # low maps cover the padded 32 x 40 image at stride 4
-    low = {"quaternion": torch.randn(B, 4 * K_OBJ, h, w), "xy": torch.randn(B, 2 * K_OBJ, h, w),
+    low = {"quaternion": torch.randn(B, 4 * K_OBJ, h, w) + 2, "xy": torch.randn(B, 2 * K_OBJ, h, w) + 2,
            "z": torch.randn(B, K_OBJ, h, w), "scales": torch.randn(B, 3 * K_OBJ, h, w)}
     mask = torch.randn(B, K_OBJ + 1, H, W)
     full = {k: F.interpolate(v, size=(4 * h, 4 * w), mode="bilinear", align_corners=False)[:, :, :H, :W]
