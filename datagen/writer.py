@@ -27,13 +27,14 @@ def scene_dir(out, scene_index):
 
 def view_files(view_index, views_labels, depth_m, rgb, png_compression):
     """The files of one view as {name: bytes}; depth is written in millimetres (uint16)."""
-    params = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression)]
-    # Photo-like colour images gain nothing from deflate's string matching: Huffman coding only.
-    color_params = params + [cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
+    # One fixed row filter (SUB) instead of libpng's per-row search: 1.5-3x faster to encode
+    # at the same size for these images.
+    params = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression),
+              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
     depth_mm = np.clip(np.rint(depth_m * 1000.0), 0, 65535).astype(np.uint16)
     prefix = f"{view_index:04d}"
     return {
-        f"{prefix}_color.png": encode_color(rgb, color_params),
+        f"{prefix}_color.png": encode_color(rgb, params),
         f"{prefix}_mask.png": encode_mask(views_labels["mask"], params),
         f"{prefix}_coord.png": encode_coord(views_labels["coord"], params),
         f"{prefix}_depth.png": encode_depth(depth_mm, params),
