@@ -57,6 +57,8 @@ def parse_args(argv):
                    help="autocast dtype of the network (CUDA, or CPU: bf16 uses AMX where present)")
     p.add_argument("--model", nargs="+", default=[], metavar="KEY=VALUE",
                    help="model config overrides for an untrained model (e.g. pyramid_channels=256)")
+    p.add_argument("--sets", type=int, default=10,
+                   help="different batches (views / blob layouts) the timed runs cycle through")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-write", action="store_true", help="do not update benchmarks/RESULTS.md")
     args = p.parse_args(argv)
@@ -68,13 +70,14 @@ def parse_args(argv):
 
 
 def load_inputs(args, rng):
-    """-> (B, H, W, 3) uint8 images, list of (H, W) int64 instance maps, list of class-id arrays."""
-    W, H, B = args.width, args.height, args.batch
+    """-> (S*B, H, W, 3) uint8 images, S*B (H, W) int64 instance maps and class-id arrays, where
+    S = --sets batches of different content (timed runs cycle through them)."""
+    W, H, B = args.width, args.height, args.batch * args.sets
     if args.dataset:
         views = find_views(args.dataset)
         if not views:
             raise SystemExit(f"error: {args.dataset}: no views found")
-        views = [views[i % len(views)] for i in range(B)]
+        views = [views[i] for i in np.linspace(0, len(views) - 1, B).round().astype(int)]
         images, maps, cids = [], [], []
         for v in views:
             images.append(cv2.resize(read_color(v + "_color.png"), (W, H), interpolation=cv2.INTER_AREA))
@@ -85,7 +88,8 @@ def load_inputs(args, rng):
                 imap[m == inst] = j + 1
             maps.append(imap)
             cids.append(np.asarray(label["class_ids"], np.int64))
-        return np.stack(images), maps, cids, f"{len(set(views))} rendered view(s) of {args.dataset}"
+        return (np.stack(images), maps, cids,
+                f"{len(set(views))} rendered view(s) of {args.dataset} (their instance masks)")
     images = rng.integers(0, 256, (B, H, W, 3), dtype=np.uint8)
     maps, cids = [], []
     for _ in range(B):
@@ -132,9 +136,12 @@ def main(argv=None):
         model_desc = "untrained"
     net = prepare_for_inference(model, channels_last=True)
     images, maps, cids, input_desc = load_inputs(args, rng)
-    x = images_to_tensor(images, device).contiguous(memory_format=torch.channels_last)
+    B = args.batch
+    xs = [images_to_tensor(images[i * B:(i + 1) * B], device).contiguous(memory_format=torch.channels_last)
+          for i in range(args.sets)]
+    x = xs[0]
     K = torch.as_tensor(CAMERA.resized(args.width, args.height).K, dtype=torch.float32,
-                        device=device).expand(args.batch, 3, 3)
+                        device=device).expand(B, 3, 3)
     dcfg = decode_config()
     amp = AMP[args.amp]
 
@@ -142,23 +149,25 @@ def main(argv=None):
         if device.type == "cuda":
             torch.cuda.synchronize(device)
 
-    def network():
+    def network(x):
         with torch.autocast(device.type, dtype=amp, enabled=amp is not None):
             return net(x, full_resolution=False)
 
-    def encoder_only():
+    def encoder_only(x):
         with torch.autocast(device.type, dtype=amp, enabled=amp is not None):
             return net.encoder(net.pad(x))
 
     with torch.inference_mode():
-        seeded = seeded_outputs(network(), maps, cids, rng)
+        seeded_sets = [seeded_outputs(network(x), maps[i * B:(i + 1) * B], cids[i * B:(i + 1) * B], rng)
+                       for i in range(args.sets)]
 
-        def one_run():
+        def one_run(r):
             times = {}
             state = {}
-            gen = make_generator(device, args.seed)
+            gen = make_generator(device, args.seed + r)
+            x, seeded = xs[r % args.sets], seeded_sets[r % args.sets]
             steps = (
-                ("feature extractor", lambda: network()),
+                ("feature extractor", lambda: network(x)),
                 ("class compression", lambda: class_compression(seeded)),
                 ("mask breaking", lambda: break_masks(state["class compression"]["class_map"], dcfg["min_area"])),
                 ("hough voting", lambda: vote_centroids(state["class compression"]["xy"], state["mask breaking"],
@@ -180,24 +189,23 @@ def main(argv=None):
                 times[name] = (time.perf_counter() - t0) * 1e3
             sync()
             t0 = time.perf_counter()
-            encoder_only()
+            encoder_only(x)
             sync()
             times["encoder"] = (time.perf_counter() - t0) * 1e3
             return times, state
 
-        for _ in range(args.warmup):
-            one_run()
-        runs, n_inst = [], 0
-        for _ in range(args.runs):
-            t, state = one_run()
+        for r in range(args.warmup):
+            one_run(r)
+        runs, n_inst = [], []
+        for r in range(args.runs):
+            t, state = one_run(r)
             runs.append(t)
-            n_inst = state["mask breaking"].count
+            n_inst.append(state["mask breaking"].count)
     med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     totals = [sum(r[s] for s in STAGES) for r in runs]
     total = statistics.median(totals)
     post = statistics.median(sum(r[s] for s in STAGES[1:]) for r in runs)
     load_end = os.getloadavg()[0]
-    B = args.batch
     ms_img = total / B
     fps = 1e3 / ms_img
     post_pct = 100.0 * post / total
@@ -207,9 +215,9 @@ def main(argv=None):
              f"torch {torch.__version__}, threads {threads}, amp {args.amp}; "
              f"model: {model_desc}, config {net.config}, BatchNorm folded, channels_last; "
              f"inputs: {input_desc}; "
-             f"{n_inst / B:.1f} instances per image after mask breaking; "
-             f"{args.warmup} warm-up + {args.runs} timed runs, medians, device synchronised "
-             f"around each stage.", "",
+             f"{np.mean(n_inst) / B:.1f} instances per image after mask breaking (mean over runs); "
+             f"{args.warmup} warm-up + {args.runs} timed runs cycling through {args.sets} "
+             f"different batches, medians, device synchronised around each stage.", "",
              "| stage | ms per batch | ms per image | paper (GPU, ms/image) |", "|---|---|---|---|"]
     for s in STAGES:
         paper = PAPER_MS[s]
@@ -224,7 +232,9 @@ def main(argv=None):
     body = "\n".join(lines)
     print(body)
     if not args.no_write:
-        update_section(f"Inference speed (bench_inference.py): {args.width}x{args.height} {args.device}", body)
+        amp_tag = "" if args.amp == "none" else f" {args.amp}"
+        update_section(f"Inference speed (bench_inference.py): {args.width}x{args.height} "
+                       f"{args.device}{amp_tag} batch {B}", body)
     print(f"inference {args.width}x{args.height} {args.device}: {ms_img:.1f} ms/image "
           f"({fps:.1f} fps), post-processing {post_pct:.1f}%")
     return 0

@@ -125,6 +125,24 @@ def train_mode(model, stage):
                     module.eval()
 
 
+class MaskBranch(torch.nn.Module):
+    """Stage one's forward: the encoder and the mask decoder/head only (the frozen pose
+    decoders are not run) -> {"mask": (B, C, H, W) logits}, as FastPoseCNN.decode makes them."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, images):
+        m = self.model
+        h, w = images.shape[-2:]
+        feats = m.encoder(m.pad(images))
+        low = m.heads["mask"](m.decoders["mask"](feats))
+        size = (feats[0].shape[-2] * 4, feats[0].shape[-1] * 4)
+        up = torch.nn.functional.interpolate(low, size=size, mode="bilinear", align_corners=False)
+        return {"mask": up[:, :, :h, :w]}
+
+
 def make_optimizer(model, cfg):
     opt = cfg["optim"]
     params = [p for p in model.parameters() if p.requires_grad]
@@ -227,11 +245,11 @@ class Trainer:
         self.stage = stage
         set_stage(self.model, stage)
         self.optimizer, self.scheduler = make_optimizer(self.model, self.cfg)
+        net = MaskBranch(self.model) if stage == "mask" else self.model
         if self.world > 1:
             dev = [self.device.index] if self.device.type == "cuda" else None
-            self.net = torch.nn.parallel.DistributedDataParallel(self.model, device_ids=dev)
-        else:
-            self.net = self.model
+            net = torch.nn.parallel.DistributedDataParallel(net, device_ids=dev)
+        self.net = net
 
     def state_dict(self):
         return {"step": self.step, "epoch": self.epoch, "batch_in_epoch": self.batch_in_epoch,

@@ -1,15 +1,20 @@
-# The small CPU recipe: trains in about 20 minutes on two cores at 160x120 on a few thousand
-# rendered views (benchmarks/bench_learning.py runs it end to end).
+# The small CPU recipe: about 20 minutes on two CPU cores at 160x120, batch 8, on a few thousand
+# rendered views (benchmarks/bench_learning.py runs it end to end on 2500 views):
+# 400 steps of the mask branch alone, then 900 steps of the whole model; no pretrained encoder.
+# threads: 1 because the reference machine's two cores are shared with other jobs, where one
+# torch thread is about twice as fast as two; on an idle machine threads: null (one per core)
+# is about 1.5x faster.
 # fpc-train --config configs/train/cpu_small.yaml data.train=out/render_train data.val=out/render_val
 output_dir: out/train_cpu_small
 device: cpu
+threads: 1
 data:
   train: null
   val: null
   size: [160, 120]
   intrinsics: camera
   workers: 1
-  max_val_views: 200
+  max_val_views: 100
 model:
   backbone: resnet18
   pyramid_channels: 32
@@ -23,10 +28,10 @@ optim:
   plateau_factor: 0.25
   plateau_patience: 2
 schedule:
-  stage1_steps: 250
-  stage2_steps: 750
+  stage1_steps: 400
+  stage2_steps: 900
   log_every_steps: 10
-  val_every_steps: 250
+  val_every_steps: 300
   ckpt_every_steps: 100
 loss:
   min_instance_area: 5

@@ -1,6 +1,7 @@
 """`fpc-train --config FILE [key=value ...] [--resume] [--skip-bad]`: train FastPoseCNN."""
 
 import argparse
+import os
 import sys
 
 from nocs.config import resolve_config
@@ -37,6 +38,8 @@ def main(argv=None):
         print("error: data.train is not set (give it in the config or as data.train=DIR)", file=sys.stderr)
         return 2
     summary = train(cfg, resume=args.resume)
+    if int(os.environ.get("RANK", "0")) != 0:  # under torchrun only rank 0 reports
+        return 0
     last = summary["last_val"] or {}
     metrics = " ".join(f"{k} {last[k]:.1f}" for k in ("3D25", "3D50", "5°5cm", "10°5cm", "10°10cm") if k in last)
     print(f"trained {summary['steps']} steps -> {summary['output_dir']}/checkpoints/last.pt"

@@ -43,14 +43,6 @@ def _sample_low(outputs, b, y, x, k, stride):
     return out
 
 
-def _gather_full(t, idx_b, idx_y, idx_x, channels):
-    """Values of `t` (B, n, H, W) (any strides) at pixels (idx_b, idx_y, idx_x), channels (N, c)."""
-    sb, sc, sh, sw = t.stride()
-    src = torch.as_strided(t, (t.untyped_storage().nbytes() // t.element_size()
-                               - t.storage_offset(),), (1,))
-    return src[(idx_b * sb + idx_y * sh + idx_x * sw)[:, None] + channels * sc]
-
-
 def class_compression(outputs):
     """Raw outputs -> the argmax class of every pixel and, at the foreground pixels, its values.
 
@@ -73,14 +65,14 @@ def class_compression(outputs):
     y = rem // W
     x = rem - y * W
     k = class_map.reshape(-1)[pixels] - 1
-    lg = _gather_full(logits, b, y, x, torch.arange(C, device=logits.device)[None])   # (N, C)
+    lg = logits.permute(0, 2, 3, 1).reshape(B * H * W, C).index_select(0, pixels)   # (N, C)
     out = {"class_map": class_map, "pixels": pixels,
            "prob": 1.0 / torch.exp(lg - top.reshape(-1)[pixels][:, None]).sum(dim=1)}
     stride = outputs.get("stride")
     if stride is None:
         for key, src, n in FIELDS:
             ch = k[:, None] * n + torch.arange(n, device=k.device)
-            out[key] = _gather_full(outputs[src], b, y, x, ch).to(logits.dtype)
+            out[key] = outputs[src][b[:, None], ch, y[:, None], x[:, None]].to(logits.dtype)
     else:
         out.update(_sample_low(outputs, b, y, x, k, stride))
     out["quaternion"] = out["quaternion"] / out["quaternion"].norm(dim=1, keepdim=True).clamp(min=EPS)

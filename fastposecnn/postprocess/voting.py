@@ -73,7 +73,7 @@ def least_squares_centroid(p, d, weight, instance, count):
     return torch.stack([cu, cv], dim=1), ok
 
 
-def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_threshold=0.99,
+def vote_centroids(xy, instances, num_hypotheses=128, num_voters=256, cos_threshold=0.99,
                    generator=None, pixels=None):
     """Projected centroid of every instance by RANSAC voting + least-squares refinement.
 
@@ -99,13 +99,21 @@ def vote_centroids(xy, instances, num_hypotheses=256, num_voters=512, cos_thresh
         ib = _sample(off, areas, num_hypotheses, generator)
         hyp, valid = intersect(p_all[ia], d_all[ia], p_all[ib], d_all[ib])   # (M, Hn, 2)
         iv = _sample(off, areas, num_voters, generator)
-        votes = count_inliers(hyp, p_all[iv], d_all[iv], cos_threshold)
+        # centred on each instance's voters (float32 precision); a centroid farther than twice
+        # the image size from its pixels is not a hypothesis
+        p_v = p_all[iv]
+        centre = p_v.mean(dim=1, keepdim=True)
+        hyp_c = hyp - centre
+        valid &= hyp_c.norm(dim=-1) < 2.0 * max(instances.labels.shape[-2:])
+        votes = count_inliers(hyp_c, p_v - centre, d_all[iv], cos_threshold)
         votes = torch.where(valid, votes, torch.full_like(votes, -1))
         best = hyp[torch.arange(M, device=device), votes.argmax(dim=1)]          # (M, 2)
+        best = torch.where(valid.any(dim=1)[:, None], best, centre[:, 0])   # none: mean pixel
         inlier = _supports(best.index_select(0, instances.pixel_instance), p_all, d_all,
                            cos_threshold)
     w = inlier.to(xy.dtype)
-    cent, ok = least_squares_centroid(p_all, d_all, w, instances.pixel_instance, M)
-    cent = torch.where(ok[:, None], cent, best)
+    origin = best.index_select(0, instances.pixel_instance)       # solve relative to the winner
+    cent, ok = least_squares_centroid(p_all - origin, d_all, w, instances.pixel_instance, M)
+    cent = torch.where(ok[:, None], cent + best, best)
     n_in = torch.zeros(M, dtype=xy.dtype, device=device).index_add(0, instances.pixel_instance, w)
     return {"centroids": cent, "inlier_fraction": n_in / areas.clamp(min=1).to(xy.dtype)}

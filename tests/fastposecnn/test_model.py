@@ -150,3 +150,18 @@ def test_unknown_config_key_and_backbone():
         FastPoseCNN({"pyramid": 3})
     with pytest.raises(ValueError):
         FastPoseCNN({"backbone": "resnet50"})
+
+
+def test_bf16_autocast_outputs_decode_in_float32():
+    from fastposecnn.postprocess import decode
+    torch.manual_seed(2)
+    model = prepare_for_inference(FastPoseCNN(TINY).eval())
+    with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16):
+        out = model(torch.randn(1, 3, 64, 64).contiguous(memory_format=torch.channels_last),
+                    full_resolution=False)
+    assert out["quaternion"].dtype == torch.bfloat16
+    comp = class_compression(out)
+    assert comp["quaternion"].dtype == torch.float32 and comp["prob"].dtype == torch.float32
+    K = torch.tensor([[50.0, 0, 31.5], [0, 50.0, 31.5], [0, 0, 1]])
+    dets = decode(out, K, {"min_area": 1})
+    assert len(dets) == 1 and torch.isfinite(dets[0].RTs).all()

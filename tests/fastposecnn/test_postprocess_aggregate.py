@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 import torch.nn.functional as F
 
@@ -151,3 +152,17 @@ def test_decode_recovers_synthetic_instances():
     dets_real = decode(out, REAL.resized(160, 120).K, {"min_area": 30})
     assert np.allclose(dets_real[0].numpy()["centroids"], dets[0].numpy()["centroids"])
     assert not np.allclose(dets_real[0].numpy()["translations"], dets[0].numpy()["translations"])
+
+
+@pytest.mark.gpu
+def test_decode_on_cuda_matches_cpu():
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA")
+    rng = np.random.default_rng(4)
+    m, c = ellipse_scene(96, 128, 4, rng)
+    out, _ = raw_outputs_from_instances(m[None], [c], rng, noise=0.0)
+    K = CAMERA.resized(128, 96).K
+    a = decode(out, K, {"min_area": 20})[0].numpy()
+    b = decode({k: v.cuda() for k, v in out.items()}, K, {"min_area": 20})[0].numpy()
+    assert np.array_equal(a["class_ids"], b["class_ids"])
+    assert np.allclose(a["RTs"], b["RTs"], atol=1e-3)

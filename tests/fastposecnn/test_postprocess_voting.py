@@ -74,3 +74,13 @@ def test_parallel_vectors_fall_back_to_a_hypothesis_without_nan():
     xy[0, 0] = 1.0       # all vectors parallel: no intersection anywhere
     out = vote_centroids(xy, break_masks(cm, 1), 16, 16, 0.99, make_generator("cpu", 0))
     assert torch.isfinite(out["centroids"]).all()
+
+
+def test_voted_centroids_are_differentiable_in_the_vector_field():
+    rng = np.random.default_rng(5)
+    cm, xy = _field(40, 40, [(5, 30, 5, 30, 2, (17.0, 20.0))], rng, noise_deg=2.0)
+    xy = xy.clone().requires_grad_(True)
+    out = vote_centroids(xy, break_masks(cm, 10), 64, 128, 0.99, make_generator("cpu", 0))
+    out["centroids"].sum().backward()
+    assert xy.grad is not None and xy.grad.abs().sum() > 0
+    assert xy.grad[0, :, 0, 0].abs().sum() == 0            # background pixels get no gradient

@@ -41,14 +41,14 @@ def _rows(out, kind="train"):
 
 def test_few_steps_lower_the_loss_and_write_outputs(toy, tmp_path):
     out = tmp_path / "run"
-    summary = train(_cfg(toy, out, "schedule.stage1_steps=12", "schedule.stage2_steps=6",
+    summary = train(_cfg(toy, out, "schedule.stage1_steps=10", "schedule.stage2_steps=4",
                          "data.val=null"))
-    assert summary["steps"] == 18
+    assert summary["steps"] == 14
     rows = _rows(out)
     mask_ce = [float(r["mask_ce"]) for r in rows]
     assert np.mean(mask_ce[-3:]) < 0.8 * np.mean(mask_ce[:3])
-    assert [r["stage"] for r in rows] == ["mask"] * 12 + ["all"] * 6
-    assert all(float(r["quaternion"]) > 0 for r in rows[12:])
+    assert [r["stage"] for r in rows] == ["mask"] * 10 + ["all"] * 4
+    assert all(float(r["quaternion"]) > 0 for r in rows[10:])
     for name in ("config.yaml", "run.json", "log.csv", "curves.png", "checkpoints/last.pt",
                  "checkpoints/last_state.pt"):
         assert os.path.isfile(out / name), name
@@ -69,21 +69,22 @@ def test_stage_one_trains_only_the_mask_branch(toy, tmp_path):
 
 
 def test_deterministic_and_resume_continues_the_same_run(toy, tmp_path):
-    steps = ["schedule.stage1_steps=2", "schedule.stage2_steps=3", "schedule.val_every_steps=2"]
+    """Run c (stopped after step 3, then resumed) is a fresh run with run a's seed: equal
+    weights prove both determinism on the CPU and an exact resume (optimiser, RNG, data order)."""
+    steps = ["schedule.stage1_steps=2", "schedule.stage2_steps=3"]
     train(_cfg(toy, tmp_path / "a", *steps))
-    train(_cfg(toy, tmp_path / "b", *steps))
     train(_cfg(toy, tmp_path / "c", *steps, "schedule.stop_at_step=3"))
     assert load_state(tmp_path / "c" / "checkpoints" / "last_state.pt")["step"] == 3
     train(_cfg(toy, tmp_path / "c", *steps), resume=True)
-    a, b, c = (load_state(tmp_path / x / "checkpoints" / "last_state.pt") for x in "abc")
+    a, c = (load_state(tmp_path / x / "checkpoints" / "last_state.pt") for x in "ac")
     for k in a["model"]:
-        assert torch.equal(a["model"][k], b["model"][k]), k
         assert torch.equal(a["model"][k], c["model"][k]), k
     assert a["step"] == c["step"] == 5
+    assert a["optimizer"]["state"].keys() == c["optimizer"]["state"].keys()
     la, lc = _rows(tmp_path / "a"), _rows(tmp_path / "c")
-    assert [r["loss"] for r in la] == [r["loss"] for r in lc]
+    assert [r["loss"] for r in la] == [r["loss"] for r in lc] and len(la) == 5
     val = _rows(tmp_path / "a", "val")
-    assert [int(r["step"]) for r in val] == [2, 4, 5] and "3D25" in val[-1]
+    assert [int(r["step"]) for r in val] == [2, 5] and "3D25" in val[-1]
     assert os.path.isfile(tmp_path / "a" / "checkpoints" / "best.pt")
 
 
@@ -133,3 +134,13 @@ def test_checkpoint_round_trips_through_fpc_infer(toy, tmp_path):
     assert len(files) == 2
     r = load_result(files[0])
     assert len(r["gt_class_ids"]) >= 1 and r["pred_RTs"].shape[1:] == (4, 4)
+
+
+def test_mask_branch_forward_equals_the_full_models_mask():
+    from fastposecnn.model import FastPoseCNN
+    from fastposecnn.train import MaskBranch
+
+    model = FastPoseCNN({"pyramid_channels": 16, "segmentation_channels": 16}).eval()
+    x = torch.randn(2, 3, 50, 70)
+    with torch.no_grad():
+        assert torch.allclose(MaskBranch(model)(x)["mask"], model(x)["mask"], atol=1e-5)
