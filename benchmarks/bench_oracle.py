@@ -91,9 +91,24 @@ def run(scenes, size, min_area, seed, data_dir=None):
     table = evaluate(results).summary()
     misses = classify_misses(results, dets_all, inst_all)
     n_gt = sum(len(r["gt_class_ids"]) for r in results)
+    cli_table = cli_oracle(data_dir, min_area)
     if tmp is not None:
         tmp.cleanup()
-    return table, misses, n_gt, len(results), decode_s
+    return table, misses, n_gt, len(results), decode_s, cli_table
+
+
+def cli_oracle(data_dir, min_area):
+    """The same check through the command line: `fpc-infer --oracle` then metrics.evaluate."""
+    import glob
+
+    from metrics.evaluate import evaluate
+
+    with tempfile.TemporaryDirectory(prefix="oracle_cli_") as out:
+        exe = os.path.join(os.path.dirname(sys.executable), "fpc-infer")
+        subprocess.run([exe, "--oracle", "--dataset", data_dir, "--out", out, "--intrinsics", "camera",
+                        "--batch", "4", "--no-overlays", "--set", f"min_area={min_area}"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return evaluate(sorted(glob.glob(os.path.join(out, "results_*.pkl")))).summary()
 
 
 def main(argv=None):
@@ -104,7 +119,7 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=12345)
     p.add_argument("--dataset", help="score this NOCS-layout folder instead of fresh renders")
     args = p.parse_args(argv)
-    table, misses, n_gt, n_views, decode_s = run(args.scenes, args.size, args.min_area, args.seed, args.dataset)
+    table, misses, n_gt, n_views, decode_s, cli_table = run(args.scenes, args.size, args.min_area, args.seed, args.dataset)
     cols = [c for c in METRICS if c in table.columns]
     md = markdown_table(table[cols], digits=1)
     mean = table.loc["mean"]
@@ -120,7 +135,10 @@ def main(argv=None):
             f"GTs missed at 3D IoU 0.5 ({sum(misses.values())} of {n_gt}): {misses['merged']} merged with a "
             f"touching same-class object by mask breaking, {misses['dropped']} dropped (smaller than "
             f"min_area or no pixels after decoding), {misses['pose']} detected with a wrong box "
-            f"(partly merged or occluded so the voted centre / mean depth of the component is off).")
+            f"(partly merged or occluded so the voted centre / mean depth of the component is off).\n\n"
+            f"The same views through the command line (`fpc-infer --oracle --dataset DIR`, then "
+            f"metrics.evaluate): mean 3D50 {cli_table.loc['mean', '3D50']:.1f}, "
+            f"5°2cm {cli_table.loc['mean', '5°2cm']:.1f}.")
     update_section("Decoding ceiling (bench_oracle.py)", body)
     print(table[cols].round(1).to_string())
     print(f"misses at 3D50: {misses}")

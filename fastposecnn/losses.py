@@ -5,8 +5,9 @@ with the predicted instance (connected component of the predicted class map) of 
 mask IoU: SymQuaternion (min over rotations about the object's y axis, right-multiplied, for
 symmetric instances; a visible mug handle breaks the symmetry) on the sign-invariant mean
 quaternion, L1 on the least-squares voted centre (pixels, postprocess.voting's refinement over
-all the instance's pixels) and on the dense unit vectors, L1 on log z, L1 on the metric sizes.
-Channel layout of the raw outputs: see /work/prompts/contract.md (class k uses block k - 1).
+all the instance's pixels) and on the raw dense vectors against the unit targets (GT pixels),
+L1 on log z, L1 on the metric sizes. Pose values are aggregated in the GT class's channels
+(class k uses channel block k - 1 of each head, as in the network's output contract).
 """
 
 import math
@@ -178,9 +179,9 @@ def instance_losses(outputs, batch, pred_labels=None, min_iou=0.0, fallback_to_g
 
     gm, gv, gu = torch.nonzero(gt["masks"], as_tuple=True)
     gb = b_idx[gm]
-    gdirs = F.normalize(_pixels(outputs["xy"], 2, gb, cls0[gm], gv, gu), dim=1, eps=1e-8)
+    graw = _pixels(outputs["xy"], 2, gb, cls0[gm], gv, gu)  # raw vectors: stable gradients (PVNet)
     target = batch["xy"][gb, :, gv, gu].float()
-    loss_dense = _group_mean((gdirs - target).abs().sum(1, keepdim=True), gm, M)[:, 0].mean()
+    loss_dense = _group_mean((graw - target).abs().sum(1, keepdim=True), gm, M)[:, 0].mean()
     return {"quaternion": loss_q, "xy_voted": loss_voted, "xy_dense": loss_dense,
             "z": loss_z, "scales": loss_s, "num_instances": int(M),
             "matched_fraction": float(torch.cat(matched).mean())}

@@ -347,9 +347,18 @@ class Trainer:
         return best
 
     def run(self):
-        sch = self.cfg["schedule"]
         bar = tqdm(total=self.total, initial=self.step, disable=not self.main, desc="fpc-train",
                    dynamic_ncols=True)
+        try:
+            self._loop(bar)
+        finally:
+            bar.close()
+        if self.main:
+            self.log.write()
+        return self.summary()
+
+    def _loop(self, bar):
+        sch = self.cfg["schedule"]
         acc, n_acc, images, t0 = {}, 0, 0, time.perf_counter()
         while self.step < self.total:
             steps_before, batches_before = self.step, self.batch_in_epoch
@@ -396,10 +405,6 @@ class Trainer:
                 continue
             if self.step >= self.total or stop:
                 break
-        bar.close()
-        if self.main:
-            self.log.write()
-        return self.summary()
 
     def validate_and_log(self):
         if self.val_set is not None and self.main:

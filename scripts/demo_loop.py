@@ -23,7 +23,7 @@ BIN = os.path.dirname(sys.executable)
 
 def step(title, args, log_dir):
     """Run one console script of this project, its output in <log_dir>/<name>.log; exit on failure."""
-    name = title.split()[0]
+    name = title.replace(" ", "_").replace("(", "").replace(")", "")
     t0 = time.perf_counter()
     print(f"== {title}", flush=True)
     os.makedirs(log_dir, exist_ok=True)
@@ -79,9 +79,12 @@ def main(argv=None):
     table = os.path.join(cmp_dir, "comparison.md")
     if os.path.isfile(table):
         print(open(table).read())
-    summary = sorted(glob.glob(os.path.join(eval_dir, "*summary*.md")))
-    if summary:
-        print(open(summary[0]).read())
+    summary = os.path.join(eval_dir, "summary.csv")
+    if os.path.isfile(summary):
+        import pandas as pd
+
+        print("fpc-metrics eval, validation views (AP %):")
+        print(pd.read_csv(summary, index_col=0).round(1).to_string())
     print("plots:")
     for png in [os.path.join(run_dir, "curves.png")] + sorted(glob.glob(os.path.join(eval_dir, "**", "*.png"), recursive=True)) \
             + sorted(glob.glob(os.path.join(cmp_dir, "*.png"))):

@@ -1,6 +1,7 @@
 """`fpc-infer`: run a FastPoseCNN checkpoint on images or a NOCS-layout dataset.
 
     fpc-infer --checkpoint CKPT (--images DIR|FILE ... | --dataset DIR) --out DIR
+    fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
               [--intrinsics camera|real|fx,fy,cx,cy] [--device cpu|cuda] [--batch B]
               [--size WxH] [--amp none|fp16|bf16] [--no-overlays] [--decode-config YAML]
               [--set KEY=VALUE ...]   (decode settings: min_area, num_hypotheses, ...)
@@ -34,7 +35,10 @@ def parse_size(text):
 def build_parser():
     p = argparse.ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", required=True, help="fastposecnn checkpoint (.pt)")
+    p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt); required unless --oracle")
+    p.add_argument("--oracle", action="store_true",
+                   help="feed the dense targets built from each view's mask and label (--dataset) "
+                        "through the same post-processing instead of the network: the decoding ceiling")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--images", nargs="+", metavar="PATH", help="image files and/or folders")
     src.add_argument("--dataset", metavar="DIR",
@@ -67,6 +71,9 @@ def check_device(parser, device):
 def make_source(args, device):
     """The raw-output source for this run: the checkpoint's network (BatchNorm folded,
     channels_last)."""
+    if args.oracle:
+        from fastposecnn.oracle import oracle_source
+        return oracle_source(device), {"source": "oracle"}
     model, ckpt = load_checkpoint(args.checkpoint, device)
     fast = prepare_for_inference(model)
     info = {"checkpoint": args.checkpoint, "model_config": ckpt["model_config"], "source": "network"}
@@ -79,6 +86,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.batch < 1:
         parser.error("--batch must be at least 1")
+    if args.oracle and args.dataset is None:
+        parser.error("--oracle needs --dataset (it reads each view's mask and _label.pkl)")
+    if not args.oracle and not args.checkpoint:
+        parser.error("--checkpoint is required (or --oracle with --dataset)")
     device = check_device(parser, args.device)
     try:
         cfg = resolve_config(DECODE_DEFAULTS, args.decode_config, args.overrides)

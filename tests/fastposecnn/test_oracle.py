@@ -73,3 +73,20 @@ def test_oracle_source_refuses_plain_images():
     src = oracle_source()
     with pytest.raises(Exception, match="--dataset"):
         src({"prefixes": [None], "paths": ["a.png"], "sizes_wh": [(4, 4)], "K": np.eye(3)[None]})
+
+
+def test_fpc_infer_oracle_flag(single, tmp_path, capsys):
+    from fastposecnn.cli.infer import main as infer_main
+
+    out = tmp_path / "cli"
+    assert infer_main(["--oracle", "--dataset", str(single), "--out", str(out), "--intrinsics", "camera",
+                       "--no-overlays", "--set", "min_area=4"]) == 0
+    results = [load_result(f) for f in sorted(glob.glob(str(out / "results_*.pkl")))]
+    assert len(results) == 6
+    assert headline_metrics(results, ("3D50",))["3D50"] == pytest.approx(100)
+    with pytest.raises(SystemExit):
+        infer_main(["--oracle", "--images", str(single), "--out", str(tmp_path / "x")])
+    assert "--oracle needs --dataset" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        infer_main(["--dataset", str(single), "--out", str(tmp_path / "y")])
+    assert "--checkpoint is required" in capsys.readouterr().err
