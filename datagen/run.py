@@ -66,8 +66,11 @@ def write_or_check_manifest(out, cfg, n_scenes):
 _WORKER = None
 
 
-def _init_worker(cfg, out):
+def _init_worker(cfg, out, workers):
     global _WORKER
+    # Mesa's llvmpipe rasterises with one thread per core in every process: share the cores
+    # between the workers instead of oversubscribing them (unless the user chose a count).
+    os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
     _WORKER = SceneWorker(cfg, out)
 
 
@@ -98,7 +101,8 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
             bar.update(n)
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(todo)), initializer=_init_worker, initargs=(cfg, out)) as pool:
+        n_proc = min(workers, len(todo))
+        with ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc)) as pool:
             for n in pool.imap_unordered(_render_one, todo):
                 made += n
                 bar.update(n)

@@ -73,6 +73,10 @@ DEFAULTS = {
 }
 
 MASK_MODULES = ("encoder.", "decoders.mask.", "heads.mask.")
+
+
+class ConfigError(ValueError):
+    """A training config that cannot run here (missing folder setting, unavailable device)."""
 HEADLINE = ("3D25", "3D50", "5°5cm", "10°5cm", "10°10cm")
 
 
@@ -93,7 +97,7 @@ def select_device(name, local_rank):
         name = "cuda" if torch.cuda.is_available() else "cpu"
     if name == "cuda":
         if not torch.cuda.is_available():
-            raise RuntimeError("device cuda requested but torch sees no CUDA device")
+            raise ConfigError("device: cuda requested but torch sees no CUDA device (use device=cpu)")
         torch.cuda.set_device(local_rank)
         return torch.device("cuda", local_rank)
     return torch.device("cpu")
@@ -207,7 +211,7 @@ class Trainer:
         np.random.seed(cfg["seed"] % 2**32)
         data = cfg["data"]
         if not data["train"]:
-            raise ValueError("data.train: a NOCS-layout training folder is required")
+            raise ConfigError("data.train: a NOCS-layout training folder is required")
         size = tuple(data["size"]) if data["size"] else None
         self.train_set = NocsViews(data["train"], size, data["intrinsics"], data["augment"],
                                    cfg["seed"], data["skip_bad"])
@@ -332,7 +336,7 @@ class Trainer:
 
         with torch.random.fork_rng(devices=[self.device] if self.device.type == "cuda" else []):
             return validate(self.model, self.val_set, self.device, self.cfg, self.stage,
-                            lambda o, b, s: self.loss(o, b, s))
+                            lambda o, b, s: self.loss(o, b, s), self.check_bad)
 
     def after_validation(self, row):
         metric = row.get("loss", row.get("train_loss"))

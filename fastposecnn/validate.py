@@ -46,12 +46,18 @@ def headline_metrics(results, names=HEADLINE):
     return out
 
 
-def predict(model, loader, device, decode_config, loss_fn=None, stage="all"):
-    """Run the model over a loader -> (result dicts, mean loss terms or {})."""
+def predict(model, loader, device, decode_config, loss_fn=None, stage="all", on_bad=None):
+    """Run the model over a loader -> (result dicts, mean loss terms or {}).
+
+    on_bad(batch) is called for every batch (it raises or counts the batch's unreadable views);
+    without it such views are left out silently.
+    """
     results, sums, count = [], {}, 0
     model.eval()
     with torch.no_grad():
         for batch in loader:
+            if on_bad is not None:
+                on_bad(batch)
             if batch["image"] is None:
                 continue
             batch = batch_to(batch, device)
@@ -70,14 +76,14 @@ def predict(model, loader, device, decode_config, loss_fn=None, stage="all"):
     return results, {k: v / max(count, 1) for k, v in sums.items()}
 
 
-def validate(model, dataset, device, cfg, stage, loss_fn):
+def validate(model, dataset, device, cfg, stage, loss_fn, on_bad=None):
     """Validation row: mean loss terms (+ headline APs once the pose heads train)."""
     loader = torch.utils.data.DataLoader(dataset, batch_size=cfg["optim"]["batch_size"], shuffle=False,
                                          num_workers=int(cfg["data"]["workers"]), collate_fn=collate)
     vc = cfg["val"]
     decode_config = {"min_area": vc["min_instance_area"], "num_hypotheses": vc["num_hypotheses"],
                      "seed": cfg["seed"], "masks": False}
-    results, terms = predict(model, loader, device, decode_config, loss_fn, stage)
+    results, terms = predict(model, loader, device, decode_config, loss_fn, stage, on_bad)
     row = dict(terms)
     if results:
         row.update(headline_metrics(results))

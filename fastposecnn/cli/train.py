@@ -6,7 +6,7 @@ import sys
 
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
-from fastposecnn.train import DEFAULTS, train
+from fastposecnn.train import DEFAULTS, ConfigError, train
 
 
 def parse_args(argv=None):
@@ -37,7 +37,11 @@ def main(argv=None):
     if not cfg["data"]["train"]:
         print("error: data.train is not set (give it in the config or as data.train=DIR)", file=sys.stderr)
         return 2
-    summary = train(cfg, resume=args.resume)
+    try:
+        summary = train(cfg, resume=args.resume)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if int(os.environ.get("RANK", "0")) != 0:  # under torchrun only rank 0 reports
         return 0
     last = summary["last_val"] or {}

@@ -98,14 +98,26 @@ def test_bad_view_raises_or_is_skipped(toy, tmp_path):
     with pytest.raises(DataError) as err:
         train(resolve_config(DEFAULTS, None, base + [f"output_dir={tmp_path / 'x'}"]))
     assert err.value.path == prefixes[1] + "_color.png" and "--skip-bad" in err.value.problem
-    summary = train(resolve_config(DEFAULTS, None, base + [f"output_dir={tmp_path / 'y'}", "data.skip_bad=true"]))
-    assert summary["skipped"] == 1 and summary["steps"] == 2
+    val = write_toy_dataset(tmp_path / "val", 2, np.random.default_rng(13), size=(64, 48))
+    with open(val[0] + "_color.png", "wb") as f:
+        f.write(b"garbage")
+    with pytest.raises(DataError) as err:  # a bad validation view stops the run too
+        train(resolve_config(DEFAULTS, None, [b for b in base if "stage1" not in b] + [
+            "schedule.stage1_steps=1", f"data.val={tmp_path / 'val'}", f"output_dir={tmp_path / 'v'}",
+            f"data.train={toy / 'train'}"]))
+    assert err.value.path == val[0] + "_color.png"
+    summary = train(resolve_config(DEFAULTS, None, base + [f"output_dir={tmp_path / 'y'}", "data.skip_bad=true",
+                                                          f"data.val={tmp_path / 'val'}"]))
+    assert summary["skipped"] == 2 and summary["steps"] == 2
 
 
 def test_cli_errors_and_run(toy, tmp_path, capsys):
     assert train_main(["no.such.key=1"]) == 2
     assert "unknown config key" in capsys.readouterr().err
     assert train_main(TINY[:1]) == 2
+    if not torch.cuda.is_available():
+        assert train_main(["device=cuda", f"data.train={toy / 'train'}", f"output_dir={tmp_path / 'g'}"]) == 2
+        assert "no CUDA device" in capsys.readouterr().err
     with pytest.raises(SystemExit) as ex:
         train_main([f"data.train={tmp_path / 'missing'}", f"output_dir={tmp_path / 'o'}"])
     assert ex.value.code == 2 and "not a directory" in capsys.readouterr().err
