@@ -59,6 +59,8 @@ def parse_args(argv):
                    help="model config overrides for an untrained model (e.g. pyramid_channels=256)")
     p.add_argument("--sets", type=int, default=10,
                    help="different batches (views / blob layouts) the timed runs cycle through")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default: torch's, one per core)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-write", action="store_true", help="do not update benchmarks/RESULTS.md")
     args = p.parse_args(argv)
@@ -120,6 +122,8 @@ def main(argv=None):
         return 0
     if device.type == "cuda":
         torch.backends.cudnn.benchmark = True
+    if args.threads:
+        torch.set_num_threads(args.threads)
     rng = np.random.default_rng(args.seed)
     load_start = os.getloadavg()[0]
     if args.checkpoint:

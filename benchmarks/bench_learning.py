@@ -92,6 +92,7 @@ def main(argv=None):
     p.add_argument("--out", default=os.path.join(ROOT, "out", "bench_learning"))
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fresh", action="store_true", help="delete --out first (re-render, retrain)")
+    p.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="training config overrides")
     args = p.parse_args(argv)
     if args.fresh and os.path.isdir(args.out):
@@ -132,6 +133,8 @@ def main(argv=None):
     mean, umean = table.loc["mean"], untrained_table.loc["mean"]
     n_views = len(heldout)
     aims = mean["3D25"] >= 30 and mean["10°10cm"] >= 20
+    render_note = (f"rendering took {t_render / 60:.1f} min." if t_render > 0 else
+                   "the renders already in the output folder (same commands and seeds) were reused.")
     body = (
         f"Recipe `configs/train/cpu_small.yaml` ({size[0]}x{size[1]}, batch {cfg['optim']['batch_size']}, "
         f"{summary['steps']} steps: {cfg['schedule']['stage1_steps']} mask-only + "
@@ -141,7 +144,8 @@ def main(argv=None):
         f"mean over classes in percent.\n\n"
         f"Training time {train_min:.1f} min on the CPU (2 cores shared with other jobs: timings are noisy); "
         f"throughput {np.median(speeds):.1f} images/s median over the logged intervals "
-        f"(forward + losses + backward + step); rendering took {t_render / 60:.1f} min.\n\n"
+        f"(forward + losses + backward + step, {cfg['threads'] or 'default'} torch thread(s)); "
+        + render_note + "\n\n"
         f"Validation curve (first {cfg['data']['max_val_views']} held-out views, in-process):\n\n"
         + "\n".join(curve) + "\n\n"
         f"Trained network, held-out views:\n\n{markdown_table(table[list(TABLE)], digits=1)}\n\n"
@@ -158,7 +162,10 @@ def main(argv=None):
         body += f"; on {torch.cuda.get_device_name()}: {paper_gpu:.1f} images/s (bf16 autocast)."
     else:
         body += "; no GPU was available to this run, so the GPU figure is not measured."
-    update_section("Learning (bench_learning.py)", body)
+    if not args.no_write:
+        update_section("Learning (bench_learning.py)", body)
+    else:
+        print(body)
     print(f"learning: 3D25 {mean['3D25']:.1f} 3D50 {mean['3D50']:.1f} 5°5cm {mean['5°5cm']:.1f} "
           f"10°10cm {mean['10°10cm']:.1f} (held-out {n_views} views, trained {train_min:.0f} min, "
           f"untrained 3D25 {umean['3D25']:.1f})")

@@ -52,6 +52,7 @@ def build_parser():
                    help="resize the images to WxH before the network (intrinsics follow)")
     p.add_argument("--amp", choices=sorted(AMP), default="none", help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: one per core)")
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
                    help=f"decode settings ({', '.join(DECODE_DEFAULTS)})")
@@ -91,6 +92,10 @@ def main(argv=None):
     if not args.oracle and not args.checkpoint:
         parser.error("--checkpoint is required (or --oracle with --dataset)")
     device = check_device(parser, args.device)
+    if args.threads is not None:
+        if args.threads < 1:
+            parser.error("--threads must be at least 1")
+        torch.set_num_threads(args.threads)
     try:
         cfg = resolve_config(DECODE_DEFAULTS, args.decode_config, args.overrides)
     except (KeyError, ValueError, OSError) as err:
