@@ -3,10 +3,12 @@
 render a small training and validation set (procedural meshes and backgrounds, no download),
 train briefly with the small CPU recipe, run `fpc-infer` on the validation set, score it with
 `fpc-metrics eval`, compare with the published numbers with `fpc-metrics compare`, and print
-the table and the paths of the plots.
+the table and the paths of the plots. A few hundred CPU steps leave the scores near zero: the
+point is the loop; benchmarks/bench_learning.py trains the small recipe for 20 minutes and shows
+the learning curve.
 
     python scripts/demo_loop.py [--out out/demo_loop] [--train-scenes 40] [--val-scenes 5]
-                                [--steps 300] [--fresh]
+                                [--steps 400] [--fresh]
 """
 
 import argparse
@@ -45,7 +47,7 @@ def main(argv=None):
     p.add_argument("--train-scenes", type=int, default=40, help="10 views each")
     p.add_argument("--val-scenes", type=int, default=5)
     p.add_argument("--size", default="160x120", help="render and training size WxH")
-    p.add_argument("--steps", type=int, default=300, help="training steps (a quarter mask-only)")
+    p.add_argument("--steps", type=int, default=400, help="training steps (a quarter mask-only)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fresh", action="store_true", help="delete --out first")
     args = p.parse_args(argv)
@@ -73,7 +75,8 @@ def main(argv=None):
         if os.path.isdir(d):
             shutil.rmtree(d)
     step("fpc-infer", ["fpc-infer", "--checkpoint", os.path.join(run_dir, "checkpoints", "last.pt"),
-                       "--dataset", val_dir, "--out", infer_dir, "--intrinsics", "camera", "--batch", "4"], logs)
+                       "--dataset", val_dir, "--out", infer_dir, "--intrinsics", "camera", "--batch", "4",
+                       "--set", f"min_area={max(10, round(64 * w * h / (640 * 480)))}"], logs)
     step("fpc-metrics eval", ["fpc-metrics", "eval", infer_dir, "--out", eval_dir, "--force"], logs)
     step("fpc-metrics compare", ["fpc-metrics", "compare", eval_dir, "--out", cmp_dir, "--force"], logs)
     table = os.path.join(cmp_dir, "comparison.md")
