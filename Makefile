@@ -12,7 +12,7 @@ $(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh
 setup: $(VENV)/.installed
 
 demo: $(VENV)/.installed
-	$(PY) scripts/demo.py --out out/demo
+	$(PY) scripts/demo_loop.py --out out/demo --fresh
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests

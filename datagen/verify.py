@@ -7,7 +7,6 @@ label's pose lands on the NOCS map value, within 8-bit rounding plus depth quant
 |K^-1 [u, v, 1] z / s ... - nocs| <= 0.5 / 255 + 0.5 mm * |K^-1 [u, v, 1]| / s (+ 1e-3 slack).
 """
 
-import json
 import os
 from dataclasses import dataclass, field
 
@@ -16,7 +15,7 @@ from tqdm import tqdm
 
 from nocs.cameras import CAMERA
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, read_color, read_coord,
-                             read_depth, read_mask, read_meta)
+                             read_depth, read_manifest_intrinsics, read_mask, read_meta)
 from nocs.errors import DataError
 from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
@@ -55,13 +54,8 @@ class VerifyReport:
 
 
 def intrinsics_for_folder(root):
-    """The dataset's intrinsics from its manifest.json, else CAMERA's."""
-    path = os.path.join(root, "manifest.json")
-    if os.path.exists(path):
-        with open(path) as f:
-            k = json.load(f)["intrinsics"]
-        return np.array([[k["fx"], 0, k["cx"]], [0, k["fy"], k["cy"]], [0, 0, 1.0]])
-    return CAMERA.K
+    """(3, 3) K of the dataset: from its manifest.json, else CAMERA's."""
+    return (read_manifest_intrinsics(root) or CAMERA).K
 
 
 def check_nocs(depth_mm, coord, mask, label, K, report, view):

@@ -6,12 +6,14 @@ All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or ma
 """
 
 import glob
+import json
 import os
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from nocs.cameras import Intrinsics
 from nocs.errors import DataError
 
 BACKGROUND_MASK_VALUE = 255
@@ -29,6 +31,20 @@ def find_views(root):
         raise DataError(root, "not a directory")
     paths = glob.glob(os.path.join(root, "**", "*_color.png"), recursive=True)
     return sorted(p[: -len("_color.png")] for p in paths if "/.tmp-" not in p)
+
+
+def read_manifest_intrinsics(root):
+    """Intrinsics recorded in `<root>/manifest.json` (this project's renders), else None."""
+    path = os.path.join(os.fspath(root), "manifest.json")
+    if not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            k = json.load(f)["intrinsics"]
+        return Intrinsics(float(k["fx"]), float(k["fy"]), float(k["cx"]), float(k["cy"]),
+                          int(k["width"]), int(k["height"]))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise DataError(path, f"unreadable manifest intrinsics ({type(err).__name__}: {err})") from None
 
 
 def _imread(path, flags):

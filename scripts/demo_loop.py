@@ -1,6 +1,7 @@
 """The whole loop on the embedded default, in one command (under ten minutes on two CPU cores):
 
-render a small training and validation set (procedural meshes and backgrounds, no download),
+render a small training and validation set (procedural meshes and backgrounds, no download)
+and the validation set's preview sheet,
 train briefly with the small CPU recipe, run `fpc-infer` on the validation set, score it with
 `fpc-metrics eval`, compare with the published numbers with `fpc-metrics compare`, and print
 the table and the paths of the plots. A few hundred CPU steps leave the scores near zero: the
@@ -63,6 +64,8 @@ def main(argv=None):
         if not os.path.isfile(os.path.join(folder, "manifest.json")):
             step(title, ["datagen", "render", "--scenes", str(scenes), "--out", folder, "--size", args.size,
                          "--seed", str(seed), "--workers", "2", "--quiet"], logs)
+    preview = os.path.join(out, "preview.png")
+    step("datagen preview", ["datagen", "preview", val_dir, "--out", preview, "--views", "4"], logs)
     run_dir = os.path.join(out, "train")
     s1 = args.steps // 4
     step("fpc-train", ["fpc-train", "--config", os.path.join(ROOT, "configs", "train", "cpu_small.yaml"),
@@ -89,7 +92,7 @@ def main(argv=None):
         print("fpc-metrics eval, validation views (AP %):")
         print(pd.read_csv(summary, index_col=0).round(1).to_string())
     print("plots:")
-    for png in [os.path.join(run_dir, "curves.png")] + sorted(glob.glob(os.path.join(eval_dir, "**", "*.png"), recursive=True)) \
+    for png in [preview, os.path.join(run_dir, "curves.png")] + sorted(glob.glob(os.path.join(eval_dir, "**", "*.png"), recursive=True)) \
             + sorted(glob.glob(os.path.join(cmp_dir, "*.png"))):
         print("  " + os.path.relpath(png, os.getcwd()))
     print(f"demo_loop: done in {(time.perf_counter() - t0) / 60:.1f} min -> {os.path.relpath(out, os.getcwd())}")

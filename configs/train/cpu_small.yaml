@@ -1,13 +1,12 @@
 # The small CPU recipe: about 20 minutes on two CPU cores at 160x120, batch 8, on a few thousand
 # rendered views (benchmarks/bench_learning.py runs it end to end on 2500 views):
-# 400 steps of the mask branch alone, then 900 steps of the whole model; no pretrained encoder.
-# threads: 1 because the reference machine's two cores are shared with other jobs, where one
-# torch thread is about twice as fast as two; on an idle machine threads: null (one per core)
-# is about 1.5x faster.
+# 600 steps of the mask branch alone, then 1400 steps of the whole model; no pretrained encoder.
+# threads: null (one per core) suits an idle machine; where other jobs share the cores, threads: 1
+# is faster (two torch threads on a shared pair of cores slow down 2-10x).
 # fpc-train --config configs/train/cpu_small.yaml data.train=out/render_train data.val=out/render_val
 output_dir: out/train_cpu_small
 device: cpu
-threads: 1
+threads: null
 data:
   train: null
   val: null
@@ -28,8 +27,8 @@ optim:
   plateau_factor: 0.25
   plateau_patience: 2
 schedule:
-  stage1_steps: 400
-  stage2_steps: 900
+  stage1_steps: 600
+  stage2_steps: 1400
   log_every_steps: 10
   val_every_steps: 300
   ckpt_every_steps: 100

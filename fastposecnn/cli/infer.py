@@ -12,6 +12,7 @@ import sys
 
 import torch
 
+from nocs.dataset_io import read_manifest_intrinsics
 from nocs.config import resolve_config
 from nocs.errors import DataError, exit_on_data_error
 from fastposecnn.checkpoint import load_checkpoint
@@ -45,7 +46,8 @@ def build_parser():
                      help="NOCS-layout folder: GT from each view's _label.pkl goes into the results")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--intrinsics", default=None,
-                   help="camera | real | fx,fy,cx,cy of the input images (default: camera, 640x480 only)")
+                   help="camera | real | fx,fy,cx,cy of the input images (default: a --dataset's "
+                        "manifest.json, else camera for 640x480 images)")
     p.add_argument("--device", default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int, default=1, help="images per forward pass")
     p.add_argument("--size", type=parse_size, default=None, metavar="WxH",
@@ -101,8 +103,13 @@ def main(argv=None):
     except (KeyError, ValueError, OSError) as err:
         parser.error(str(err).strip("'\""))
     items = collect_inputs(args.images, args.dataset)
+    intrinsics = args.intrinsics
+    if intrinsics is None and args.dataset:
+        recorded = read_manifest_intrinsics(args.dataset)  # a datagen render records its own
+        if recorded is not None:
+            intrinsics = f"{recorded.fx},{recorded.fy},{recorded.cx},{recorded.cy}"
     source, info = make_source(args, device)
-    report = run_inference(items, source, args.out, args.intrinsics, device, args.batch, args.size,
+    report = run_inference(items, source, args.out, intrinsics, device, args.batch, args.size,
                            cfg, with_gt=args.dataset is not None, overlays=not args.no_overlays,
                            run_info=info)
     n = sum(len(im["detections"]) for im in report["images"])

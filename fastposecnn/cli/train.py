@@ -21,6 +21,9 @@ def parse_args(argv=None):
                    help="continue the run in output_dir from checkpoints/last_state.pt")
     p.add_argument("--skip-bad", action="store_true",
                    help="leave out views with missing or corrupt files (counted and reported)")
+    p.add_argument("--backbone-weights", metavar="PATH",
+                   help="torchvision ResNet ImageNet state dict (.pth) for the encoder "
+                        "(same as backbone_weights=PATH)")
     return p.parse_args(argv)
 
 
@@ -34,6 +37,8 @@ def main(argv=None):
         return 2
     if args.skip_bad:
         cfg["data"]["skip_bad"] = True
+    if args.backbone_weights:
+        cfg["backbone_weights"] = args.backbone_weights
     if not cfg["data"]["train"]:
         print("error: data.train is not set (give it in the config or as data.train=DIR)", file=sys.stderr)
         return 2

@@ -143,3 +143,17 @@ def test_collect_inputs_skips_non_color_files(tmp_path):
         (d / name).write_bytes(b"")
     items = collect_inputs(images=[str(d)])
     assert [i.name for i in items] == ["results_0000", "results_0001"]
+
+
+def test_dataset_intrinsics_come_from_its_manifest(ckpt, tmp_path):
+    from nocs.cameras import CAMERA
+    root = tmp_path / "small"
+    _view(str(root / "00000" / "0000"), np.random.default_rng(1), size=(320, 240))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit):   # 320x240 and no manifest: CAMERA's 640x480 intrinsics refused
+        main(["--checkpoint", ckpt, "--dataset", str(root), "--out", str(out), "--no-overlays"])
+    half = CAMERA.resized(320, 240)
+    (root / "manifest.json").write_text(json.dumps({"intrinsics": half.as_dict()}))
+    assert main(["--checkpoint", ckpt, "--dataset", str(root), "--out", str(out), "--no-overlays"]) == 0
+    cfg = json.loads((out / "infer_config.json").read_text())
+    assert str(half.fx) in json.dumps(cfg)

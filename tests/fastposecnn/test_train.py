@@ -156,3 +156,12 @@ def test_mask_branch_forward_equals_the_full_models_mask():
     x = torch.randn(2, 3, 50, 70)
     with torch.no_grad():
         assert torch.allclose(MaskBranch(model)(x)["mask"], model(x)["mask"], atol=1e-5)
+
+
+def test_backbone_weights_flag_loads_the_file_or_names_it(toy, tmp_path, capsys):
+    bad = tmp_path / "resnet18.pth"
+    bad.write_bytes(b"not a state dict")
+    with pytest.raises(SystemExit) as err:
+        train_main(TINY + [f"data.train={toy / 'train'}", f"output_dir={tmp_path / 'o'}",
+                           "--backbone-weights", str(bad)])
+    assert err.value.code == 2 and "resnet18.pth" in capsys.readouterr().err
