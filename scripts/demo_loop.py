@@ -8,7 +8,7 @@ the table and the paths of the plots. A few hundred CPU steps leave the scores n
 point is the loop; benchmarks/bench_learning.py trains the small recipe for 20 minutes and shows
 the learning curve.
 
-    python scripts/demo_loop.py [--out out/demo_loop] [--train-scenes 40] [--val-scenes 5]
+    python scripts/demo_loop.py [--out out/demo_loop] [--train-scenes 40] [--val-scenes 10]
                                 [--steps 400] [--fresh]
 """
 
@@ -46,7 +46,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=os.path.join(ROOT, "out", "demo_loop"))
     p.add_argument("--train-scenes", type=int, default=40, help="10 views each")
-    p.add_argument("--val-scenes", type=int, default=5)
+    p.add_argument("--val-scenes", type=int, default=10, help="10 views each; enough that every class has GT")
     p.add_argument("--size", default="160x120", help="render and training size WxH")
     p.add_argument("--steps", type=int, default=400, help="training steps (a quarter mask-only)")
     p.add_argument("--seed", type=int, default=0)
