@@ -88,23 +88,23 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     write_or_check_manifest(out, cfg, n_scenes)
     indices = shard_indices(n_scenes, shard, n_shards)
     remove_stale_temporaries(out, indices)
-    todo = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
+    pending = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
     views = int(cfg["scene"]["views"])
-    bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(todo)) * views, unit="view",
+    bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(pending)) * views, unit="view",
                desc=f"render {out}", disable=not progress, smoothing=0.1)
     made = 0
-    if workers <= 1 or len(todo) <= 1:
+    if workers <= 1 or len(pending) <= 1:
         worker = SceneWorker(cfg, out)
-        for i in todo:
+        for i in pending:
             n = worker.render_scene(i)
             made += n
             bar.update(n)
     else:
         ctx = mp.get_context("spawn")
-        n_proc = min(workers, len(todo))
+        n_proc = min(workers, len(pending))
         with ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc)) as pool:
-            for n in pool.imap_unordered(_render_one, todo):
+            for n in pool.imap_unordered(_render_one, pending):
                 made += n
                 bar.update(n)
     bar.close()
-    return {"rendered": len(todo), "skipped": len(indices) - len(todo), "views": made}
+    return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made}
