@@ -5,18 +5,16 @@ import os
 import sys
 
 from datagen.config import DEFAULTS
+from nocs.cameras import parse_size
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
 
 
 def _size(text):
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--size {text!r}: expected WxH, e.g. 640x480") from None
-    if w < 16 or h < 16:
-        raise argparse.ArgumentTypeError(f"--size {text!r}: too small")
-    return w, h
+        return parse_size(text, minimum=16)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _shard(text):

@@ -8,7 +8,7 @@ import numpy as np
 
 from nocs import categories
 from nocs.dataset_io import BACKGROUND_MASK_VALUE, MetaLine
-from nocs.pose import bbox_from_mask, camera_to_nocs
+from nocs.pose import backproject_pixels, bbox_from_mask, camera_to_nocs
 
 
 def object_pose_in_camera(obj, cam2world):
@@ -23,12 +23,10 @@ def nocs_map(depth_m, instance, objects, poses, K):
     depth_m (H, W) metres, instance (H, W) ids, poses {inst_id: (R_obj2cam, t_obj2cam_m)}.
     """
     out = np.zeros(depth_m.shape + (3,), np.float32)
-    K = np.asarray(K, dtype=np.float64)
     for obj in objects:
         v, u = np.nonzero(instance == obj.inst_id)
         if v.size:
-            z = depth_m[v, u].astype(np.float64)
-            points = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+            points = backproject_pixels(K, u, v, depth_m[v, u].astype(np.float64))
             R, t = poses[obj.inst_id]
             out[v, u] = camera_to_nocs(points, obj.scale_m, R, t)
     return out

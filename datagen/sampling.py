@@ -10,7 +10,7 @@ from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
 from datagen.materials import sample_object_material, sample_table_material, table_texture
 from datagen.scene import Light, Scene, SceneObject
 from nocs import categories
-from nocs.pose import rotation_x, rotation_y
+from nocs.pose import project, rotation_x, rotation_y
 
 
 
@@ -66,7 +66,7 @@ def centres_in_view(cam2world, points_world, K, width, height, margin):
     world2cam = np.linalg.inv(cam2world)
     p = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
     front = p[:, 2] > 0.05
-    uv = p[:, :2] / np.maximum(p[:, 2:3], 1e-9) * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+    uv = project(K, np.where(front[:, None], p, [0.0, 0.0, 1.0]))  # points behind: don't divide
     inside = ((uv[:, 0] >= margin * width) & (uv[:, 0] <= (1 - margin) * width)
               & (uv[:, 1] >= margin * height) & (uv[:, 1] <= (1 - margin) * height))
     return int(np.sum(front & inside))

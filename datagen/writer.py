@@ -25,7 +25,7 @@ def scene_dir(out, scene_index):
     return os.path.join(out, f"{scene_index:05d}")
 
 
-def view_files(view_index, views_labels, depth_m, rgb, png_compression):
+def view_files(view_index, labels, depth_m, rgb, png_compression):
     """The files of one view as {name: bytes}; depth is written in millimetres (uint16)."""
     # One fixed row filter (SUB) instead of libpng's per-row search: 1.5-3x faster to encode
     # at the same size for these images.
@@ -35,11 +35,11 @@ def view_files(view_index, views_labels, depth_m, rgb, png_compression):
     prefix = f"{view_index:04d}"
     return {
         f"{prefix}_color.png": encode_color(rgb, params),
-        f"{prefix}_mask.png": encode_mask(views_labels["mask"], params),
-        f"{prefix}_coord.png": encode_coord(views_labels["coord"], params),
+        f"{prefix}_mask.png": encode_mask(labels["mask"], params),
+        f"{prefix}_coord.png": encode_coord(labels["coord"], params),
         f"{prefix}_depth.png": encode_depth(depth_mm, params),
-        f"{prefix}_meta.txt": format_meta(views_labels["meta"]).encode(),
-        f"{prefix}_label.pkl": encode_label(views_labels["label"]),
+        f"{prefix}_meta.txt": format_meta(labels["meta"]).encode(),
+        f"{prefix}_label.pkl": encode_label(labels["label"]),
     }
 
 

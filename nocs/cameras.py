@@ -40,6 +40,18 @@ REAL = Intrinsics(591.0125, 590.16775, 322.525, 244.11084, 640, 480)
 NAMED = {"camera": CAMERA, "real": REAL}
 
 
+def parse_size(text, minimum=1):
+    """'WxH' -> (width, height) in pixels; ValueError naming the text when malformed or below
+    `minimum` pixels on a side."""
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size {text!r}: expected WxH, e.g. 320x240") from None
+    if w < minimum or h < minimum:
+        raise ValueError(f"size {text!r}: width and height must be at least {minimum} px")
+    return w, h
+
+
 def parse_intrinsics(text, width=640, height=480):
     """'camera' | 'real' | 'fx,fy,cx,cy' -> Intrinsics (named ones resized to width x height)."""
     key = text.strip().lower()

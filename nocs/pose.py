@@ -38,14 +38,18 @@ def project(K, p_cam_m):
     return p[:, :2] / p[:, 2:3]
 
 
+def backproject_pixels(K, u, v, z_m):
+    """Pixel coordinates u, v (any equal shapes) and depths z_m (metres) -> (..., 3) camera
+    points K^-1 [u, v, 1]^T * z."""
+    K = np.asarray(K, dtype=np.float64)
+    return np.stack([(u - K[0, 2]) / K[0, 0] * z_m, (v - K[1, 2]) / K[1, 1] * z_m, z_m], axis=-1)
+
+
 def backproject(K, depth_m):
     """(H, W) depth in metres -> (H, W, 3) camera points: K^-1 [u, v, 1]^T * z."""
     h, w = depth_m.shape
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    K = np.asarray(K)
-    x = (u - K[0, 2]) / K[0, 0] * depth_m
-    y = (v - K[1, 2]) / K[1, 1] * depth_m
-    return np.stack([x, y, depth_m], axis=-1)
+    return backproject_pixels(K, u, v, depth_m)
 
 
 def box_corners(extents):

@@ -13,6 +13,7 @@ import sys
 import torch
 
 from nocs.dataset_io import read_manifest_intrinsics
+from nocs.cameras import parse_size as parse_image_size
 from nocs.config import resolve_config
 from nocs.errors import DataError, exit_on_data_error
 from fastposecnn.checkpoint import load_checkpoint
@@ -25,12 +26,9 @@ AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
 
 def parse_size(text):
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size {text!r}: expected WxH, e.g. 320x240") from None
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"size {text!r}: width and height must be positive")
-    return w, h
+        return parse_image_size(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def build_parser():
