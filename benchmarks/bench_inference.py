@@ -159,7 +159,7 @@ def main(argv=None):
 
     def network(x):
         with torch.autocast(device.type, dtype=amp, enabled=amp is not None):
-            return net(x, full_resolution=False)
+            return net(x, full_resolution=False, K=K[:x.shape[0]])
 
     def encoder_only(x):
         with torch.autocast(device.type, dtype=amp, enabled=amp is not None):

@@ -1,66 +1,65 @@
-"""What limits learning on the CPU: one change at a time to the 2026-12-13 small recipe, each at
-the same budget (BUDGET_STEPS training steps of batch 8, what 20 minutes on 2 idle cores give the
-baseline), scored on the same 200 held-out views (another render seed) -> the section "Learning
-levers (bench_levers.py)" of benchmarks/RESULTS.md.
+"""What moves learning on the CPU: one change at a time to the small recipe, each at the same
+budget (BUDGET_STEPS training steps of batch 8), trained on 640x480 renders reduced by the
+preprocessing fpc-infer uses, and scored the way a user runs the network: on 640x480 held-out
+renders (another seed) at CAMERA's focal length and at fx = fy = 900 and 400 -> the section
+"Learning levers (bench_levers.py)" of benchmarks/RESULTS.md.
 
-    python benchmarks/bench_levers.py [--levers baseline crop320 ...] [--jobs 2] [--data DIR]
+    python benchmarks/bench_levers.py [--levers baseline mnv2_imagenet ...] [--jobs 2] [--data DIR]
 
 Each lever trains with 1 torch thread (so that --jobs 2 runs two side by side on 2 cores); the
 result is deterministic in the steps, so the table does not depend on the machine's load, and
 each lever's wall-clock time is reported as measured. Finished levers are kept (lever.json) and
-not rerun; a killed lever resumes.
+not rerun; a killed lever resumes. (The 2026-12-13 lever table in RESULTS.md was made by this
+script at commit 94ebe7e, from configs/train/cpu_small_2026-12-13.yaml.)
 """
 
 import argparse
 import os
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
 
-BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small_2026-12-13.yaml")
-BUDGET_STEPS = 2400          # 720 mask-only + 1680 full in the baseline (30 % / 70 %)
-TRAIN_VIEWS = 2500
-SIZES = {"160": (160, 120), "320": (320, 240)}
+BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small.yaml")
+BUDGET_STEPS = 1200
+TRAIN = ("train640", 250, 1000, ())                         # folder, scenes, seed, datagen overrides
+HELD_OUT = {"default": ("held640", 20, 2000, ()),
+            "fx900": ("held640_f900", 10, 2100, ("camera.intrinsics=900,900,319.5,239.5",)),
+            "fx400": ("held640_f400", 10, 2200, ("camera.intrinsics=400,400,319.5,239.5",))}
+MNV2 = ("model.backbone=mobilenet_v2", "backbone_weights=imagenet")
+CANONICAL = ("model.depth=canonical",)
 
 
 @dataclass(frozen=True)
 class Lever:
     what: str
     overrides: tuple = ()
-    resolution: str = "160"          # the renders trained on and scored on
-    steps: tuple = (720, 1680)       # (mask-only, full) at the budget
-    min_areas: tuple = field(default=(5, 10, 20, 40))
+    size: tuple = (160, 120)           # the training and scoring size (views reduced from 640x480)
 
 
 LEVERS = {
-    "baseline": Lever("the 2026-12-13 recipe (160x120, 2,500 views)"),
-    "crop320": Lever("random 160x120 crops of 320x240 views (objects 2x larger in pixels, same cost "
-                     "per step); scored on whole 320x240 views",
-                     ("data.size=[320,240]", "data.crop=[160,120]"), "320"),
-    "loss_weights": Lever("depth and size loss weights 0.1 -> 1.0 (log_z, sizes_m)",
-                          ("loss.weights.log_z=1.0", "loss.weights.sizes_m=1.0")),
-    "no_mask_stage": Lever("no mask-only stage: everything trains from step 1", steps=(0, 2400)),
-    "cosine": Lever("learning rate: warm-up 100 steps then cosine decay, instead of plateau",
-                    ("optim.lr_schedule=cosine", "optim.warmup_steps=100")),
-    "pool10k": Lever("10,000 training views (1,000 scenes) instead of 2,500", ("data.max_train_views=10000",)),
-    "no_augment": Lever("no photometric augmentation", ("data.augment=null",)),
+    "baseline": Lever("today's cpu_small recipe: ResNet18 from scratch, metric depth"),
+    "mnv2_imagenet": Lever("MobileNetV2 encoder from the packaged ImageNet weights", MNV2),
+    "mnv2_canonical": Lever("+ canonical depth (log z f_c / f)", MNV2 + CANONICAL),
+    "mnv2_canonical_zoom": Lever("+ zoom augmentation 1-1.6x (longer focal lengths)",
+                                 MNV2 + CANONICAL + ("data.zoom=[1.0,1.6]",)),
 }
 
 
-def folders(data_root, resolution):
-    return (os.path.join(data_root, f"train{resolution}"), os.path.join(data_root, f"heldout{resolution}"))
+def render_set(data_root, spec):
+    folder, scenes, seed, overrides = spec
+    out = os.path.join(data_root, folder)
+    lr.render(out, scenes, (640, 480), seed, overrides=overrides)
+    return out
 
 
-def prepare_data(data_root, resolutions):
-    """Render what the levers need (training seed 1000, held-out seed 2000, as bench_learning)."""
-    for res in resolutions:
-        train_dir, held_dir = folders(data_root, res)
-        lr.render(train_dir, 1000, SIZES[res], 1000)
-        lr.render(held_dir, 20, SIZES[res], 2000)
+def prepare_data(data_root):
+    """Render what the levers need (made when missing; finished scenes are kept)."""
+    train_dir = render_set(data_root, TRAIN)
+    return train_dir, {name: render_set(data_root, spec) for name, spec in HELD_OUT.items()}
 
 
 def run_lever(name, out_root, data_root):
@@ -68,23 +67,25 @@ def run_lever(name, out_root, data_root):
     lever = LEVERS[name]
     out = os.path.join(out_root, name)
     os.makedirs(out, exist_ok=True)
-    train_dir, held_dir = folders(data_root, lever.resolution)
-    overrides = [f"data.train={train_dir}", f"data.val={held_dir}", f"data.max_train_views={TRAIN_VIEWS}",
-                 "threads=1", f"schedule.stage1_steps={lever.steps[0]}",
-                 f"schedule.stage2_steps={lever.steps[1]}"] + list(lever.overrides)
+    train_dir, held = prepare_data(data_root)
+    overrides = [f"data.train={train_dir}", f"data.val={held['default']}", "threads=1",
+                 f"data.size=[{lever.size[0]},{lever.size[1]}]", "schedule.stage1_steps=0",
+                 f"schedule.stage2_steps={BUDGET_STEPS}", "data.max_val_views=100",
+                 "schedule.val_every_steps=400"] + list(lever.overrides)
     cfg, summary, seconds = lr.train_run(os.path.join(out, "run"), overrides, BASELINE)
     model = lr.load_model(os.path.join(out, "run"))
+    min_area = cfg["val"]["min_instance_area"]
     results = {}
-    for min_area in sorted(set(lever.min_areas) | {cfg["val"]["min_instance_area"]}):
-        table = lr.score(model, held_dir, SIZES[lever.resolution], min_area)
-        results[f"last_minarea{min_area}"] = {k: float(v) for k, v in table.loc["mean"].items()}
-        results[f"last_minarea{min_area}_classes"] = table.round(2).to_dict()
+    for held_name, folder in held.items():
+        table = lr.score(model, folder, lever.size, min_area)
+        results[held_name] = {k: float(v) for k, v in table.loc["mean"].items()}
+        results[f"{held_name}_classes"] = table.round(2).to_dict()
     resumes = sorted(int(f[len("run_resume_"):-len(".json")]) for f in os.listdir(os.path.join(out, "run"))
                      if f.startswith("run_resume_"))
     record = {"name": name, "overrides": overrides, "train_s": seconds, "steps": summary["steps"],
               "resumed_at_step": resumes[-1] if resumes else None,
               "images_per_s": lr.median_speed(os.path.join(out, "run")),
-              "eval_min_area": cfg["val"]["min_instance_area"], "results": results}
+              "eval_min_area": min_area, "results": results}
     lr.save_json(os.path.join(out, "lever.json"), record)
     return record
 
@@ -99,7 +100,7 @@ def _minutes(record):
 def table_body(out_root):
     import json
 
-    rows = ["| lever | what changes | 3D25 | 3D50 | 5°5cm | 10°5cm | 10°10cm | best min_area: 3D25 / 10°10cm | train min (1 thread) |",
+    rows = ["| lever | what changes | 3D25 | 3D50 | 5°5cm | 10°5cm | 10°10cm | 3D25 at fx 900 / 400 | train min (1 thread) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for name, lever in LEVERS.items():
         path = os.path.join(out_root, name, "lever.json")
@@ -107,20 +108,18 @@ def table_body(out_root):
             rows.append(f"| {name} | {lever.what} | not run | | | | | | |")
             continue
         rec = json.load(open(path))
-        main = rec["results"][f"last_minarea{rec.get('eval_min_area', 10)}"]
-        areas = {int(k[len("last_minarea"):]): v for k, v in rec["results"].items()
-                 if k.startswith("last_minarea") and not k.endswith("classes")}
-        best = max(areas, key=lambda a: areas[a]["3D25"])
+        main = rec["results"]["default"]
         rows.append(f"| {name} | {lever.what} | " + " | ".join(f"{main[m]:.1f}" for m in lr.TABLE)
-                    + f" | {best}: {areas[best]['3D25']:.1f} / {areas[best]['10°10cm']:.1f}"
+                    + f" | {rec['results']['fx900']['3D25']:.1f} / {rec['results']['fx400']['3D25']:.1f}"
                     + f" | {_minutes(rec)} |")
-    return ("One change at a time from the 2026-12-13 small recipe (`configs/train/cpu_small_2026-12-13.yaml`), "
-            f"each trained for the same {BUDGET_STEPS} steps of batch 8 (about 20 minutes of the baseline "
-            "on 2 idle cores), on the first 2,500 views of a fresh render (seed 1000), scored with the last "
-            "checkpoint on 200 held-out views (seed 2000): mean AP over the six classes, %, reference "
-            "3D IoU, pose-only. Decoding min_area 10 (at 160x120; 10 also at 320x240), and the best of "
-            "5/10/20/40 beside it. Runs used 1 torch thread each, two side by side with other work on "
-            "the machine, so the minutes are not the budget's 20; the steps are.\n\n" + "\n".join(rows))
+    return (f"One change at a time, each trained for the same {BUDGET_STEPS} steps of batch 8 on the "
+            "2,500 views of a fresh 640x480 render (seed 1000) reduced to the training size by the "
+            "preprocessing fpc-infer uses, scored with the last checkpoint on 640x480 held-out views "
+            "through the same reduction: 200 views at CAMERA's focal length (seed 2000) and 100 each "
+            "rendered with fx = fy = 900 and 400 (seeds 2100, 2200); mean AP over the six classes, %, "
+            "reference 3D IoU, pose-only, decoding min_area 10. Runs used 1 torch thread each, side "
+            "by side with other work on the machine: the minutes are as measured, the steps are the "
+            "budget.\n\n" + "\n".join(rows))
 
 
 def main(argv=None):
@@ -129,14 +128,14 @@ def main(argv=None):
     p.add_argument("--jobs", type=int, default=2, help="levers trained side by side")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_levers"))
     p.add_argument("--data", default=os.path.join(lr.ROOT, "out", "bench_levers", "data"),
-                   help="renders: train160, heldout160, train320, heldout320 (made when missing)")
+                   help="renders: train640 and the held-out sets (made when missing)")
     p.add_argument("--only", help=argparse.SUPPRESS)
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     if args.only:
         run_lever(args.only, args.out, args.data)
         return 0
-    prepare_data(args.data, sorted({LEVERS[n].resolution for n in args.levers}))
+    prepare_data(args.data)
     unfinished = [n for n in args.levers if not os.path.isfile(os.path.join(args.out, n, "lever.json"))]
     os.makedirs(args.out, exist_ok=True)
     procs = []

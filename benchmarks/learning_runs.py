@@ -26,15 +26,15 @@ TABLE = ("3D25", "3D50", "5°5cm", "10°5cm", "10°10cm")
 BIN = os.path.dirname(sys.executable)
 
 
-def render(out, scenes, size_wh, seed, views=10):
-    """`datagen render` of `scenes` scenes at size_wh into out (finished scenes are kept, so a
-    rerun with the same arguments only completes the set) -> seconds spent."""
+def render(out, scenes, size_wh, seed, views=10, overrides=()):
+    """`datagen render` of `scenes` scenes at size_wh (+ key=value overrides) into out (finished
+    scenes are kept, so a rerun with the same arguments only completes the set) -> seconds spent."""
     if os.path.isdir(out) and len(find_views(out)) >= scenes * views:
         return 0.0
     t0 = time.perf_counter()
     subprocess.run([os.path.join(BIN, "datagen"), "render", "--scenes", str(scenes), "--out", out,
                     "--size", f"{size_wh[0]}x{size_wh[1]}", "--seed", str(seed), "--workers", "2",
-                    "--views-per-scene", str(views), "--quiet"], check=True)
+                    "--views-per-scene", str(views), "--quiet", *overrides], check=True)
     return time.perf_counter() - t0
 
 

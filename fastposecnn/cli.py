@@ -94,13 +94,15 @@ def build_infer_parser():
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (one run; see --force)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder as a whole")
     p.add_argument("--intrinsics", default=None,
-                   help="camera | real | fx,fy,cx,cy of the input images (default: a --dataset's "
-                        "manifest or intrinsics file, else camera for 640x480 images)")
+                   help="camera | real (scaled to each image's size) | fx,fy,cx,cy of the first "
+                        "image's size (default: a --dataset's manifest or intrinsics file, else "
+                        "camera)")
     p.add_argument("--device", default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int, default=1, help="images per forward pass")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
                    help="size the network sees: WxH, 'checkpoint' (default: the size it was "
-                        "trained at; intrinsics follow) or 'input' (no resizing)")
+                        "trained at; an input of another aspect ratio gets that many pixels; "
+                        "intrinsics follow) or 'input' (no resizing)")
     p.add_argument("--amp", choices=sorted(AMP), default="none",
                    help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
@@ -144,13 +146,14 @@ def make_source(args, device):
     return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size
 
 
-def processing_size(requested, trained, input_wh):
-    """The (W, H) the network sees: --size WxH, the checkpoint's training size, or the input's."""
+def processing_size(requested, trained):
+    """The (W, H) the network is given (fitted to each input's aspect ratio: inference.fitted_size):
+    --size WxH, the checkpoint's training size, or None (each input's own size)."""
     if isinstance(requested, tuple):
         return requested
     if requested == "checkpoint" and trained:
         return tuple(int(v) for v in trained)
-    return tuple(input_wh)
+    return None
 
 
 @exit_on_data_error
@@ -171,14 +174,13 @@ def infer_main(argv=None):
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size = make_source(args, device)
-    geometry = run_geometry(items[0].path, args.intrinsics, args.dataset)
-    geometry = geometry.processed_at(processing_size(args.size, trained_size, geometry.input_wh))
+    geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size))
     inputs = [args.dataset] if args.dataset else list(args.images)
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,
                            inputs=inputs)
     n = sum(len(im["detections"]) for im in report["images"])
-    print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at "
-          f"{geometry.processed_wh[0]}x{geometry.processed_wh[1]} -> {args.out}")
+    sizes = ", ".join("{}x{}".format(*s["processed_size_wh"]) for s in report["run"]["sizes"])
+    print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at {sizes} -> {args.out}")
     return 0

@@ -14,14 +14,18 @@ from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, opt
                          resolve_config, text)
 
 MODEL = {
-    "backbone": "resnet18",            # resnet18 | resnet34 (torchvision parameter names)
+    "backbone": "resnet18",            # resnet18 | resnet34 | mobilenet_v2 (torchvision names)
     "num_classes": categories.NUM_CLASSES_WITH_BG,  # C, background included
     "pyramid_channels": 64,            # FPN lateral width (the paper: 256)
     "segmentation_channels": 32,       # decoder output width (the paper: 128)
     "separable": True,                 # depthwise-separable 3x3 convs in the decoders
     "dropout": 0.2,                    # Dropout2d before the heads
     "pad_multiple": 32,                # inputs are padded to a multiple of this
+    "depth": "metric",                 # metric: log t_z; canonical: log t_z f_c / f (any camera)
+    "canonical_focal_px": 150.0,       # f_c, the canonical camera's focal length at the input
 }
+# what a checkpoint made before a model key existed was built with
+MODEL_BEFORE = {"depth": "metric", "canonical_focal_px": MODEL["canonical_focal_px"]}
 
 DECODE = {
     "min_area": 64,                    # pixels; smaller components are dropped
@@ -55,6 +59,8 @@ TRAIN = {
         "val": None,                   # held-out folder validated in-process (optional)
         "size": [320, 240],            # [W, H] the views are resized to; null = as stored
         "crop": None,                  # [W, H] random crop of the resized view (null = whole view)
+        "zoom": None,                  # [lo, hi] >= 1: random enlargement then a window of the
+                                       # training size (other focal lengths); null = none
         "intrinsics": None,            # of the stored images: camera | real | fx,fy,cx,cy;
                                        # null = the folder's manifest, else camera
         "augment": dict(AUGMENT),      # photometric parameters; null = no augmentation
@@ -64,7 +70,8 @@ TRAIN = {
         "max_val_views": None,
     },
     "model": dict(MODEL),
-    "backbone_weights": None,          # torchvision ResNet state dict (.pth), optional
+    "backbone_weights": None,          # encoder start: null (random), imagenet (the packaged
+                                       # file, mobilenet_v2) or a torchvision state dict (.pth)
     "optim": {
         "batch_size": 2,
         "lr": 1.0e-4,                  # RAdam
@@ -109,10 +116,11 @@ _FRACTION = number(0, 1)
 _PAIR = list_of(number(0), length=2, ordered=True)
 
 MODEL_RULES = {
-    "backbone": one_of("resnet18", "resnet34"),
+    "backbone": one_of("resnet18", "resnet34", "mobilenet_v2"),
     "num_classes": one_of(categories.NUM_CLASSES_WITH_BG),
     "pyramid_channels": positive(integer=True), "segmentation_channels": positive(integer=True),
     "dropout": number(0, 1, lo_open=False), "pad_multiple": positive(integer=True),
+    "depth": one_of("metric", "canonical"), "canonical_focal_px": positive(),
 }
 DECODE_RULES = {
     "min_area": number(1, integer=True), "num_hypotheses": positive(integer=True),
@@ -124,7 +132,8 @@ TRAIN_RULES = {
     "device": one_of("auto", "cpu", "cuda"), "amp": one_of("bf16", "fp16", "none"),
     "threads": optional(positive(integer=True)),
     "data.train": optional(text()), "data.val": optional(text()),
-    "data.size": _SIZE, "data.crop": _SIZE, "data.intrinsics": optional(INTRINSICS_RULE),
+    "data.size": _SIZE, "data.crop": _SIZE,
+    "data.zoom": optional(list_of(number(1), length=2, ordered=True)), "data.intrinsics": optional(INTRINSICS_RULE),
     "data.augment": NULLABLE_SECTION, "data.augment.blur_sigma_px": _PAIR,
     "data.augment.noise_std": _PAIR, "data.augment.blur_prob": _FRACTION,
     "data.augment.noise_prob": _FRACTION, "data.workers": number(0, integer=True),
@@ -165,7 +174,7 @@ def decode_config(path=None, overrides=()):
 def model_kwargs(cfg):
     """FastPoseCNN keyword arguments of a training config (or of a checkpoint's model dict)."""
     model = cfg.get("model", cfg)
-    return {k: model[k] for k in MODEL}
+    return {k: model[k] if k in model else MODEL_BEFORE[k] for k in MODEL}
 
 
 def validation_decode_kwargs(cfg):

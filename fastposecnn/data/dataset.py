@@ -38,15 +38,19 @@ class NocsViews(torch.utils.data.Dataset):
     stored); intrinsics: 'camera' | 'real' | 'fx,fy,cx,cy' of the stored images (named ones are
     scaled to the stored size; None: the folder's manifest, else camera); augment: photometric
     parameters (fastposecnn.config.AUGMENT) or None; crop: (W, H) random crop after resizing, or
-    None; seed: the run seed (crop and augmentation of view i in epoch e draw from
+    None; zoom: (lo, hi), lo >= 1, or None: the view is enlarged by a factor drawn log-uniformly
+    in [lo, hi] (from the stored image, in one resize) and a random window of the training size
+    (the crop's, else `size`) is cut, the intrinsics following: the pictures a camera of a
+    longer focal length takes, for depth that does not learn one camera; seed: the run seed (crop and augmentation of view i in epoch e draw from
     Generator([seed, e, i]), so any worker count gives the same samples); skip_bad: views with a
     missing file are left out at construction and listed in `self.skipped` (else DataError);
     max_views: keep the first n views only.
     """
 
     def __init__(self, root, size=None, intrinsics=None, augment=None, seed=0, skip_bad=False,
-                 crop=None, max_views=None):
+                 crop=None, max_views=None, zoom=None):
         self.root = os.fspath(root)
+        self.zoom = tuple(float(z) for z in zoom) if zoom else None
         self.size = tuple(size) if size else None
         self.crop = tuple(crop) if crop else None
         self.intrinsics_text = intrinsics
@@ -94,9 +98,9 @@ class NocsViews(torch.utils.data.Dataset):
     def __len__(self):
         return len(self.prefixes)
 
-    def read(self, index):
-        """-> (rgb (H, W, 3) uint8, mask (H, W) uint8, label, Intrinsics), resized, no crop or
-        augmentation."""
+    def read(self, index, scale=1.0):
+        """-> (rgb (H, W, 3) uint8, mask (H, W) uint8, label, Intrinsics), resized (to `size`
+        times `scale`), no crop or augmentation."""
         prefix = self.prefixes[index]
         rgb = dataset_io.read_color(prefix + "_color.png")
         mask = dataset_io.read_mask(prefix + "_mask.png", (rgb.shape[1], rgb.shape[0]))
@@ -105,19 +109,31 @@ class NocsViews(torch.utils.data.Dataset):
         if (rgb.shape[1], rgb.shape[0]) != (intr.width, intr.height):
             raise DataError(prefix + "_color.png", f"image is {rgb.shape[1]}x{rgb.shape[0]}, the dataset's "
                                                    f"intrinsics are for {intr.width}x{intr.height}")
-        if self.size:
-            rgb, mask, intr = resize_image(rgb, self.size), resize_mask(mask, self.size), intr.resized(*self.size)
+        size = self.size or (intr.width, intr.height)
+        if scale != 1.0:
+            size = (int(round(size[0] * scale)), int(round(size[1] * scale)))
+        if size != (intr.width, intr.height):
+            rgb, mask, intr = resize_image(rgb, size), resize_mask(mask, size), intr.resized(*size)
         return rgb, mask, label, intr
+
+    def zoom_scale(self, rng):
+        """The enlargement of one sample (1.0 without zoom; draws from rng only with zoom)."""
+        if self.zoom is None:
+            return 1.0
+        lo, hi = np.log(self.zoom[0]), np.log(self.zoom[1])
+        return float(np.exp(rng.uniform(lo, hi)))
 
     def __getitem__(self, index):
         prefix = self.prefixes[index]
+        rng = np.random.default_rng([self.seed, self.epoch, index])
+        scale = self.zoom_scale(rng)
         try:
-            rgb, mask, label, intr = self.read(index)
+            rgb, mask, label, intr = self.read(index, scale)
         except DataError as err:
             return {"bad": (err.path, err.problem), "path": prefix}
-        rng = np.random.default_rng([self.seed, self.epoch, index])
-        if self.crop is not None:
-            rgb, mask, intr = crop_view(rgb, mask, intr, self.crop, rng)
+        window = self.crop or (self.size if scale != 1.0 else None)
+        if window is not None:
+            rgb, mask, intr = crop_view(rgb, mask, intr, window, rng)
         if self.augment is not None:
             rgb = augment.photometric(rgb, rng, self.augment)
         targets = build_targets(mask, label, intr.K)

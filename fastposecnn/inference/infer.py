@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from nocs import categories
 from nocs.atomic import publish_folder
-from nocs.cameras import CAMERA, Intrinsics, parse_intrinsics
+from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
 from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
 from nocs.label_io import load_label
@@ -32,7 +32,7 @@ from fastposecnn.preprocess import network_input, resize_image
 
 @dataclass(frozen=True)
 class Geometry:
-    """Sizes and intrinsics of a run: the input images' and those the network sees."""
+    """Sizes and intrinsics of one input image: the input's and those the network sees."""
 
     input_intrinsics: Intrinsics
     processed_intrinsics: Intrinsics
@@ -52,25 +52,79 @@ class Geometry:
         return Geometry(intr, intr if same else intr.resized(*size_wh))
 
 
-def run_geometry(first_image_path, intrinsics_text=None, dataset=None, size_wh=None):
-    """Geometry of a run from its first image: intrinsics from the --intrinsics text, else a
-    --dataset's (nocs.dataset_io.dataset_intrinsics: manifest, intrinsics file, layout), else
-    CAMERA's for 640 x 480 images; processed at size_wh (None: the input size)."""
-    first = read_color(first_image_path)
-    h, w = first.shape[:2]
-    if intrinsics_text is not None:
+def fitted_size(trained_wh, input_wh, multiple=2):
+    """The size an input of input_wh is processed at by a network trained at trained_wh: that
+    size when the aspect ratios agree, else the input scaled to the same pixel count (its aspect
+    ratio kept, sides rounded to `multiple`)."""
+    (tw, th), (w, h) = trained_wh, input_wh
+    if tw * h == th * w:
+        return int(tw), int(th)
+    scale = (tw * th / (w * h)) ** 0.5
+    return (max(multiple, int(round(w * scale / multiple)) * multiple),
+            max(multiple, int(round(h * scale / multiple)) * multiple))
+
+
+class GeometryRule:
+    """The geometry of each input image, from its size.
+
+    Intrinsics: a preset (`camera`, `real`) or, without --intrinsics and --dataset, CAMERA's,
+    scaled to each image's size; a --dataset's own (nocs.dataset_io.dataset_intrinsics); explicit
+    `fx,fy,cx,cy` numbers describe the first image's size and are rescaled to other sizes of the
+    same aspect ratio (another aspect ratio is refused: those numbers cannot describe it).
+    processed_size(input_wh) -> the (W, H) the network sees (None: the input's size).
+    """
+
+    def __init__(self, intrinsics_text=None, dataset=None, processed_size=None):
+        self.intrinsics_text = intrinsics_text
+        self.dataset = dataset
+        self.processed_size = processed_size or (lambda wh: wh)
+        self.explicit = None            # explicit numbers, at the first image's size
+        self.cache = {}
+
+    def describe(self):
+        """One sentence: what intrinsics apply to the run's images."""
+        text = self.intrinsics_text
+        if self.explicit is not None:
+            e = self.explicit
+            return (f"--intrinsics {text} for {e.width}x{e.height} images, rescaled to other sizes "
+                    "of that aspect ratio")
+        if text is None and self.dataset is not None:
+            return "the dataset's intrinsics"
+        return f"{(text or 'camera').strip().lower()} intrinsics scaled to each image's size"
+
+    def intrinsics(self, path, w, h):
+        text = self.intrinsics_text
         try:
-            intr = parse_intrinsics(intrinsics_text, w, h)
+            if text is None and self.dataset is not None:
+                return dataset_intrinsics(self.dataset, None, (w, h))
+            if text is not None and text.strip().lower() not in NAMED_INTRINSICS:
+                if self.explicit is None:
+                    self.explicit = parse_intrinsics(text, w, h)
+                e = self.explicit
+                if (w, h) == (e.width, e.height):
+                    return e
+                if w * e.height != h * e.width:
+                    raise DataError(path, f"image is {w}x{h}: --intrinsics {text} are for the first "
+                                          f"image's {e.width}x{e.height}, another aspect ratio; run it "
+                                          "separately or give a preset (camera | real)")
+                return e.resized(w, h)
+            return parse_intrinsics(text or "camera", w, h)
         except ValueError as err:
             raise DataError("--intrinsics", str(err)) from None
-    elif dataset is not None:
-        intr = dataset_intrinsics(dataset, None, (w, h))
-    elif (w, h) == (CAMERA.width, CAMERA.height):
-        intr = CAMERA
-    else:
-        raise DataError(first_image_path, f"image is {w}x{h}, not CAMERA's 640x480: give --intrinsics "
-                                          "fx,fy,cx,cy (or camera / real to rescale those)")
-    return Geometry(intr, intr).processed_at(size_wh)
+
+    def __call__(self, path, w, h):
+        """Geometry of the image at `path`, w x h pixels (one per size, cached)."""
+        if (w, h) not in self.cache:
+            intr = self.intrinsics(path, w, h)
+            self.cache[(w, h)] = Geometry(intr, intr).processed_at(self.processed_size((w, h)))
+        return self.cache[(w, h)]
+
+
+def run_geometry(intrinsics_text=None, dataset=None, size_wh=None):
+    """The GeometryRule of a run processed at size_wh (None: each input's own size; else
+    fitted_size of it)."""
+    return GeometryRule(intrinsics_text, dataset,
+                        None if size_wh is None else (lambda wh: fitted_size(size_wh, wh)))
 
 
 def network_source(model, device, amp=None, full_resolution=False):
@@ -84,22 +138,33 @@ def network_source(model, device, amp=None, full_resolution=False):
                else contextlib.nullcontext())
         with torch.inference_mode(), ctx:
             images = batch["images"].contiguous(memory_format=torch.channels_last)
-            return model(images, full_resolution=full_resolution)
+            return model(images, full_resolution=full_resolution,
+                         K=torch.as_tensor(batch["K"], dtype=torch.float32, device=images.device))
 
     return source
 
 
-def batches(items, geometry, batch_size, device):
-    """Stage 1: -> (items, input-size colour images, batch dict) per chunk of `batch_size`."""
-    in_wh, proc_wh = geometry.input_wh, geometry.processed_wh
-    for start in range(0, len(items), batch_size):
-        chunk = items[start:start + batch_size]
-        colors = [read_color(it.path, in_wh) for it in chunk]
-        batch = {"images": network_input([resize_image(c, proc_wh) for c in colors], device),
-                 "K": np.stack([geometry.processed_intrinsics.K] * len(chunk)),
-                 "sizes_wh": [proc_wh] * len(chunk),
-                 "prefixes": [it.prefix for it in chunk], "paths": [it.path for it in chunk]}
-        yield chunk, colors, batch
+def batches(items, geometry_of, batch_size, device):
+    """Stage 1: -> (items, input-size colour images, geometries, batch dict) per chunk of at
+    most `batch_size` consecutive images processed at one size."""
+    def batch(chunk):
+        items, colors, geoms = zip(*chunk)
+        return list(items), list(colors), list(geoms), {
+            "images": network_input([resize_image(c, g.processed_wh) for c, g in zip(colors, geoms)], device),
+            "K": np.stack([g.processed_intrinsics.K for g in geoms]),
+            "sizes_wh": [g.processed_wh for g in geoms],
+            "prefixes": [it.prefix for it in items], "paths": [it.path for it in items]}
+
+    chunk = []
+    for item in items:
+        color = read_color(item.path)
+        geometry = geometry_of(item.path, color.shape[1], color.shape[0])
+        if chunk and (len(chunk) == batch_size or chunk[0][2].processed_wh != geometry.processed_wh):
+            yield batch(chunk)
+            chunk = []
+        chunk.append((item, color, geometry))
+    if chunk:
+        yield batch(chunk)
 
 
 def to_input_frame(det, geometry):
@@ -117,12 +182,12 @@ def to_input_frame(det, geometry):
     return out
 
 
-def decode_batch(source, batch, geometry, decode_kwargs, generator):
+def decode_batch(source, batch, geometries, decode_kwargs, generator):
     """Stage 2: raw outputs of the batch -> detections (numpy dicts) in input-image pixels."""
     outputs = source(batch)
     dets = decode(outputs, torch.as_tensor(batch["K"], dtype=torch.float32),
                   **{**decode_kwargs, "masks": False}, generator=generator)
-    return [to_input_frame(d.numpy(), geometry) for d in dets]
+    return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
 
 
 def detections_json(item, det, intr):
@@ -164,29 +229,37 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays):
     return detections_json(item, det, intr)
 
 
-def run_inference(items, source, out_dir, geometry, *, decode_kwargs, batch_size=1, device="cpu",
+def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
                   with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None):
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
-    resolved settings). Every input must have the input size of `geometry`. out_dir follows
+    resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule). out_dir follows
     nocs.atomic's folder policy (force replaces a non-empty one as a whole; `inputs` may not
     overlap it); nothing appears there unless the whole run succeeds. Returns the JSON dict."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
 
     def build(tmp):
         report = {"run": dict(run_info or {}), "images": []}
+        sizes = {}                       # Geometry -> images processed with it
         show = progress if progress is not None else len(items) > 1
         with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
-            for chunk, colors, batch in batches(items, geometry, batch_size, device):
-                dets = decode_batch(source, batch, geometry, decode_kwargs, generator)
-                for item, color, det in zip(chunk, colors, dets):
+            for chunk, colors, geoms, batch in batches(items, geometry_of, batch_size, device):
+                dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
+                for item, color, det, geometry in zip(chunk, colors, dets, geoms):
                     report["images"].append(write_item(tmp, item, color, det, geometry, with_gt, overlays))
+                    sizes.setdefault(geometry, 0)
+                    sizes[geometry] += 1
                 bar.update(len(chunk))
+        first = next(iter(sizes))
         report["run"].update({"device": str(device), "batch": batch_size,
-                              "input_size_wh": list(geometry.input_wh),
-                              "processed_size_wh": list(geometry.processed_wh),
-                              "intrinsics": geometry.input_intrinsics.as_dict(),
+                              "input_size_wh": list(first.input_wh),
+                              "processed_size_wh": list(first.processed_wh),
+                              "intrinsics": first.input_intrinsics.as_dict(),
+                              "sizes": [{"input_size_wh": list(g.input_wh), "processed_size_wh":
+                                         list(g.processed_wh), "intrinsics": g.input_intrinsics.as_dict(),
+                                         "images": n} for g, n in sizes.items()],
                               "decode": dict(decode_kwargs), "with_gt": with_gt})
+        report["run"]["intrinsics_rule"] = geometry_of.describe()
         _write(tmp, "detections.json", json.dumps(report, indent=1).encode())
         _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())
         return report

@@ -11,18 +11,51 @@ CLASS_COLORS = ((0, 0, 0), (255, 200, 0), (0, 200, 255), (255, 0, 255), (0, 255,
                 (255, 120, 0), (160, 120, 255))
 
 
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def _overlaps(a, b):
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def place_label(size_wh, box, taken, image_wh):
+    """(x1, y1, x2, y2) of a label of size_wh near a detection's box [y1, x1, y2, x2]: above the
+    box, else inside its top, else below; moved down past labels already `taken`, inside the image."""
+    (w, h), (W, H) = size_wh, image_wh
+    x = int(np.clip(box[1], 0, max(W - w, 0)))
+    starts = [int(np.clip(y, 0, max(H - h, 0))) for y in (int(box[0]) - h, int(box[0]), int(box[2]))]
+    for y in starts:
+        while y + h <= H:
+            rect = (x, y, x + w, y + h)
+            hit = next((t for t in taken if _overlaps(rect, t)), None)
+            if hit is None:
+                return rect
+            y = hit[3]
+    return (x, starts[0], x + w, starts[0] + h)          # no free place: above the box
+
+
 def draw_detections(image_rgb, K, detections):
     """(H, W, 3) uint8 RGB, (3, 3) K of that image, detections dict of numpy arrays (class_ids,
-    scores, RTs, extents, bboxes) -> new image with each pose box, its axes and a label."""
+    scores, RTs, extents, bboxes) -> new image with each pose box, its axes and a label (class
+    and score on a dark plate, placed so that labels do not cover each other)."""
     img = np.ascontiguousarray(image_rgb.copy())
-    font = max(0.3, 0.45 * max(img.shape[:2]) / 640)
-    thick = 1 if max(img.shape[:2]) < 400 else 2
+    H, W = img.shape[:2]
+    font = max(0.3, 0.45 * max(H, W) / 640)
+    thick = 1 if max(H, W) < 400 else 2
+    text_thick = max(1, int(round(font * 2)))
+    pad = max(1, int(round(2 * font)))
+    labels, taken = [], []
     for cid, score, RT, ext, box in zip(detections["class_ids"], detections["scores"],
                                         detections["RTs"], detections["extents"], detections["bboxes"]):
         color = CLASS_COLORS[int(cid) % len(CLASS_COLORS)]
         img = draw_pose(img, K, RT, ext, color, thick)
         text = f"{categories.CLASS_NAMES[int(cid)]} {float(score):.2f}"
-        org = (int(box[1]), max(int(box[0]) - 4, 10))
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, font, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, font, color, 1, cv2.LINE_AA)
+        (tw, th), base = cv2.getTextSize(text, FONT, font, text_thick)
+        rect = place_label((tw + 2 * pad, th + base + 2 * pad), box, taken, (W, H))
+        taken.append(rect)
+        labels.append((text, color, rect, base))
+    for text, color, (x1, y1, x2, y2), base in labels:      # plates over every box line
+        plate = img[y1:y2, x1:x2]
+        plate[:] = (plate * 0.35).astype(np.uint8)
+        cv2.putText(img, text, (x1 + pad, y2 - pad - base), FONT, font, color, text_thick, cv2.LINE_AA)
     return img

@@ -1,8 +1,15 @@
-"""The FastPoseCNN network: shared ResNet encoder, four decoupled FPN decoders, 1x1 heads.
+"""The FastPoseCNN network: shared encoder, four decoupled FPN decoders, 1x1 heads.
 
-`FastPoseCNN(**kwargs)(images)` with images (B, 3, H, W) ImageNet-normalised float, any H, W
-(padded inside to a multiple of `pad_multiple` and cropped back) -> dict of raw dense outputs
-in the layout of fastposecnn.model.outputs (the one raw-output contract).
+`FastPoseCNN(**kwargs)(images, K=K)` with images (B, 3, H, W) ImageNet-normalised float, any H, W
+(padded inside to a multiple of `pad_multiple` and cropped back), and K (B, 3, 3) their
+intrinsics -> dict of raw dense outputs in the layout of fastposecnn.model.outputs (the one
+raw-output contract).
+
+Depth (`depth`): "metric" heads predict log t_z directly (one camera learnt: wrong at another
+focal length); "canonical" heads predict the depth the object would have in a virtual camera of
+focal length `canonical_focal_px` at the network's input, log(t_z f_c / f), and the forward
+adds log(f / f_c) of each image (f = sqrt(fx fy)), so `log_z` is always log metres and the
+network needs only what it sees in pixels.
 """
 
 import torch
@@ -12,7 +19,7 @@ from torch import nn
 from fastposecnn.config import MODEL
 from fastposecnn.model import outputs as contract
 from fastposecnn.model.fpn import FPNDecoder
-from fastposecnn.model.resnet import ResNetEncoder, load_torchvision_file
+from fastposecnn.model.backbones import build_encoder, load_backbone_file
 
 HEAD_STRIDE = 4
 
@@ -20,7 +27,7 @@ HEAD_STRIDE = 4
 class FastPoseCNN(nn.Module):
     """Encoder + one decoder and 1x1 head per decoder of the contract.
 
-    backbone: 'resnet18' | 'resnet34'; num_classes: C incl. background; pyramid_channels /
+    backbone: 'resnet18' | 'resnet34' | 'mobilenet_v2'; num_classes: C incl. background; pyramid_channels /
     segmentation_channels: FPN widths (the paper: 256 / 128); separable: depthwise-separable 3x3
     convs in the decoders; dropout: Dropout2d before the heads; pad_multiple: input padding.
     Defaults: fastposecnn.config.MODEL. The keyword arguments are kept in `self.config`
@@ -30,16 +37,20 @@ class FastPoseCNN(nn.Module):
     def __init__(self, *, backbone=MODEL["backbone"], num_classes=MODEL["num_classes"],
                  pyramid_channels=MODEL["pyramid_channels"],
                  segmentation_channels=MODEL["segmentation_channels"], separable=MODEL["separable"],
-                 dropout=MODEL["dropout"], pad_multiple=MODEL["pad_multiple"]):
+                 dropout=MODEL["dropout"], pad_multiple=MODEL["pad_multiple"], depth=MODEL["depth"],
+                 canonical_focal_px=MODEL["canonical_focal_px"]):
         super().__init__()
         self.config = {"backbone": backbone, "num_classes": int(num_classes),
                        "pyramid_channels": int(pyramid_channels),
                        "segmentation_channels": int(segmentation_channels),
                        "separable": bool(separable), "dropout": float(dropout),
-                       "pad_multiple": int(pad_multiple)}
+                       "pad_multiple": int(pad_multiple), "depth": str(depth),
+                       "canonical_focal_px": float(canonical_focal_px)}
+        if depth not in ("metric", "canonical"):
+            raise ValueError(f"depth must be 'metric' or 'canonical', not {depth!r}")
         self.num_classes = int(num_classes)
         self.pad_multiple = int(pad_multiple)
-        self.encoder = ResNetEncoder(backbone)
+        self.encoder = build_encoder(backbone)
         self.decoders = nn.ModuleDict()
         self.heads = nn.ModuleDict()
         for name in contract.DECODERS:
@@ -68,9 +79,20 @@ class FastPoseCNN(nn.Module):
                 start += n
         return out
 
-    def forward(self, images, outputs=contract.NAMES, full_resolution=True):
-        """(B, 3, H, W) normalised images -> raw outputs dict of the fields `outputs` (only their
-        decoders run).
+    def depth_offset(self, K, batch):
+        """(B, 1, 1, 1) log(f / f_c) to add to the canonical head (zeros for metric depth)."""
+        if self.config["depth"] == "metric":
+            return None
+        if K is None:
+            raise ValueError("a canonical-depth FastPoseCNN needs the intrinsics K (B, 3, 3)")
+        K = torch.as_tensor(K, dtype=torch.float32)
+        K = K.expand(batch, 3, 3) if K.ndim == 2 else K
+        focal = torch.sqrt(K[:, 0, 0] * K[:, 1, 1])
+        return torch.log(focal / self.config["canonical_focal_px"]).view(-1, 1, 1, 1)
+
+    def forward(self, images, outputs=contract.NAMES, full_resolution=True, K=None):
+        """(B, 3, H, W) normalised images (+ K (B, 3, 3) or (3, 3) intrinsics at this size, needed
+        for canonical depth) -> raw outputs dict of the fields `outputs` (only their decoders run).
 
         full_resolution=True: every map at H x W. False: the stride form ("mask" at H x W, the
         pose fields at stride 4 of the padded input, outputs["stride"] = 4) for code that samples
@@ -79,6 +101,10 @@ class FastPoseCNN(nn.Module):
         h, w = images.shape[-2:]
         feats = self.encoder(self.pad(images))
         low = self.heads_forward(feats, tuple(outputs))
+        if "log_z" in low:
+            offset = self.depth_offset(K, images.shape[0])
+            if offset is not None:
+                low["log_z"] = low["log_z"] + offset.to(low["log_z"])
         size = (feats[0].shape[-2] * HEAD_STRIDE, feats[0].shape[-1] * HEAD_STRIDE)
         out = {}
         for name, value in low.items():
@@ -91,9 +117,9 @@ class FastPoseCNN(nn.Module):
 
 
 def build_model(model_kwargs=None, backbone_weights=None):
-    """FastPoseCNN(**model_kwargs); `backbone_weights`: optional path to a torchvision ResNet
-    state dict (e.g. resnet18-f37072fd.pth) loaded into the encoder."""
+    """FastPoseCNN(**model_kwargs). backbone_weights: None (random), "imagenet" (the packaged
+    file) or a path to a torchvision state dict of the backbone (e.g. resnet18-f37072fd.pth);
+    `model.backbone_start` records what the encoder started from (None or {"file", "sha256"})."""
     model = FastPoseCNN(**(model_kwargs or {}))
-    if backbone_weights:
-        load_torchvision_file(model.encoder, backbone_weights)
+    model.backbone_start = load_backbone_file(model.encoder, backbone_weights) if backbone_weights else None
     return model

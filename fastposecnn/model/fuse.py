@@ -5,7 +5,6 @@ import copy
 import torch
 from torch import nn
 
-from fastposecnn.model.fpn import ConvBNReLU
 from fastposecnn.model.resnet import BasicBlock, ResNetEncoder
 
 
@@ -26,20 +25,18 @@ def fuse_batchnorm(model):
     parameter names differ from the original, so save checkpoints from the original.
     """
     fused = copy.deepcopy(model).eval()
-    for m in fused.modules():
+    for m in list(fused.modules()):
         if isinstance(m, (ResNetEncoder, BasicBlock)):
             fold_batchnorm(m.conv1, m.bn1)
             m.bn1 = nn.Identity()
         if isinstance(m, BasicBlock):
             fold_batchnorm(m.conv2, m.bn2)
             m.bn2 = nn.Identity()
-            if m.downsample is not None:
-                fold_batchnorm(m.downsample[0], m.downsample[1])
-                m.downsample[1] = nn.Identity()
-        if isinstance(m, ConvBNReLU):
-            bn_at = next(i for i, layer in enumerate(m) if isinstance(layer, nn.BatchNorm2d))
-            fold_batchnorm(m[bn_at - 1], m[bn_at])
-            m[bn_at] = nn.Identity()
+        if isinstance(m, nn.Sequential):      # conv -> BN pairs: decoders, downsample, MobileNetV2
+            for i in range(1, len(m)):
+                if isinstance(m[i], nn.BatchNorm2d) and isinstance(m[i - 1], nn.Conv2d):
+                    fold_batchnorm(m[i - 1], m[i])
+                    m[i] = nn.Identity()
     return fused
 
 

@@ -1,13 +1,11 @@
-"""ResNet18/34 encoder with torchvision's parameter names (so its ImageNet state dict loads).
+"""ResNet18/34 encoder with torchvision's parameter names (so its ImageNet state dict loads:
+fastposecnn.model.backbones).
 
 The encoder returns the feature maps at strides 4, 8, 16, 32 (after layer1..layer4); the stem's
 stride-2 map is not used by the decoders. `out_channels` lists the channels of those maps.
 """
 
-import torch
 from torch import nn
-
-from nocs.errors import DataError
 
 LAYERS = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}
 WIDTHS = (64, 128, 256, 512)
@@ -47,6 +45,7 @@ class ResNetEncoder(nn.Module):
         if name not in LAYERS:
             raise ValueError(f"unknown backbone {name!r} (known: {', '.join(LAYERS)})")
         self.name = name
+        self.head_prefix = "fc."
         self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(64)
         self.relu = nn.ReLU(inplace=True)
@@ -71,43 +70,3 @@ class ResNetEncoder(nn.Module):
             x = layer(x)
             feats.append(x)
         return feats
-
-
-def load_torchvision_weights(encoder, state_dict, path="<state dict>"):
-    """Load a torchvision ResNet state dict into `encoder` (strict, the classifier `fc.*` dropped).
-
-    Raises DataError(path, ...) naming missing/unexpected keys or a shape mismatch.
-    """
-    if isinstance(state_dict, dict) and "state_dict" in state_dict and not any(
-            k.startswith("conv1") for k in state_dict):
-        state_dict = state_dict["state_dict"]
-    if not isinstance(state_dict, dict):
-        raise DataError(path, "backbone weights must be a state dict (name -> tensor)")
-    sd = {k[len("module."):] if k.startswith("module.") else k: v for k, v in state_dict.items()}
-    sd = {k: v for k, v in sd.items() if not k.startswith("fc.")}
-    own = encoder.state_dict()
-    missing = sorted(set(own) - set(sd))
-    unexpected = sorted(set(sd) - set(own))
-    if missing or unexpected:
-        parts = []
-        if missing:
-            parts.append(f"{len(missing)} missing key(s) (first {missing[0]})")
-        if unexpected:
-            parts.append(f"{len(unexpected)} unexpected key(s) (first {unexpected[0]})")
-        raise DataError(path, f"not a torchvision {encoder.name} state dict: " + ", ".join(parts))
-    for k, v in sd.items():
-        if tuple(v.shape) != tuple(own[k].shape):
-            raise DataError(path, f"{k} has shape {tuple(v.shape)}, {encoder.name} needs "
-                                  f"{tuple(own[k].shape)}")
-    encoder.load_state_dict(sd, strict=True)
-
-
-def load_torchvision_file(encoder, path):
-    """Read a torchvision ResNet weights file (e.g. resnet18-f37072fd.pth) into `encoder`."""
-    try:
-        sd = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise DataError(path, "file not found") from None
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise DataError(path, f"unreadable weights file ({type(err).__name__})") from None
-    load_torchvision_weights(encoder, sd, path)

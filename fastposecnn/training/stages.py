@@ -40,8 +40,9 @@ def train_mode(model, stage):
                 model.heads[name].eval()
 
 
-def stage_forward(net, images, stage):
-    """The forward pass of a stage: mask logits only in "mask", the stride form in "all"."""
+def stage_forward(net, images, stage, K=None):
+    """The forward pass of a stage: mask logits only in "mask", the stride form in "all".
+    K (B, 3, 3): the images' intrinsics (canonical-depth models need them)."""
     if stage == "mask":
         return net(images, outputs=MASK_STAGE_OUTPUTS)
-    return net(images, full_resolution=False)
+    return net(images, full_resolution=False, K=K)

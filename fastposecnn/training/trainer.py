@@ -36,7 +36,7 @@ def datasets(cfg):
     data = cfg["data"]
     size = tuple(data["size"]) if data["size"] else None
     train = NocsViews(data["train"], size, data["intrinsics"], data["augment"], cfg["seed"],
-                      data["skip_bad"], data["crop"], data["max_train_views"])
+                      data["skip_bad"], data["crop"], data["max_train_views"], data["zoom"])
     val = None
     if data["val"]:
         val = NocsViews(data["val"], size, data["intrinsics"], None, cfg["seed"], data["skip_bad"],
@@ -116,7 +116,7 @@ class Trainer:
         stages.train_mode(self.model, self.stage)
         images = network_input(batch["image"], self.device)
         with autocast(self.device, self.cfg["amp"]):
-            outputs = stages.stage_forward(self.net, images, self.stage)
+            outputs = stages.stage_forward(self.net, images, self.stage, batch["K"].to(self.device))
         loss, terms = self.loss(outputs, batch, self.stage)
         bad = [k for k, v in terms.items() if not math.isfinite(v)]
         if bad:

@@ -52,7 +52,7 @@ def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad
             if batch["image"] is None:
                 continue
             batch = batch_to(batch, device)
-            outputs = stages.stage_forward(model, network_input(batch["image"], device), stage)
+            outputs = stages.stage_forward(model, network_input(batch["image"], device), stage, batch["K"])
             n = len(batch["views"])
             if loss is not None:
                 _, terms = loss(outputs, batch, stage)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from nocs.cameras import CAMERA
 from nocs.dataset_io import encode_color, encode_mask, read_mask
 from nocs.label_io import load_label, save_label
 from nocs.pose import bbox_from_mask, rotation_y
@@ -93,7 +94,7 @@ def test_a_replacement_source_flows_through_to_the_results(dataset, tmp_path):
     items = collect_inputs(dataset=dataset)
     for size in (None, (320, 240)):
         out = tmp_path / f"out{size}"
-        run_inference(items, source, out, run_geometry(items[0].path, None, None, size), decode_kwargs=DECODE,
+        run_inference(items, source, out, run_geometry(None, None, size), decode_kwargs=DECODE,
                       with_gt=True, overlays=False)
         res = load_result(out / "results_00001_0000.pkl")
         assert res["pred_class_ids"].tolist() == res["gt_class_ids"].tolist()
@@ -110,17 +111,44 @@ def _fails(argv, capsys, match):
     return err
 
 
+def test_a_folder_of_photos_of_different_sizes(ckpt, tmp_path):
+    """Default (CAMERA's) and preset intrinsics are scaled to each image; the network sees each at
+    the checkpoint's pixel count with its own aspect ratio; boxes come back at each input's size."""
+    imgs = tmp_path / "photos"
+    imgs.mkdir()
+    rng = np.random.default_rng(2)
+    for name, (h, w) in {"a": (480, 640), "b": (300, 451), "c": (240, 320)}.items():
+        cv2.imwrite(str(imgs / f"{name}.jpg"), rng.integers(0, 255, (h, w, 3), dtype=np.uint8))
+    out = tmp_path / "out"
+    assert main(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--batch", "2",
+                 "--size", "64x48"]) == 0
+    report = json.loads((out / "detections.json").read_text())
+    sizes = {tuple(s["input_size_wh"]): s for s in report["run"]["sizes"]}
+    assert sizes[(640, 480)]["processed_size_wh"] == [64, 48]
+    assert sizes[(320, 240)]["processed_size_wh"] == [64, 48]
+    assert sizes[(451, 300)]["processed_size_wh"] == [68, 46]            # 64 x 48 pixels, 3:2
+    assert sizes[(451, 300)]["intrinsics"]["fx"] == CAMERA.resized(451, 300).fx
+    assert "camera intrinsics scaled to each image's size" == report["run"]["intrinsics_rule"]
+    for image in report["images"]:
+        assert image["intrinsics"][0] == CAMERA.resized(*cv2.imread(image["image_path"]).shape[1::-1]).fx
+    explicit = tmp_path / "out2"
+    assert main(["--checkpoint", ckpt, "--images", str(imgs / "a.jpg"), str(imgs / "c.jpg"), "--out",
+                 str(explicit), "--intrinsics", "500,500,319.5,239.5", "--size", "input"]) == 0
+    report = json.loads((explicit / "detections.json").read_text())
+    assert [im["intrinsics"] for im in report["images"]] == [[500, 500, 319.5, 239.5],
+                                                              [250, 250, 159.5, 119.5]]
+
+
 def test_bad_inputs_give_one_line_errors_and_write_nothing(ckpt, dataset, tmp_path, capsys):
     imgs = tmp_path / "imgs"
     imgs.mkdir()
     rng = np.random.default_rng(1)
     cv2.imwrite(str(imgs / "a.png"), rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
     out = tmp_path / "out"
-    _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out)], capsys,
-           "a.png: image is 320x240, not CAMERA's 640x480: give --intrinsics")
     cv2.imwrite(str(imgs / "b.png"), rng.integers(0, 255, (200, 300, 3), dtype=np.uint8))
     _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
-            "300,300,160,120"], capsys, "b.png: image is 300x200, expected 320x240")
+            "300,300,160,120"], capsys, "b.png: image is 300x200: --intrinsics 300,300,160,120 are "
+                                        "for the first image's 320x240, another aspect ratio")
     (imgs / "b.png").write_bytes(b"\x89PNG broken")
     _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
             "camera"], capsys, "b.png: unreadable image")

@@ -63,7 +63,7 @@ def test_oracle_source_in_run_inference(single, tmp_path):
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
 
     items = collect_inputs(dataset=str(single))
-    run_inference(items, oracle_source("cpu"), tmp_path / "res", run_geometry(items[0].path, "camera"),
+    run_inference(items, oracle_source("cpu"), tmp_path / "res", run_geometry("camera"),
                   decode_kwargs={**DECODE, "min_area": 4}, batch_size=3, with_gt=True, overlays=False)
     files = sorted(glob.glob(str(tmp_path / "res" / "results_*.pkl")))
     assert len(files) == 6

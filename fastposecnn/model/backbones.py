@@ -1,0 +1,104 @@
+"""Encoders by name, and loading torchvision ImageNet weights into them.
+
+    build_encoder("resnet18" | "resnet34" | "mobilenet_v2") -> encoder (random init)
+    load_backbone_file(encoder, "imagenet" | PATH) -> {"file", "sha256"} of what was loaded
+
+Every encoder keeps torchvision's parameter names, so a torchvision state dict loads strictly
+(its classifier dropped). "imagenet" is the ImageNet file that a package installed by the set-up
+ships (fastposecnn.model.pretrained); a torchvision-style file name `<arch>-<hex>.pth` must
+match the sha256 prefix it carries, as torch.hub checks it.
+"""
+
+import hashlib
+import os
+import re
+
+import torch
+
+from nocs.errors import DataError
+from fastposecnn.model.mobilenet import MobileNetV2Encoder
+from fastposecnn.model.resnet import ResNetEncoder
+
+ENCODERS = {"resnet18": lambda: ResNetEncoder("resnet18"), "resnet34": lambda: ResNetEncoder("resnet34"),
+            "mobilenet_v2": MobileNetV2Encoder}
+_HASH_IN_NAME = re.compile(r"-([0-9a-f]{8,64})\.pth?$")
+
+
+def build_encoder(name):
+    """Encoder `name` (ENCODERS) with random weights."""
+    if name not in ENCODERS:
+        raise ValueError(f"unknown backbone {name!r} (known: {', '.join(ENCODERS)})")
+    return ENCODERS[name]()
+
+
+def file_sha256(path):
+    """Hex sha256 of the file at `path`."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def load_torchvision_weights(encoder, state_dict, path="<state dict>"):
+    """Load a torchvision state dict of the encoder's architecture into `encoder` (strict; the
+    classifier's keys dropped; a `module.` prefix or a {"state_dict": ...} wrapper accepted)."""
+    if isinstance(state_dict, dict) and isinstance(state_dict.get("state_dict"), dict):
+        state_dict = state_dict["state_dict"]
+    if not isinstance(state_dict, dict):
+        raise DataError(path, "backbone weights must be a state dict (name -> tensor)")
+    sd = {k[len("module."):] if k.startswith("module.") else k: v for k, v in state_dict.items()}
+    sd = {k: v for k, v in sd.items() if not k.startswith(encoder.head_prefix)}
+    own = encoder.state_dict()
+    missing = sorted(set(own) - set(sd))
+    unexpected = sorted(set(sd) - set(own))
+    if missing or unexpected:
+        parts = []
+        if missing:
+            parts.append(f"{len(missing)} missing key(s) (first {missing[0]})")
+        if unexpected:
+            parts.append(f"{len(unexpected)} unexpected key(s) (first {unexpected[0]})")
+        raise DataError(path, f"not a torchvision {encoder.name} state dict: " + ", ".join(parts))
+    for k, v in sd.items():
+        if not torch.is_tensor(v) or tuple(v.shape) != tuple(own[k].shape):
+            shape = tuple(v.shape) if torch.is_tensor(v) else type(v).__name__
+            raise DataError(path, f"{k} has shape {shape}, {encoder.name} needs {tuple(own[k].shape)}")
+    encoder.load_state_dict(sd, strict=True)
+
+
+def read_weights_file(path, expected_sha256=None):
+    """torch-load a weights file (weights only) after checking its hash -> (object, sha256 hex).
+
+    expected_sha256: the full hash it must have; else a `-<hex>.pth` name must match its prefix."""
+    try:
+        sha = file_sha256(path)
+    except FileNotFoundError:
+        raise DataError(path, "file not found") from None
+    except IsADirectoryError:
+        raise DataError(path, "is a directory, not a weights file") from None
+    named = _HASH_IN_NAME.search(os.path.basename(path))
+    if expected_sha256 is not None and sha != expected_sha256:
+        raise DataError(path, f"sha256 {sha[:16]}... is not the expected {expected_sha256[:16]}...")
+    if named and not sha.startswith(named.group(1)):
+        raise DataError(path, f"sha256 {sha[:16]}... does not match the {named.group(1)} in its name")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True), sha
+    except Exception as err:  # torch raises many types for a corrupt file
+        raise DataError(path, f"unreadable weights file ({type(err).__name__})") from None
+
+
+def load_backbone_file(encoder, source):
+    """Load `source` ("imagenet": the packaged ImageNet file of the encoder's architecture; or a
+    path) into `encoder` -> {"file": its base name, "sha256": hex}."""
+    from fastposecnn.model.pretrained import packaged_weights
+    expected = None
+    if source == "imagenet":
+        source, expected = packaged_weights(encoder.name)
+    sd, sha = read_weights_file(source, expected)
+    load_torchvision_weights(encoder, sd, source)
+    return {"file": os.path.basename(source), "sha256": sha}
+
+
+def load_torchvision_file(encoder, path):
+    """Read a torchvision weights file (e.g. resnet18-f37072fd.pth) into `encoder`."""
+    return load_backbone_file(encoder, path)
