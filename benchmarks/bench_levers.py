@@ -25,7 +25,7 @@ from benchmarks.results_md import update_section  # noqa: E402
 
 BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small.yaml")
 BUDGET_STEPS = 1200
-TRAIN = ("train640", 250, 1000, ())                         # folder, scenes, seed, datagen overrides
+TRAIN = ("train640", 100, 1000, ())                         # folder, scenes, seed, datagen overrides
 HELD_OUT = {"default": ("held640", 20, 2000, ()),
             "fx900": ("held640_f900", 10, 2100, ("camera.intrinsics=900,900,319.5,239.5",)),
             "fx400": ("held640_f400", 10, 2200, ("camera.intrinsics=400,400,319.5,239.5",))}
@@ -56,10 +56,9 @@ def render_set(data_root, spec):
     return out
 
 
-def prepare_data(data_root):
-    """Render what the levers need (made when missing; finished scenes are kept)."""
-    train_dir = render_set(data_root, TRAIN)
-    return train_dir, {name: render_set(data_root, spec) for name, spec in HELD_OUT.items()}
+def held_out_sets(data_root):
+    """{name: folder} of the held-out renders (made when missing; finished scenes are kept)."""
+    return {name: render_set(data_root, spec) for name, spec in HELD_OUT.items()}
 
 
 def run_lever(name, out_root, data_root):
@@ -67,8 +66,9 @@ def run_lever(name, out_root, data_root):
     lever = LEVERS[name]
     out = os.path.join(out_root, name)
     os.makedirs(out, exist_ok=True)
-    train_dir, held = prepare_data(data_root)
-    overrides = [f"data.train={train_dir}", f"data.val={held['default']}", "threads=1",
+    train_dir = render_set(data_root, TRAIN)
+    overrides = [f"data.train={train_dir}", f"data.val={render_set(data_root, HELD_OUT['default'])}",
+                 f"data.max_train_views={TRAIN[1] * 10}", "threads=1",
                  f"data.size=[{lever.size[0]},{lever.size[1]}]", "schedule.stage1_steps=0",
                  f"schedule.stage2_steps={BUDGET_STEPS}", "data.max_val_views=100",
                  "schedule.val_every_steps=400"] + list(lever.overrides)
@@ -76,7 +76,7 @@ def run_lever(name, out_root, data_root):
     model = lr.load_model(os.path.join(out, "run"))
     min_area = cfg["val"]["min_instance_area"]
     results = {}
-    for held_name, folder in held.items():
+    for held_name, folder in held_out_sets(data_root).items():
         table = lr.score(model, folder, lever.size, min_area)
         results[held_name] = {k: float(v) for k, v in table.loc["mean"].items()}
         results[f"{held_name}_classes"] = table.round(2).to_dict()
@@ -113,7 +113,7 @@ def table_body(out_root):
                     + f" | {rec['results']['fx900']['3D25']:.1f} / {rec['results']['fx400']['3D25']:.1f}"
                     + f" | {_minutes(rec)} |")
     return (f"One change at a time, each trained for the same {BUDGET_STEPS} steps of batch 8 on the "
-            "2,500 views of a fresh 640x480 render (seed 1000) reduced to the training size by the "
+            "1,000 views (100 scenes) of a fresh 640x480 render (seed 1000) reduced to the training size by the "
             "preprocessing fpc-infer uses, scored with the last checkpoint on 640x480 held-out views "
             "through the same reduction: 200 views at CAMERA's focal length (seed 2000) and 100 each "
             "rendered with fx = fy = 900 and 400 (seeds 2100, 2200); mean AP over the six classes, %, "
@@ -135,7 +135,8 @@ def main(argv=None):
     if args.only:
         run_lever(args.only, args.out, args.data)
         return 0
-    prepare_data(args.data)
+    render_set(args.data, TRAIN)
+    held_out_sets(args.data)
     unfinished = [n for n in args.levers if not os.path.isfile(os.path.join(args.out, n, "lever.json"))]
     os.makedirs(args.out, exist_ok=True)
     procs = []
