@@ -12,6 +12,7 @@ prefixes [view prefix or None], paths [image path].
 import contextlib
 import json
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -230,25 +231,40 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays):
 
 
 def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
-                  with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None):
+                  with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None,
+                  timings=None):
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
     resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule). out_dir follows
     nocs.atomic's folder policy (force replaces a non-empty one as a whole; `inputs` may not
-    overlap it); nothing appears there unless the whole run succeeds. Returns the JSON dict."""
+    overlap it); nothing appears there unless the whole run succeeds. Returns the JSON dict.
+    timings: a dict that gets the seconds spent per stage ("read", "infer", "write") added."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
+    timings = {} if timings is None else timings
+
+    @contextlib.contextmanager
+    def timed(stage):
+        t0 = time.perf_counter()
+        yield
+        timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
 
     def build(tmp):
         report = {"run": dict(run_info or {}), "images": []}
         sizes = {}                       # Geometry -> images processed with it
         show = progress if progress is not None else len(items) > 1
         with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
-            for chunk, colors, geoms, batch in batches(items, geometry_of, batch_size, device):
-                dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
-                for item, color, det, geometry in zip(chunk, colors, dets, geoms):
-                    report["images"].append(write_item(tmp, item, color, det, geometry, with_gt, overlays))
-                    sizes.setdefault(geometry, 0)
-                    sizes[geometry] += 1
+            stream = batches(items, geometry_of, batch_size, device)
+            while True:
+                with timed("read"):
+                    chunk, colors, geoms, batch = next(stream, (None,) * 4)
+                if chunk is None:
+                    break
+                with timed("infer"):
+                    dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
+                with timed("write"):
+                    for item, color, det, geometry in zip(chunk, colors, dets, geoms):
+                        report["images"].append(write_item(tmp, item, color, det, geometry, with_gt, overlays))
+                        sizes[geometry] = sizes.get(geometry, 0) + 1
                 bar.update(len(chunk))
         first = next(iter(sizes))
         report["run"].update({"device": str(device), "batch": batch_size,

@@ -1,0 +1,98 @@
+"""The whole `fpc-infer` command on 640x480 images, as a user runs it (`--images DIR`, the shipped
+checkpoint, its size, overlays on), and where its time goes -> the section "fpc-infer command
+(bench_infer_command.py)" of benchmarks/RESULTS.md.
+
+    python benchmarks/bench_infer_command.py [--images 100] [--threads N] [--checkpoint CKPT]
+
+Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
+start to exit, and, in one process, the same run split into start-up (imports, checkpoint),
+reading and resizing, the network, decoding and writing (pickles, overlays, JSON).
+"""
+
+import argparse
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from benchmarks import learning_runs as lr  # noqa: E402
+from benchmarks.results_md import update_section  # noqa: E402
+
+
+def image_folder(out, count):
+    renders = os.path.join(out, "renders")
+    lr.render(renders, (count + 9) // 10, (640, 480), 7200)
+    folder = os.path.join(out, "images")
+    os.makedirs(folder, exist_ok=True)
+    for path in sorted(glob.glob(os.path.join(renders, "*", "*_color.png")))[:count]:
+        scene = os.path.basename(os.path.dirname(path))
+        shutil.copy(path, os.path.join(folder, f"{scene}_{os.path.basename(path)}"))
+    return folder
+
+
+def in_process_split(folder, out, threads, checkpoint):
+    """Seconds per stage of one run inside this process."""
+    t0 = time.perf_counter()
+    import torch
+    from fastposecnn.checkpoint import load_checkpoint
+    from fastposecnn.cli import SHIPPED_CHECKPOINT
+    from fastposecnn.config import DECODE
+    from fastposecnn.inference import collect_inputs, network_source, run_geometry, run_inference
+    from fastposecnn.model.fuse import prepare_for_inference
+    if threads:
+        torch.set_num_threads(threads)
+    model, ckpt = load_checkpoint(checkpoint or SHIPPED_CHECKPOINT)
+    network = network_source(prepare_for_inference(model), "cpu")
+    size = ckpt["extra"]["train_config"]["data"]["size"]
+    timings = {"start-up (imports, checkpoint)": time.perf_counter() - t0, "network": 0.0}
+
+    def source(batch):
+        t = time.perf_counter()
+        outputs = network(batch)
+        timings["network"] += time.perf_counter() - t
+        return outputs
+
+    run_inference(collect_inputs([folder]), source, out, run_geometry(None, None, tuple(size)),
+                  decode_kwargs=dict(DECODE), force=True, progress=False, timings=timings)
+    timings["decode"] = timings.pop("infer") - timings["network"]
+    timings["read and resize"] = timings.pop("read")
+    timings["write (pickles, overlays)"] = timings.pop("write")
+    return timings
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--images", type=int, default=100)
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default: one per core)")
+    p.add_argument("--checkpoint", default=None)
+    p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_infer_command"))
+    p.add_argument("--no-write", action="store_true")
+    args = p.parse_args(argv)
+    folder = image_folder(args.out, args.images)
+    cmd = [os.path.join(lr.BIN, "fpc-infer"), "--images", folder, "--out", os.path.join(args.out, "run"), "--force"]
+    cmd += ["--checkpoint", args.checkpoint] if args.checkpoint else []
+    cmd += ["--threads", str(args.threads)] if args.threads else []
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    split = in_process_split(folder, os.path.join(args.out, "run_split"), args.threads, args.checkpoint)
+    total = sum(split.values())
+    rows = ["| stage | s | ms / image | share |", "|---|---|---|---|"]
+    for stage, sec in split.items():
+        rows.append(f"| {stage} | {sec:.2f} | {1000 * sec / args.images:.1f} | {100 * sec / total:.0f} % |")
+    body = (f"`{' '.join(['fpc-infer', '--images', 'DIR', '--out', 'OUT'] + cmd[6:])}` on {args.images} "
+            f"640x480 colour images of fresh renders (the shipped checkpoint unless stated, its size, "
+            f"overlays on), torch threads {args.threads or 'default'}: **{wall:.1f} s wall, "
+            f"{args.images / wall:.1f} images/s** for the whole command (start to exit). The same run "
+            f"in one process, by stage ({total:.1f} s):\n\n" + "\n".join(rows))
+    print(body)
+    if not args.no_write:
+        update_section("fpc-infer command (bench_infer_command.py)", body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
