@@ -95,7 +95,7 @@ def main(argv=None):
     body = (f"Checkpoint: `{args.checkpoint or 'the shipped one'}`. Photos (public domain, from "
             f"scikit-image and matplotlib, {len(names)} of several sizes, none of the six "
             f"categories): {', '.join(names)}, through `fpc-infer --images` (each photo's CAMERA "
-            f"intrinsics scaled to its size). Held-out: {len(results)} views of `{heldout}` "
+            f"intrinsics scaled to its size). Held-out: {len(results)} views of `{os.path.relpath(heldout, lr.ROOT)}` "
             "through `fpc-infer --dataset`; mean AP over the six classes, %, reference 3D IoU, "
             "pose-only. Detections per photo at threshold 0: " + per_photo + ".\n\n" + "\n".join(rows))
     print(body)
