@@ -7,7 +7,7 @@ import sys
 from datagen.config import DEFAULTS, RULES
 from datagen.verify import SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from datagen.worker import check_render_config
-from nocs.atomic import check_not_overlapping
+from nocs.atomic import check_output_folder
 from nocs.cameras import parse_size
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
@@ -135,7 +135,8 @@ def main(argv=None):
     if args.command == "render":
         from datagen.run import render_dataset
         cfg = render_config(args)
-        check_not_overlapping(args.out, [p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"]) if p])
+        check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"]) if p],
+                            reuse=True)   # resumable: a folder with finished scenes is used
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
                                  progress=not args.quiet)
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "

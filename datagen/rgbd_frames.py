@@ -20,7 +20,7 @@ import numpy as np
 
 from datagen.photo_lighting import estimate_photo_lighting
 from datagen.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
-from nocs.dataset_io import dataset_intrinsics, read_color, read_depth
+from nocs.dataset_io import dataset_intrinsics, read_color, read_depth, walk_folders
 from nocs.errors import DataError
 from nocs.pose import backproject_pixels
 
@@ -54,7 +54,7 @@ def find_rgbd_frames(root):
     """Sorted FrameEntry list of the colour + depth pairs under `root` (both layouts)."""
     root = os.fspath(root)
     entries = []
-    for folder, dirs, files in os.walk(root, followlinks=True):
+    for folder, dirs, files in walk_folders(root):  # no folder twice (symlink loops)
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         names = set(files)
         for name in sorted(files):

@@ -11,9 +11,11 @@ import sys
 
 import torch
 
+from nocs.atomic import check_output_folder
 from nocs.cameras import parse_size
 from nocs.errors import DataError, exit_on_data_error
-from fastposecnn.config import decode_config, train_config
+from nocs.limits import check_image_size
+from fastposecnn.config import INFER_BYTES_PER_PX, check_network_memory, decode_config, train_config
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
@@ -53,7 +55,7 @@ def train_main(argv=None):
     if not cfg["data"]["train"]:
         raise DataError("data.train", "not set (give it in the config or as data.train=DIR)")
     try:
-        summary = train(cfg, resume=args.resume, force=args.force)
+        summary = train(cfg, resume=args.resume, force=args.force, config_path=args.config)
     except TrainingDiverged as err:
         last = os.path.join(cfg["output_dir"], "checkpoints", "last.pt")
         kept = f"; the last good checkpoint is {last}" if os.path.isfile(last) else ""
@@ -156,6 +158,7 @@ def processing_size(requested, trained, input_wh):
 @exit_on_data_error
 def infer_main(argv=None):
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
+    from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
 
     parser = build_infer_parser()
     args = parser.parse_args(argv)
@@ -166,6 +169,13 @@ def infer_main(argv=None):
     if args.threads is not None and args.threads < 1:
         parser.error("--threads must be at least 1")
     device = check_device(parser, args.device)
+    if isinstance(args.size, tuple):
+        check_image_size("--size", *args.size)
+    checkpoint = None if args.oracle else args.checkpoint or SHIPPED_CHECKPOINT
+    # every file the run reads is an input the output folder may not hold (nor replace)
+    inputs = ([args.dataset] if args.dataset else list(args.images)) + [
+        p for p in (checkpoint, args.decode_config) if p]
+    check_output_folder(args.out, args.force, inputs, COMMAND, LEGACY_RUN_FILES)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
@@ -173,7 +183,7 @@ def infer_main(argv=None):
     source, info, trained_size = make_source(args, device)
     geometry = run_geometry(items[0].path, args.intrinsics, args.dataset)
     geometry = geometry.processed_at(processing_size(args.size, trained_size, geometry.input_wh))
-    inputs = [args.dataset] if args.dataset else list(args.images)
+    check_network_memory("--size", *geometry.processed_wh, min(args.batch, len(items)), INFER_BYTES_PER_PX)
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,

@@ -10,6 +10,7 @@ keyword defaults from here.
 
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
+from nocs.limits import check_image_size, check_memory_estimate
 from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, optional, positive,
                          resolve_config, text)
 
@@ -152,14 +153,51 @@ TRAIN_RULES = {
 }
 
 
+# Memory per pixel of one image (ResNet18 at the default widths, float32 on a CPU; measured
+# 2026-12-17 at 320x240 and 640x480 with getrusage: 410-650 B/px inference, 1350-1900 B/px a
+# training step's forward + backward). The lower ends make the estimates lower bounds.
+INFER_BYTES_PER_PX = 400
+TRAIN_BYTES_PER_PX = 1300
+VOTING_BYTES_PER_PAIR = 20   # (hypothesis, voter) cell of voting: five float32 temporaries
+
+
+def check_voting_memory(num_hypotheses, num_voters, what="num_hypotheses x num_voters"):
+    """DataError before any work when voting one instance would exhaust memory."""
+    check_memory_estimate(f"{what} = {num_hypotheses} x {num_voters}",
+                          VOTING_BYTES_PER_PAIR * num_hypotheses * num_voters)
+
+
+def check_network_memory(what, width, height, images, bytes_per_px):
+    """DataError before any work when `images` images of width x height would not fit (size
+    bound of nocs.limits, then the memory estimate)."""
+    check_image_size(what, width, height)
+    check_memory_estimate(f"{what} {width}x{height} x {images} image(s)",
+                          bytes_per_px * width * height * images)
+
+
+def check_train_memory(cfg, stored_wh):
+    """The training step's bound: optim.batch_size views at data.size (or the stored size
+    `stored_wh` when null, or data.crop); voting of validation."""
+    w, h = cfg["data"]["crop"] or cfg["data"]["size"] or stored_wh
+    check_network_memory("data.size" if not cfg["data"]["crop"] else "data.crop", w, h,
+                         cfg["optim"]["batch_size"], TRAIN_BYTES_PER_PX)
+    check_voting_memory(cfg["val"]["num_hypotheses"], DECODE["num_voters"], "val.num_hypotheses x num_voters")
+
+
 def train_config(path=None, overrides=()):
     """The resolved, checked training config: TRAIN <- YAML file <- key=value overrides."""
-    return resolve_config(TRAIN, path, overrides, TRAIN_RULES)
+    cfg = resolve_config(TRAIN, path, overrides, TRAIN_RULES)
+    for key in ("size", "crop"):
+        if cfg["data"][key]:
+            check_image_size(f"data.{key}", *cfg["data"][key])
+    return cfg
 
 
 def decode_config(path=None, overrides=()):
     """The resolved, checked decoding settings: DECODE <- YAML file <- key=value overrides."""
-    return resolve_config(DECODE, path, overrides, DECODE_RULES)
+    cfg = resolve_config(DECODE, path, overrides, DECODE_RULES)
+    check_voting_memory(cfg["num_hypotheses"], cfg["num_voters"])
+    return cfg
 
 
 def model_kwargs(cfg):

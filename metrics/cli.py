@@ -13,7 +13,13 @@ from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, D
 from metrics.iou3d import VARIANTS
 from metrics.published import DATASETS, MODALITIES
 from nocs.atomic import check_output_folder
-from metrics.report_files import markdown_table, write_run
+from nocs.limits import check_memory_estimate
+from metrics.report_files import EVAL_COMMAND, EVAL_LEGACY_FILES, markdown_table, write_run
+
+
+POSE_BYTES_PER_CELL = 8 * 8 * 4   # (degree, cm) cell: 8 class rows, float64, a few copies
+MAX_THRESHOLDS = 10_000
+"""Most values of one threshold list (the pose APs hold degrees x shifts cells per class)."""
 
 
 def parse_thresholds(text, integers=False):
@@ -24,6 +30,9 @@ def parse_thresholds(text, integers=False):
             if step <= 0 or stop < start:
                 raise ValueError
             n = int(round((stop - start) / step)) + 1
+            if n > MAX_THRESHOLDS:
+                raise argparse.ArgumentTypeError(
+                    f"threshold list {text!r} has {n:.3g} values, at most {MAX_THRESHOLDS:,} are evaluated")
             values = list(np.linspace(start, stop, n))
         else:
             values = [float(x) for x in text.split(",") if x.strip()]
@@ -69,8 +78,17 @@ def build_parser():
     return ap
 
 
+def no_ground_truth(result):
+    """Names of the evaluated classes without a single ground-truth instance."""
+    return [name for name, n in result.counts["n_gt"].items() if n == 0]
+
+
 def run_eval(args):
-    check_output_folder(args.out, args.force, args.results)
+    check_output_folder(args.out, args.force, args.results, EVAL_COMMAND, EVAL_LEGACY_FILES)
+    n_deg = len(args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS) + 1
+    n_cm = len(args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS) + 1
+    check_memory_estimate(f"--degrees x --shifts ({n_deg} x {n_cm} cells per class)",
+                          POSE_BYTES_PER_CELL * n_deg * n_cm)
     files = collect_result_files(args.results)
     classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
     try:
@@ -87,6 +105,10 @@ def run_eval(args):
         return 2
     for msg in result.skipped:
         print(f"warning: {msg} (skipped)", file=sys.stderr)
+    for name in no_ground_truth(result):
+        print(f"warning: class {name} has no ground truth in these results: as in the NOCS reference, "
+              "its 3D IoU AP is NaN if it has predictions (the 3D mean too) and its pose-only AP is 0, "
+              "counted in the pose mean (metrics/README.md)", file=sys.stderr)
     written = write_run(result, args.out, plots_too=not args.no_plots, force=args.force,
                         inputs=args.results)
     print(markdown_table(result.summary()))

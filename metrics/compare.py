@@ -21,6 +21,9 @@ from metrics.published import DATASETS, PUBLISHED_PATH, load_published, select
 from nocs.atomic import publish_folder
 from metrics.report_files import RUN_JSON
 
+COMMAND = "fpc-metrics compare"
+LEGACY_RUN_FILES = ("comparison.csv", "differences.csv")   # a comparison made before run markers
+
 
 
 @dataclass
@@ -175,5 +178,5 @@ def compare(run_folders, dataset="all", out_dir=None, force=False, modality=None
             f.write(compare_report.html(comp, tmp, plots))
 
     if out_dir is not None:
-        publish_folder(out_dir, build, force, inputs=run_folders)
+        publish_folder(out_dir, build, force, run_folders, COMMAND, LEGACY_RUN_FILES)
     return comp, text

@@ -107,18 +107,26 @@ def _find(values, x):
 
 
 def collect_result_files(paths):
-    """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty."""
-    files = []
+    """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty,
+    and when one file is reached twice (the same folder or file given twice, also through
+    another path or a link to it): its images would be counted twice."""
+    files, seen = [], {}
     for p in paths:
         if os.path.isdir(p):
             found = sorted(glob.glob(os.path.join(p, "results_*.pkl")))
             if not found:
                 raise DataError(p, "no results_*.pkl files in this folder")
-            files += found
         elif os.path.exists(p):
-            files.append(p)
+            found = [p]
         else:
             raise DataError(p, "not found")
+        for f in found:
+            st = os.stat(f)
+            first = seen.setdefault((st.st_dev, st.st_ino), f)
+            if first is not f:
+                raise DataError(p, f"gives {f}, the same file as {first}: each result would be "
+                                   "counted twice (give every run once)")
+        files += found
     return files
 
 

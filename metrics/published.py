@@ -11,10 +11,9 @@ opened, the original was not; `unverified` = no source opened here).
 import os
 from dataclasses import dataclass, field
 
-import yaml
-
 from nocs import categories
-from nocs.errors import DataError
+from nocs.config import load_yaml_file
+from nocs.errors import ConfigError, DataError
 from metrics.evaluate import HEADLINES
 
 PUBLISHED_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "published.yaml")
@@ -122,10 +121,9 @@ def _entry(e, i):
 def load_published(path=PUBLISHED_PATH):
     """-> PublishedTable. DataError(path, problem) on an unreadable or malformed file."""
     try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except (OSError, yaml.YAMLError) as err:
-        raise DataError(path, f"cannot read published numbers ({err})") from None
+        data = load_yaml_file(path)
+    except ConfigError as err:
+        raise DataError(path, f"cannot read published numbers ({str(err).removeprefix(f'{path}: ')})") from None
     if not isinstance(data, dict) or not isinstance(data.get("entries"), list):
         raise DataError(path, "expected a mapping with a list 'entries'")
     entries, seen = [], set()

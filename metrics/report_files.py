@@ -151,7 +151,12 @@ def _write_all(result, folder, with_plots):
     return files
 
 
+EVAL_COMMAND = "fpc-metrics eval"
+EVAL_LEGACY_FILES = (RUN_JSON, "summary.csv")   # an eval run made before run markers
+
+
 def write_run(result, out_dir, plots_too=True, force=False, inputs=()):
     """Write all files of `result` into out_dir atomically (nocs.atomic.publish_folder: the
     output-folder policy, `inputs` may not overlap it); returns the file names written."""
-    return publish_folder(out_dir, lambda tmp: _write_all(result, tmp, plots_too), force, inputs)
+    return publish_folder(out_dir, lambda tmp: _write_all(result, tmp, plots_too), force, inputs,
+                          EVAL_COMMAND, EVAL_LEGACY_FILES)

@@ -3,9 +3,12 @@
 One writer for every command:
 - `atomic_write_bytes` / `atomic_path`: one file;
 - `publish_folder`: an output folder of one run (`--out`), under one policy (`check_output_folder`):
-  an absent or empty folder is used, a non-empty one is refused unless `force` (then replaced as
-  a whole once the new one is complete), and an output that is, contains or lies inside one of
-  the run's inputs is always refused;
+  an absent or empty folder is used, a non-empty one is refused unless `force` and it holds a run
+  of the same command (its RUN_MARKER; then it is replaced as a whole once the new one is
+  complete); a file-system root, the home folder, and an output that is, contains or lies inside
+  one of the run's inputs are always refused; leftovers of killed runs beside it are removed;
+- `claim_output_folder`: the same policy for a run that writes as it goes (training), whose
+  folder is locked (flock on the marker) while it runs;
 - `atomic_directory`: one item folder inside a shared output (a rendered scene): when another
   process finished the same item first, that one is kept and this one is dropped.
 Outputs get the permissions a plain open() / mkdir() would give under the user's umask (not the
@@ -15,7 +18,9 @@ private 0600 / 0700 of temporary files). OS failures raise DataError naming the 
 import contextlib
 import errno
 import fcntl
+import json
 import os
+import re
 import shutil
 import tempfile
 
@@ -93,8 +98,32 @@ def _inside(a, b):
     return a == b or a.startswith(b.rstrip(os.sep) + os.sep)
 
 
+def _system_folders():
+    """Resolved paths no command may use as its output folder: the file-system root and the
+    user's home folder (and the folders holding it)."""
+    home = os.path.realpath(os.path.expanduser("~"))
+    out = {os.path.realpath(os.sep)}
+    while True:
+        out.add(home)
+        parent = os.path.dirname(home)
+        if parent == home:
+            return out
+        home = parent
+
+
+def check_not_system_folder(out_dir):
+    """DataError unless out_dir is neither a file-system root nor the home folder (or above it)."""
+    out = os.path.realpath(os.fspath(out_dir))
+    if out in _system_folders():
+        what = "the file-system root" if os.path.dirname(out) == out else \
+            "your home folder" if out == os.path.realpath(os.path.expanduser("~")) else \
+            "a folder holding your home folder"
+        raise DataError(out_dir, f"is {what}: refusing to write a run there (choose a folder of its own)")
+
+
 def check_not_overlapping(out_dir, inputs):
-    """DataError unless out_dir is none of `inputs`, contains none and lies inside none."""
+    """DataError unless out_dir is none of `inputs` (every file and folder the command reads),
+    contains none and lies inside none."""
     out = os.path.realpath(os.fspath(out_dir))
     for item in inputs:
         src = os.path.realpath(os.fspath(item))
@@ -103,12 +132,86 @@ def check_not_overlapping(out_dir, inputs):
                                      "(it is, contains or lies inside it): choose another --out")
 
 
-def check_output_folder(out_dir, force=False, inputs=()):
+# ----------------------------------------------------------------------------- run markers
+
+RUN_MARKER = ".nocs-run"
+"""File in every output folder a command made: JSON {"command": name}. --force replaces only a
+folder holding one of the same command's (flocked by fpc-train while it trains)."""
+
+
+def write_run_marker(folder, command):
+    """Mark `folder` as holding a run of `command` -> the marker's path."""
+    path = os.path.join(os.fspath(folder), RUN_MARKER)
+    atomic_write_bytes(path, json.dumps({"command": command}).encode() + b"\n")
+    return path
+
+
+def run_command_of(folder):
+    """The command whose run `folder` holds (from its marker), or None."""
+    try:
+        with open(os.path.join(os.fspath(folder), RUN_MARKER), "rb") as f:
+            return json.loads(f.read(4096)).get("command")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def is_run_of(folder, command, legacy_files=()):
+    """True when `folder` holds a run of `command`: its marker says so, or (runs made before
+    markers existed) it holds every file of `legacy_files`."""
+    if run_command_of(folder) == command:
+        return True
+    return bool(legacy_files) and not os.path.exists(os.path.join(folder, RUN_MARKER)) and all(
+        os.path.exists(os.path.join(folder, f)) for f in legacy_files)
+
+
+class FolderLock:
+    """An exclusive flock on a run folder's marker, held while a long run writes into it."""
+
+    def __init__(self, folder, fd):
+        self.folder, self.fd = folder, fd
+
+    def release(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def lock_run_folder(folder, command):
+    """Lock the run of `command` in `folder` (its marker is made if missing) -> FolderLock.
+    DataError when another process holds it: one run at a time writes into a folder."""
+    path = os.path.join(os.fspath(folder), RUN_MARKER)
+    if not os.path.exists(path):
+        write_run_marker(folder, command)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+    except OSError as err:
+        raise os_error(path, err) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise DataError(folder, f"another {command} is writing into this folder right now: wait "
+                                "for it to end, or choose another output folder") from None
+    return FolderLock(os.fspath(folder), fd)
+
+
+def _resolved(out_dir):
+    """out_dir made absolute; a symlink to a folder is followed (the link stays and points at
+    the new run)."""
+    out_dir = os.path.abspath(os.fspath(out_dir)).rstrip(os.sep) or os.sep
+    return os.path.realpath(out_dir) if os.path.islink(out_dir) else out_dir
+
+
+def check_output_folder(out_dir, force=False, inputs=(), command=None, legacy_files=(), reuse=False):
     """The output-folder policy of every command (DataError naming the folder when refused).
 
-    out_dir must not be, contain or lie inside any path of `inputs`; it may be absent or an
-    empty folder; a non-empty folder needs force=True (it is then replaced as a whole).
+    out_dir must not be a file-system root or the home folder, nor be, contain or lie inside
+    any path of `inputs` (every file the command reads); it may be absent or an empty folder.
+    A non-empty folder is used when `reuse` (a resumable output, datagen render's) and is
+    otherwise refused, unless force=True and it holds a run of `command` (is_run_of): --force
+    never replaces a folder the command did not make.
     """
+    check_not_system_folder(out_dir)
     check_not_overlapping(out_dir, inputs)
     out = os.path.realpath(os.fspath(out_dir))
     if not os.path.lexists(out):
@@ -124,64 +227,100 @@ def check_output_folder(out_dir, force=False, inputs=()):
         empty = not os.listdir(out)
     except OSError as err:
         raise os_error(out_dir, err) from None
-    if not empty and not force:
+    if empty or reuse:
+        return
+    if not force:
         raise DataError(out_dir, "output folder exists and is not empty (use --force to replace it, "
                                  "or choose another --out)")
+    if command is None or not is_run_of(out, command, legacy_files):
+        raise DataError(out_dir, f"is not a folder {command or 'this command'} made (no {RUN_MARKER} "
+                                 "of its runs): --force replaces only its own runs; choose another "
+                                 "output folder")
 
 
-def publish_folder(out_dir, build, force=False, inputs=()):
+_RANDOM = r"[a-z0-9_]{8}"   # tempfile's random part
+
+
+def remove_stale_temporaries(out_dir):
+    """Delete what killed runs left beside out_dir: `.tmp-<name>-*` folders of publish_folder
+    whose writer is gone (flock), and `.old-<name>-*` folders of an interrupted replacement."""
+    out_dir = os.fspath(out_dir).rstrip(os.sep)
+    parent, name = os.path.dirname(out_dir) or ".", os.path.basename(out_dir)
+    pattern = re.compile(r"^\.(tmp|old)-" + re.escape(name) + "-" + _RANDOM + f"({re.escape(LOCK_SUFFIX)})?$")
+    try:
+        names = os.listdir(parent)
+    except OSError:
+        return
+    for entry in names:
+        if not pattern.match(entry):
+            continue
+        tmp = os.path.join(parent, ".tmp-" + entry[len(".xxx-"):].removesuffix(LOCK_SUFFIX))
+        if is_abandoned(tmp):
+            shutil.rmtree(os.path.join(parent, entry), ignore_errors=True)
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(tmp + LOCK_SUFFIX)
+
+
+def remove_stale_files(folder):
+    """Delete atomic_path's `.tmp-*` files directly inside `folder` (a killed writer's); call only
+    while holding the folder's lock (lock_run_folder), so no live writer owns them."""
+    pattern = re.compile(r"^\.tmp-" + _RANDOM + r"(\.\w+)?$")
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            if pattern.match(entry.name) and entry.is_file(follow_symlinks=False):
+                with contextlib.suppress(FileNotFoundError):
+                    os.remove(entry.path)
+
+
+def publish_folder(out_dir, build, force=False, inputs=(), command=None, legacy_files=()):
     """Call build(tmp_folder) in a temporary folder beside out_dir, then rename it to out_dir.
 
-    The policy of check_output_folder applies. Nothing is left in out_dir's place on error; an
-    existing out_dir is replaced only once the new folder is complete. Returns build's value.
+    The policy of check_output_folder applies (force replaces only a run of `command`); the new
+    folder gets `command`'s run marker. Nothing is left in out_dir's place on error; an existing
+    out_dir is replaced only once the new folder is complete. Leftovers of killed runs beside
+    out_dir are removed first. Returns build's value.
     """
-    out_dir = os.path.abspath(os.fspath(out_dir)).rstrip(os.sep)
-    check_output_folder(out_dir, force, inputs)
+    out_dir = _resolved(out_dir)
+    check_output_folder(out_dir, force, inputs, command, legacy_files)
     parent = make_parent(out_dir)
-    try:
-        tmp = tempfile.mkdtemp(prefix=".tmp-" + os.path.basename(out_dir) + "-", dir=parent)
-        os.chmod(tmp, folder_mode())
-    except OSError as err:
-        raise os_error(parent, err) from None
-    old = None
-    try:
+    remove_stale_temporaries(out_dir)
+    with locked_temporary_folder(parent, ".tmp-" + os.path.basename(out_dir) + "-") as tmp:
         value = build(tmp)
-        if os.path.lexists(out_dir):
-            old = tempfile.mkdtemp(prefix=".old-" + os.path.basename(out_dir) + "-", dir=parent)
-            os.rmdir(old)
-            os.replace(out_dir, old)
+        if command is not None:
+            write_run_marker(tmp, command)
+        old = os.path.join(parent, ".old-" + os.path.basename(tmp)[len(".tmp-"):])
         try:
-            os.replace(tmp, out_dir)
-        except OSError:
-            if old:
-                os.replace(old, out_dir)
-                old = None
-            raise
-    except OSError as err:
-        raise os_error(out_dir, err) from None
-    finally:
-        if os.path.exists(tmp):
-            shutil.rmtree(tmp, ignore_errors=True)
-        if old and os.path.exists(old):
-            shutil.rmtree(old, ignore_errors=True)
+            if os.path.lexists(out_dir):
+                check_output_folder(out_dir, force, inputs, command, legacy_files)  # still replaceable
+                os.replace(out_dir, old)
+            try:
+                os.replace(tmp, out_dir)
+            except OSError:
+                if os.path.lexists(old):
+                    os.replace(old, out_dir)
+                raise
+        except OSError as err:
+            raise os_error(out_dir, err) from None
+        finally:
+            if os.path.lexists(old):
+                shutil.rmtree(old, ignore_errors=True)
     return value
 
 
-def claim_output_folder(out_dir, force=False, inputs=(), is_replaceable=None):
+def claim_output_folder(out_dir, force=False, inputs=(), command=None, legacy_files=()):
     """Prepare the output folder of a long run that writes into it as it goes (training).
 
-    The policy of check_output_folder applies; with force, a non-empty folder is removed as a
-    whole first, but only when is_replaceable(out_dir) says it holds what this command makes
-    (so --force never deletes an unrelated folder). Returns the folder's path, created.
+    The policy of check_output_folder applies; with force, a folder holding a run of `command`
+    (and no live one: lock_run_folder) is removed as a whole first. Returns the FolderLock of
+    the folder, created, marked and locked for this run (hold it until the run ends).
     """
-    out_dir = os.fspath(out_dir)
-    check_output_folder(out_dir, force, inputs)
+    out_dir = _resolved(out_dir)
+    check_output_folder(out_dir, force, inputs, command, legacy_files)
+    remove_stale_temporaries(out_dir)
     if os.path.isdir(out_dir) and os.listdir(out_dir):
-        if is_replaceable is not None and not is_replaceable(out_dir):
-            raise DataError(out_dir, "is not a folder this command made: refusing to replace it "
-                                     "(choose another output folder)")
+        lock_run_folder(out_dir, command).release()    # refuses while another run writes there
         parent = make_parent(out_dir)
-        old = tempfile.mkdtemp(prefix=".old-" + os.path.basename(out_dir.rstrip(os.sep)) + "-", dir=parent)
+        old = tempfile.mkdtemp(prefix=".old-" + os.path.basename(out_dir) + "-", dir=parent)
         os.rmdir(old)
         try:
             os.replace(out_dir, old)
@@ -192,24 +331,16 @@ def claim_output_folder(out_dir, force=False, inputs=(), is_replaceable=None):
         os.makedirs(out_dir, exist_ok=True)
     except OSError as err:
         raise os_error(out_dir, err) from None
-    return out_dir
+    return lock_run_folder(out_dir, command)
 
 
 @contextlib.contextmanager
-def atomic_directory(path, prefix=None):
-    """Yield a temporary folder beside `path`; on success rename it to `path`.
-
-    While the writer works, `<tmp>.lock` beside the temporary folder is locked (flock), so
-    `remove_stale_directories` can tell a killed run's leftovers from a live one's. When `path`
-    already exists at the end (another process made the same item first), the temporary folder
-    is discarded and the existing one kept. On failure the temporary folder is removed.
-    `prefix` (default '.tmp-<name>-') starts the temporary folder's name.
-    """
-    path = os.fspath(path).rstrip(os.sep)
-    parent = make_parent(path)
+def locked_temporary_folder(parent, prefix):
+    """Yield a new folder `<parent>/<prefix><8 random chars>` while `<folder>.lock` beside it is
+    flocked (is_abandoned tells a killed writer's leftovers from a live one's); the folder, if
+    still there, and its lock file are removed at the end."""
     try:
-        fd, lock_path = tempfile.mkstemp(prefix=prefix or ".tmp-" + os.path.basename(path) + "-",
-                                         suffix=LOCK_SUFFIX, dir=parent)
+        fd, lock_path = tempfile.mkstemp(prefix=prefix, suffix=LOCK_SUFFIX, dir=parent)
         fcntl.flock(fd, fcntl.LOCK_EX)
         tmp = lock_path[: -len(LOCK_SUFFIX)]
         os.mkdir(tmp, folder_mode())
@@ -217,18 +348,34 @@ def atomic_directory(path, prefix=None):
         raise os_error(parent, err) from None
     try:
         yield tmp
-        try:
-            os.rename(tmp, path)
-        except OSError as err:
-            if err.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not os.path.isdir(path):
-                raise
-    except OSError as err:
-        raise os_error(path, err) from None
     finally:
         if os.path.exists(tmp):
             shutil.rmtree(tmp, ignore_errors=True)
         os.remove(lock_path)
         os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_directory(path, prefix=None):
+    """Yield a temporary folder beside `path` (locked_temporary_folder); on success rename it to
+    `path`.
+
+    When `path` already exists at the end (another process made the same item first), the
+    temporary folder is discarded and the existing one kept. On failure the temporary folder is
+    removed. `prefix` (default '.tmp-<name>-') starts the temporary folder's name.
+    """
+    path = os.fspath(path).rstrip(os.sep)
+    parent = make_parent(path)
+    with locked_temporary_folder(parent, prefix or ".tmp-" + os.path.basename(path) + "-") as tmp:
+        try:
+            yield tmp
+            try:
+                os.rename(tmp, path)
+            except OSError as err:
+                if err.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not os.path.isdir(path):
+                    raise
+        except OSError as err:
+            raise os_error(path, err) from None
 
 
 def is_abandoned(tmp_dir):

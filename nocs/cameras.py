@@ -8,6 +8,11 @@ import numpy as np
 from nocs.config import Rule
 
 
+MAX_INTRINSIC_PX = 1e7
+"""Bound on |fx|, |fy|, |cx|, |cy| (pixels): 1e7 px is about 17,000 times CAMERA's focal length;
+larger values only overflow projections (and drawing) downstream."""
+
+
 @dataclass(frozen=True)
 class Intrinsics:
     """fx, fy, cx, cy in pixels for an image of width x height pixels."""
@@ -26,6 +31,9 @@ class Intrinsics:
             raise ValueError(f"intrinsics fx,fy,cx,cy = {self.text()}: every value must be a finite number")
         if self.fx <= 0 or self.fy <= 0:
             raise ValueError(f"intrinsics fx,fy,cx,cy = {self.text()}: fx and fy must be positive")
+        if max(abs(v) for v in values) > MAX_INTRINSIC_PX:
+            raise ValueError(f"intrinsics fx,fy,cx,cy = {self.text()}: every value must be at most "
+                             f"{MAX_INTRINSIC_PX:g} px in size")
         if int(self.width) < 1 or int(self.height) < 1:
             raise ValueError(f"intrinsics: image size {self.width}x{self.height} must be positive")
 
@@ -91,5 +99,5 @@ def _checked_intrinsics_text(value):
 
 
 INTRINSICS_RULE = Rule(_checked_intrinsics_text,
-                       "camera, real or fx,fy,cx,cy (fx, fy > 0 and every value finite)")
+                       "camera, real or fx,fy,cx,cy (fx, fy > 0 and every value finite, at most 1e7 px)")
 """Config rule (nocs.config) for an intrinsics text."""

@@ -12,7 +12,52 @@ import math
 
 import yaml
 
-from nocs.errors import ConfigError
+from nocs.errors import ConfigError, DataError
+from nocs.input_files import read_text
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    """A mapping of a YAML document names a key twice (PyYAML would keep the last silently)."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a key given twice in one mapping, naming both lines."""
+
+    def construct_mapping(self, node, deep=False):
+        lines = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = lines.setdefault(key, key_node.start_mark.line + 1)
+            except TypeError:          # an unhashable key: SafeLoader's own error follows
+                continue
+            if first != key_node.start_mark.line + 1:
+                raise DuplicateKeyError(f"duplicate key {key!r} (lines {first} and "
+                                        f"{key_node.start_mark.line + 1}): give each key once")
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text, origin):
+    """YAML text -> object (safe types only); ConfigError naming `origin` when it is not valid
+    YAML or a mapping gives a key twice (with both line numbers)."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except DuplicateKeyError as err:
+        raise ConfigError(f"{origin}: {err}") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{origin}: not valid YAML ({' '.join(str(err).split())})") from None
+
+
+def load_yaml_file(path):
+    """The one reader of YAML files (configs, published numbers): a regular file only (a FIFO is
+    refused, not waited on), parsed by parse_yaml. ConfigError naming the file."""
+    try:
+        text = read_text(path)
+    except DataError as err:
+        raise ConfigError(f"{err.path}: cannot read ({err.problem})") from None
+    return parse_yaml(text, path)
 
 
 class Rule:
@@ -206,13 +251,7 @@ def resolve_config(defaults, path=None, overrides=(), rules=None):
     cfg = copy.deepcopy(defaults)
     origins = {}
     if path:
-        try:
-            with open(path) as f:
-                loaded = yaml.safe_load(f) or {}
-        except OSError as err:
-            raise ConfigError(f"{path}: cannot read ({err.strerror or err})") from None
-        except yaml.YAMLError as err:
-            raise ConfigError(f"{path}: not valid YAML ({' '.join(str(err).split())})") from None
+        loaded = load_yaml_file(path) or {}
         if not isinstance(loaded, dict):
             raise ConfigError(f"{path}: a config file must hold a mapping")
         _merge(cfg, loaded, path)
@@ -222,7 +261,9 @@ def resolve_config(defaults, path=None, overrides=(), rules=None):
             raise ConfigError(f"override {item!r}: expected key=value")
         key, text = item.split("=", 1)
         try:
-            value = yaml.safe_load(text)
+            value = yaml.load(text, Loader=_UniqueKeyLoader)
+        except DuplicateKeyError as err:
+            raise ConfigError(f"override {item!r}: {err}") from None
         except yaml.YAMLError:
             value = text
         _set_dotted(cfg, key.strip(), value, "command line")

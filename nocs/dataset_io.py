@@ -5,7 +5,6 @@ A view is addressed by its prefix: `<root>/<split>/<scene>/<view:04d>` to which 
 All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or malformed files.
 """
 
-import glob
 import json
 import os
 import re
@@ -16,6 +15,7 @@ import numpy as np
 
 from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
 from nocs.errors import DataError
+from nocs.input_files import read_bytes, read_text
 
 BACKGROUND_MASK_VALUE = 255
 MANIFEST_NAME = "manifest.json"        # a datagen render's description, at the dataset root
@@ -29,8 +29,29 @@ def view_prefix(root, scene_index, view_index):
     return os.path.join(os.fspath(root), f"{scene_index:05d}", f"{view_index:04d}")
 
 
+def walk_folders(root):
+    """os.walk(root, followlinks=True) that enters no folder twice: a symlink to a folder already
+    walked (a loop, or two links to one folder) is skipped, so every file is seen once. Yields
+    (folder, sorted subfolder names, sorted file names); hidden `.tmp-*` folders (unfinished
+    atomic outputs) are not entered."""
+    seen = set()
+    for folder, dirs, files in os.walk(os.fspath(root), followlinks=True):
+        try:
+            st = os.stat(folder)
+        except OSError:
+            dirs[:] = []
+            continue
+        if (st.st_dev, st.st_ino) in seen:
+            dirs[:] = []
+            continue
+        seen.add((st.st_dev, st.st_ino))
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".tmp-"))
+        yield folder, dirs, sorted(files)
+
+
 def find_views(root):
-    """Sorted prefixes of every view (a `*_color.png`) under `root`, any depth, either layout."""
+    """Sorted prefixes of every view (a `*_color.png`) under `root`, any depth, either layout;
+    symlinked folders are followed but no folder is walked twice (walk_folders)."""
     root = os.fspath(root)
     try:
         is_dir = os.path.isdir(os.path.realpath(root)) and bool(os.stat(root))
@@ -38,8 +59,9 @@ def find_views(root):
         raise DataError(root, err.strerror or str(err)) from None
     if not is_dir:
         raise DataError(root, "not a directory")
-    paths = glob.glob(os.path.join(root, "**", "*_color.png"), recursive=True)
-    return sorted(p[: -len("_color.png")] for p in paths if "/.tmp-" not in p)
+    return sorted(os.path.join(folder, name[: -len("_color.png")])
+                  for folder, _, files in walk_folders(root) for name in files
+                  if name.endswith("_color.png"))
 
 
 def read_manifest_intrinsics(root):
@@ -126,18 +148,28 @@ def folder_intrinsics(root, text=None, with_source=False):
     prefixes = find_views(root)
     size = None
     if prefixes:
-        header = cv2.imread(prefixes[0] + "_color.png", cv2.IMREAD_UNCHANGED)
-        size = (header.shape[1], header.shape[0]) if header is not None else None
+        size = image_size(prefixes[0] + "_color.png")
     return dataset_intrinsics(root, text, size, with_source)
 
 
-def _imread(path, flags):
-    if not os.path.isfile(path):
-        raise DataError(path, "file not found")
-    img = cv2.imread(path, flags)
+def read_image(path, flags=cv2.IMREAD_UNCHANGED):
+    """The one image reader: decode a regular file (nocs.input_files) with OpenCV `flags`;
+    DataError naming the file when it is missing, not a regular file or not a readable image."""
+    data = read_bytes(path)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags) if data else None
     if img is None:
         raise DataError(path, "unreadable image")
     return img
+
+
+def image_size(path):
+    """(W, H) of an image file, or None when it cannot be read."""
+    try:
+        img = read_image(path)
+    except DataError:
+        return None
+    return img.shape[1], img.shape[0]
+
 
 
 def _check_size(img, path, size):
@@ -148,13 +180,13 @@ def _check_size(img, path, size):
 
 def read_color(path, size=None):
     """-> (H, W, 3) uint8 RGB. `size` (W, H) checks the image size."""
-    img = _imread(path, cv2.IMREAD_COLOR)
+    img = read_image(path, cv2.IMREAD_COLOR)
     return _check_size(np.ascontiguousarray(img[:, :, ::-1]), path, size)
 
 
 def read_mask(path, size=None):
     """-> (H, W) uint8 instance ids, 255 = background (channel 2 of a BGR read if 3 channels)."""
-    img = _imread(path, cv2.IMREAD_UNCHANGED)
+    img = read_image(path, cv2.IMREAD_UNCHANGED)
     if img.ndim == 3:
         img = img[:, :, 2]
     if img.dtype != np.uint8:
@@ -164,7 +196,7 @@ def read_mask(path, size=None):
 
 def read_coord(path, size=None):
     """-> (H, W, 3) float32 NOCS coordinates in [0, 1] (z flipped back); background 0."""
-    img = _imread(path, cv2.IMREAD_COLOR)
+    img = read_image(path, cv2.IMREAD_COLOR)
     coord = img[:, :, ::-1].astype(np.float32) / 255.0
     coord[:, :, 2] = 1.0 - coord[:, :, 2]
     coord[~np.any(img > 0, axis=-1)] = 0.0
@@ -177,7 +209,7 @@ def read_depth(path, size=None):
     uint16 PNG, or CAMERA's 3-channel form with depth = G * 256 + R of the BGR read, where the
     value 32001 marks a hole and is read as 0 (as SPD's loader does).
     """
-    img = _imread(path, cv2.IMREAD_UNCHANGED)
+    img = read_image(path, cv2.IMREAD_UNCHANGED)
     if img.ndim == 3:
         if img.dtype != np.uint8 or img.shape[2] < 3:
             raise DataError(path, f"3-channel depth must be 8-bit BGR, got {img.dtype} x {img.shape[2]}")
@@ -201,22 +233,19 @@ class MetaLine:
 
 def read_meta(path):
     """-> list[MetaLine]; CAMERA lines have 4 tokens (synset, model id), REAL lines 3."""
-    if not os.path.isfile(path):
-        raise DataError(path, "file not found")
     lines = []
-    with open(path) as f:
-        for n, line in enumerate(f, 1):
-            tokens = line.split()
-            if not tokens:
-                continue
-            if len(tokens) not in (3, 4):
-                raise DataError(path, f"line {n}: expected 3 or 4 tokens, got {len(tokens)}")
-            try:
-                inst_id, class_id = int(tokens[0]), int(tokens[1])
-            except ValueError:
-                raise DataError(path, f"line {n}: instance and class ids must be integers") from None
-            model = tokens[2] if len(tokens) == 3 else f"{tokens[2]}/{tokens[3]}"
-            lines.append(MetaLine(inst_id, class_id, model))
+    for n, line in enumerate(read_text(path).splitlines(), 1):
+        tokens = line.split()
+        if not tokens:
+            continue
+        if len(tokens) not in (3, 4):
+            raise DataError(path, f"line {n}: expected 3 or 4 tokens, got {len(tokens)}")
+        try:
+            inst_id, class_id = int(tokens[0]), int(tokens[1])
+        except ValueError:
+            raise DataError(path, f"line {n}: instance and class ids must be integers") from None
+        model = tokens[2] if len(tokens) == 3 else f"{tokens[2]}/{tokens[3]}"
+        lines.append(MetaLine(inst_id, class_id, model))
     return lines
 
 

@@ -17,24 +17,33 @@ def _project_homogeneous(K, RT, points):
     return (p[:, :3] @ np.asarray(K, float).T)[:, :2] / np.where(np.abs(z) < 1e-9, 1e-9, z), z[:, 0]
 
 
+_MAX_COORD_PX = 2 ** 30   # OpenCV draws int32 coordinates; farther points are not drawn
+
+
+def _line(img, a, b, color, thickness):
+    """Draw the segment a-b (pixels) unless an end is non-finite or beyond int32 drawing range."""
+    ends = np.array([a, b], dtype=float)
+    if np.isfinite(ends).all() and (np.abs(ends) < _MAX_COORD_PX).all():
+        cv2.line(img, tuple(np.round(ends[0]).astype(int)), tuple(np.round(ends[1]).astype(int)),
+                 color, thickness, cv2.LINE_AA)
+
+
 def draw_pose(image_rgb, K, RT, extents, color=(255, 255, 0), thickness=2):
     """Return a copy of `image_rgb` (H, W, 3) uint8 with the posed 3D box and axes drawn.
 
     RT (4, 4) is [[sR, t], [0, 1]] with t in metres; extents (3,) are NOCS-unit box extents;
-    the axes are drawn from the box centre, half an extent long. Points behind the camera are
-    skipped.
+    the axes are drawn from the box centre, half an extent long. Points behind the camera (or
+    projected out of drawing range) are skipped.
     """
     img = np.ascontiguousarray(image_rgb.copy())
     extents = np.asarray(extents, float)
     corners, z = _project_homogeneous(K, RT, box_corners(extents))
     for a, b in _BOX_EDGES:
         if z[a] > 0 and z[b] > 0:
-            cv2.line(img, tuple(np.round(corners[a]).astype(int)), tuple(np.round(corners[b]).astype(int)),
-                     color, thickness, cv2.LINE_AA)
+            _line(img, corners[a], corners[b], color, thickness)
     axes = np.vstack([np.zeros(3), np.diag(extents / 2)])
     pts, z = _project_homogeneous(K, RT, axes)
     for i in range(3):
         if z[0] > 0 and z[i + 1] > 0:
-            cv2.line(img, tuple(np.round(pts[0]).astype(int)), tuple(np.round(pts[i + 1]).astype(int)),
-                     _AXIS_COLORS[i], thickness, cv2.LINE_AA)
+            _line(img, pts[0], pts[i + 1], _AXIS_COLORS[i], thickness)
     return img

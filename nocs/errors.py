@@ -1,6 +1,8 @@
 """One error type for bad input files, and the CLI wrapper that turns it into a one-line message."""
 
 import functools
+import os
+import signal
 import sys
 
 
@@ -20,12 +22,62 @@ class ConfigError(ValueError):
     """A config that cannot be used: one line naming the key (and its source), value, expectation."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM in a command's main process (handled like Ctrl-C: clean-up runs, one line)."""
+
+
+INTERRUPTED = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
+"""Signal -> (the line printed, the exit status)."""
+
+
+def _interrupt_line(err):
+    return INTERRUPTED[signal.SIGTERM if isinstance(err, Terminated) else signal.SIGINT]
+
+
+def _exit_at_once(signum, frame):
+    """While a command's modules load, nothing is written yet: say so in one line and exit."""
+    line, code = INTERRUPTED[signum]
+    os.write(2, line.encode() + b"\n")
+    os._exit(code)
+
+
+def _handle_signals_after_loading(main_pid):
+    """SIGINT raises KeyboardInterrupt; SIGTERM raises Terminated in the main process, so the
+    running step's clean-up (temporary files) runs; a forked worker gets SIGTERM's default."""
+    def terminated(signum, frame):
+        if os.getpid() != main_pid:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+        raise Terminated()
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, terminated)
+
+
+def run_console(load_main):
+    """A console script's body: load_main() imports the command's heavy modules and returns its
+    `main` (decorated with exit_on_data_error); Ctrl-C or SIGTERM at any moment ends in one line
+    ('interrupted' exit 130, 'terminated' exit 143), during the 1-1.5 s of imports too."""
+    for signum in INTERRUPTED:
+        signal.signal(signum, _exit_at_once)
+    main = load_main()
+    _handle_signals_after_loading(os.getpid())
+    try:
+        return main()
+    except KeyboardInterrupt as err:          # outside main's own handler
+        line, code = _interrupt_line(err)
+        print(line, file=sys.stderr)
+        raise SystemExit(code) from None
+
+
 def exit_on_data_error(main):
     """Decorate a CLI `main(argv)`: bad input and file-system faults end in one line and exit 2.
 
     DataError -> 'error: <path>: <problem>'; ConfigError -> 'error: <message>'; OSError (a full
     disk, a read-only folder, permission denied) -> 'error: <path>: <OS reason>'; Ctrl-C ->
-    'interrupted' and exit 130 (work already written stays; rerun to resume where supported).
+    'interrupted' and exit 130, SIGTERM (run_console) -> 'terminated' and exit 143 (work already
+    written stays; rerun to resume where supported).
     """
 
     @functools.wraps(main)
@@ -39,8 +91,9 @@ def exit_on_data_error(main):
             where = err.filename if err.filename is not None else "output"
             print(f"error: {where}: {err.strerror or err}", file=sys.stderr)
             raise SystemExit(2) from None
-        except KeyboardInterrupt:
-            print("interrupted", file=sys.stderr)
-            raise SystemExit(130) from None
+        except KeyboardInterrupt as err:
+            line, code = _interrupt_line(err)
+            print(line, file=sys.stderr)
+            raise SystemExit(code) from None
 
     return wrapper

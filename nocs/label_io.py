@@ -21,6 +21,7 @@ import numpy as np
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
+from nocs.safe_pickle import read_pickle
 
 REQUIRED_KEYS = ("class_ids", "instance_ids", "bboxes", "scales", "rotations", "translations",
                  "model_list")
@@ -94,15 +95,9 @@ def validate_label(label, path):
 
 
 def load_label(path):
-    """Read and validate a `_label.pkl` -> dict (see module docstring)."""
-    try:
-        with open(path, "rb") as f:
-            label = pickle.load(f)
-    except FileNotFoundError:
-        raise DataError(path, "file not found") from None
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
-        raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None
-    return validate_label(label, path)
+    """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate a
+    `_label.pkl` -> dict (see module docstring)."""
+    return validate_label(read_pickle(path), path)
 
 
 def encode_label(label):

@@ -13,6 +13,7 @@ import numpy as np
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
+from nocs.safe_pickle import read_pickle
 from nocs.pose import make_RT
 
 _ARRAYS = {
@@ -67,28 +68,10 @@ def validate_result(result, path):
     return out
 
 
-def _read_pickle(path):
-    """Unpickle a file; Python 2 pickles of numpy arrays (as NOCS-era tools wrote) via latin1."""
-    with open(path, "rb") as f:
-        data = f.read()
-    try:
-        return pickle.loads(data)
-    except UnicodeDecodeError:
-        return pickle.loads(data, encoding="latin1")
-
-
 def load_result(path):
-    """Read and validate one result pickle -> dict of numpy arrays."""
-    try:
-        result = _read_pickle(path)
-    except FileNotFoundError:
-        raise DataError(path, "file not found") from None
-    except OSError as err:
-        raise DataError(path, f"cannot read ({err.strerror or err})") from None
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError,
-            ImportError, IndexError) as err:
-        raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None
-    return validate_result(result, path)
+    """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate one result
+    pickle -> dict of numpy arrays."""
+    return validate_result(read_pickle(path), path)
 
 
 def save_result(path, result):

@@ -22,6 +22,7 @@ import trimesh
 
 from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_parts
 from nocs.categories import CATEGORIES, by_id
+from nocs.dataset_io import walk_folders
 from nocs.errors import DataError
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
@@ -51,7 +52,7 @@ def index_mesh_folder(root):
     """
     root = os.fspath(root)
     entries = []
-    for folder, dirs, files in os.walk(root, followlinks=True):
+    for folder, dirs, files in walk_folders(root):  # no folder twice (symlink loops)
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
             if name.startswith(".") or not name.lower().endswith(MESH_EXTENSIONS):

@@ -8,7 +8,6 @@ the sample is {"bad": (path, problem)} and the caller decides (raise, or skip an
 
 import os
 
-import cv2
 import numpy as np
 import torch
 
@@ -74,9 +73,9 @@ class NocsViews(torch.utils.data.Dataset):
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""
         for prefix in self.prefixes:
-            header = cv2.imread(prefix + "_color.png", cv2.IMREAD_UNCHANGED)
-            if header is not None:
-                return header.shape[1], header.shape[0]
+            size = dataset_io.image_size(prefix + "_color.png")
+            if size is not None:
+                return size
         raise DataError(self.root, "no readable *_color.png")
 
     @staticmethod

@@ -30,6 +30,10 @@ from fastposecnn.postprocess.decode import decode, make_generator
 from fastposecnn.preprocess import network_input, resize_image
 
 
+COMMAND = "fpc-infer"
+LEGACY_RUN_FILES = ("detections.json", "infer_config.json")   # a run made before run markers
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Sizes and intrinsics of a run: the input images' and those the network sees."""
@@ -169,7 +173,7 @@ def run_inference(items, source, out_dir, geometry, *, decode_kwargs, batch_size
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
     resolved settings). Every input must have the input size of `geometry`. out_dir follows
-    nocs.atomic's folder policy (force replaces a non-empty one as a whole; `inputs` may not
+    nocs.atomic's folder policy (force replaces an earlier fpc-infer run as a whole; `inputs` may not
     overlap it); nothing appears there unless the whole run succeeds. Returns the JSON dict."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
 
@@ -191,4 +195,4 @@ def run_inference(items, source, out_dir, geometry, *, decode_kwargs, batch_size
         _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())
         return report
 
-    return publish_folder(out_dir, build, force, inputs)
+    return publish_folder(out_dir, build, force, inputs, COMMAND, LEGACY_RUN_FILES)

@@ -1,8 +1,10 @@
 """A training run in its folder: the output-folder policy, the resume check, the run files, and
 `train(cfg)` that ties them to the Trainer and its hooks."""
 
+import contextlib
 import json
 import os
+import shutil
 import sys
 from datetime import datetime, timezone
 
@@ -10,7 +12,8 @@ import torch
 import yaml
 
 import nocs
-from nocs.atomic import atomic_write_bytes, claim_output_folder
+from nocs.atomic import (atomic_write_bytes, claim_output_folder, is_run_of, lock_run_folder,
+                         remove_stale_files)
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
 from fastposecnn.training.runtime import end_distributed
@@ -18,12 +21,13 @@ from fastposecnn.training.state import load_state
 from fastposecnn.training.trainer import Trainer
 
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
-RUN_MARKERS = ("run.json", "config.yaml", "checkpoints", "log.csv")
+COMMAND = "fpc-train"
+LEGACY_RUN_FILES = ("config.yaml", "run.json")   # a run made before run markers (nocs.atomic)
 
 
 def is_run_folder(path):
-    """True when `path` holds files of an fpc-train run (what --force may replace)."""
-    return any(os.path.exists(os.path.join(path, m)) for m in RUN_MARKERS)
+    """True when `path` holds an fpc-train run (what --force may replace)."""
+    return is_run_of(path, COMMAND, LEGACY_RUN_FILES)
 
 
 def differing_keys(a, b, prefix=""):
@@ -52,21 +56,30 @@ def check_resumable(cfg):
                               "with the run's config.yaml, or train into another output_dir")
 
 
-def prepare_output_dir(cfg, resume=False, force=False):
-    """The folder policy of fpc-train: --resume continues the run there; otherwise the folder
-    must be absent or empty, or force replaces an earlier run as a whole (never a mix of two)."""
+def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
+    """The folder policy of fpc-train -> the folder's lock (nocs.atomic.FolderLock; hold it for
+    the run). --resume continues the run there; otherwise the folder must be absent or empty, or
+    force replaces an earlier fpc-train run as a whole (never a mix of two, never a run another
+    process is training). Every file the run reads (data, backbone weights, the --config file)
+    counts as an input that the folder may not hold. Leftover temporary files of a killed run
+    are removed."""
     out = cfg["output_dir"]
-    inputs = [p for p in (cfg["data"]["train"], cfg["data"]["val"]) if p]
     if resume:
         check_resumable(cfg)
-        return
-    try:
-        claim_output_folder(out, force, inputs, is_run_folder)
-    except DataError as err:
-        if "not empty" in err.problem:
-            raise DataError(out, "holds an earlier run: use --resume to continue it, --force to "
-                                 "replace it, or another output_dir") from None
-        raise
+        lock = lock_run_folder(out, COMMAND)
+    else:
+        inputs = [p for p in (cfg["data"]["train"], cfg["data"]["val"], cfg["backbone_weights"],
+                              config_path) if p]
+        try:
+            lock = claim_output_folder(out, force, inputs, COMMAND, LEGACY_RUN_FILES)
+        except DataError as err:
+            if "not empty" in err.problem:
+                raise DataError(out, "holds an earlier run: use --resume to continue it, --force to "
+                                     "replace it, or another output_dir") from None
+            raise
+    for folder in (out, os.path.join(out, "checkpoints")):
+        remove_stale_files(folder)
+    return lock
 
 
 def write_run_files(cfg, out_dir, resumed_step=None):
@@ -83,20 +96,41 @@ def write_run_files(cfg, out_dir, resumed_step=None):
     atomic_write_bytes(os.path.join(out_dir, name), json.dumps(run, indent=2).encode())
 
 
-def train(cfg, resume=False, force=False):
+def remove_unstarted_run(out_dir):
+    """Empty the folder of a new run that failed before its first resumable state was saved
+    (nothing --resume could continue), so a plain rerun starts afresh."""
+    if os.path.exists(os.path.join(out_dir, STATE_FILE)):
+        return
+    for entry in os.scandir(out_dir):
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(entry.path)
+
+
+def train(cfg, resume=False, force=False, config_path=None):
     """Run (or resume) the training described by a resolved config; returns a summary dict.
 
     Everything that can be checked (config, data, model, output folder) is checked before the
-    folder is touched."""
+    folder is touched. A new run that fails or is interrupted before its first checkpoint leaves
+    an empty folder; one that fails later leaves a run that --resume continues."""
     trainer = Trainer(cfg)
+    lock = None
     try:
         if trainer.main:
-            prepare_output_dir(cfg, resume, force)
+            lock = prepare_output_dir(cfg, resume, force, config_path)
         trainer.hooks = standard_hooks(trainer, resume)
         if trainer.main:
             write_run_files(trainer.cfg, trainer.out_dir, trainer.step if resume else None)
         summary = trainer.run()
+    except BaseException:
+        if lock is not None and not resume:
+            remove_unstarted_run(trainer.out_dir)
+        raise
     finally:
+        if lock is not None:
+            lock.release()
         end_distributed(trainer.world)
     if trainer.skipped and trainer.main:
         print(f"skipped {len(trainer.skipped)} bad view(s), first: "

@@ -73,11 +73,31 @@ def save_state(path, state):
     atomic_write_bytes(path, buf.getvalue())
 
 
+STATE_KEYS = ("step", "epoch", "batch_in_epoch", "stage", "best", "model", "optimizer",
+              "scheduler", "scaler", "rng", "config")
+
+
+def _numpy_rng_globals():
+    """What numpy's RNG state (a uint32 array) needs from torch's weights-only unpickler."""
+    core = getattr(np, "_core", None) or np.core
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.uint32))]
+
+
 def load_state(path):
-    """Read a state file written by save_state; DataError if missing or unreadable."""
+    """Read a state file written by save_state (torch's weights-only loader, admitting numpy's
+    RNG state: a foreign file cannot run code) and check it is one; DataError if missing,
+    unreadable or another kind of torch file."""
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        with torch.serialization.safe_globals(_numpy_rng_globals()):
+            state = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise DataError(path, "file not found (nothing to resume)") from None
     except Exception as err:  # a truncated or foreign file
-        raise DataError(path, f"unreadable training state ({type(err).__name__}: {err})") from None
+        msg = (str(err).strip().splitlines() or [""])[-1][:200]
+        raise DataError(path, f"unreadable training state ({type(err).__name__}: {msg})") from None
+    missing = [k for k in STATE_KEYS if not isinstance(state, dict) or k not in state]
+    if missing or not isinstance(state["config"], dict) or not isinstance(state["config"].get("model"), dict):
+        what = f"missing {', '.join(missing[:4])}" if missing else "config without a model section"
+        raise DataError(path, f"not an fpc-train training state ({what}); was it written by "
+                              "fpc-train?")
+    return state

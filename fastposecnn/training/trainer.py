@@ -15,7 +15,7 @@ import torch
 
 from nocs.errors import DataError
 from fastposecnn.checkpoint import non_finite_parameters
-from fastposecnn.config import loss_kwargs, model_kwargs
+from fastposecnn.config import check_train_memory, loss_kwargs, model_kwargs
 from fastposecnn.data.collate import batch_to, collate
 from fastposecnn.data.dataset import NocsViews
 from fastposecnn.model import build_model
@@ -61,6 +61,7 @@ class Trainer:
         torch.manual_seed(cfg["seed"])
         np.random.seed(cfg["seed"] % 2**32)
         self.train_set, self.val_set = datasets(cfg)
+        check_train_memory(cfg, (self.train_set.intrinsics.width, self.train_set.intrinsics.height))
         self.skipped = dict(self.train_set.skipped + (self.val_set.skipped if self.val_set else []))
         self.model = build_model(model_kwargs(cfg), cfg["backbone_weights"]).to(self.device)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))

@@ -1,0 +1,28 @@
+"""The console scripts (pyproject [project.scripts]): each installs the signal handling of
+nocs.errors.run_console before it imports its command (torch, pandas, pyrender take 1-1.5 s to
+load), so Ctrl-C is one line and exit 130 at any moment. The commands are imported by name, at
+run time only: nocs itself depends on nothing above it."""
+
+import importlib
+
+from nocs.errors import run_console
+
+
+def _command(module, name):
+    return run_console(lambda: getattr(importlib.import_module(module), name))
+
+
+def datagen():
+    return _command("datagen.cli", "main")
+
+
+def fpc_train():
+    return _command("fastposecnn.cli", "train_main")
+
+
+def fpc_infer():
+    return _command("fastposecnn.cli", "infer_main")
+
+
+def fpc_metrics():
+    return _command("metrics.cli", "main")
