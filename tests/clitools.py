@@ -52,3 +52,43 @@ def other_user():
                             sys.executable, "-c", f"open({os.path.join(BIN, 'fpc-infer')!r}).close()"],
                            capture_output=True)
     return nobody if probe.returncode == 0 else None
+
+
+def declared_entry_argv(name):
+    """argv that runs console script `name` the way pyproject.toml declares it now (module:function),
+    so a test does not depend on when the venv's scripts were generated."""
+    import tomllib
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
+        module, function = tomllib.load(f)["project"]["scripts"][name].split(":")
+    code = f"import sys; sys.argv[0] = {name!r}; from {module} import {function}; sys.exit({function}())"
+    return [sys.executable, "-c", code]
+
+
+def signal_at(argv, seconds, signum=None, env=None, timeout=120):
+    """Start argv (a list, e.g. declared_entry_argv(...) + args), send it `signum` (SIGINT) after
+    `seconds` -> CompletedProcess (text) once it has ended."""
+    import signal
+    import time
+    full_env = dict(os.environ, PYOPENGL_PLATFORM="egl", OMP_NUM_THREADS="1", **(env or {}))
+    proc = subprocess.Popen([str(a) for a in argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=full_env)
+    time.sleep(seconds)
+    proc.send_signal(signal.SIGINT if signum is None else signum)
+    out, err = proc.communicate(timeout=timeout)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def assert_interrupted(proc, line="interrupted", code=130):
+    """The command ended on a signal as designed: `code`, no traceback, one `line` on stderr."""
+    assert proc.returncode == code, (proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr[-3000:]
+    lines = [l for l in proc.stderr.replace("\r", "\n").splitlines() if l.strip()]
+    assert [l for l in lines if l.strip() == line] == [line], lines[-5:]
+    assert not [l for l in lines if l.startswith("error:")], lines[-5:]
+
+
+def make_fifo(path):
+    """A named pipe at `path` (nobody writes to it: reading it would block forever)."""
+    os.mkfifo(path)
+    return path

@@ -63,7 +63,7 @@ def test_dataset_run_writes_results_with_gt_json_and_overlays(ckpt, dataset, tmp
     assert main(["--checkpoint", ckpt, "--dataset", dataset, "--out", str(out), "--batch", "2",
                  "--set", "min_area=400"]) == 0
     names = sorted(os.listdir(out))
-    assert names == ["detections.json", "infer_config.json", "overlays",
+    assert names == [".nocs-run", "detections.json", "infer_config.json", "overlays",
                      "results_00000_0000.pkl", "results_00001_0000.pkl"]
     res = load_result(out / "results_00000_0000.pkl")
     label = load_label(os.path.join(dataset, "00000", "0000_label.pkl"))

@@ -49,7 +49,7 @@ def test_compare_writes_values_differences_and_comparability(runs, tmp_path, cap
     text = capsys.readouterr().out
     assert "## CAMERA25" in text and "## REAL275" in text and "quaternion chord" in text
     assert {"comparison.csv", "differences.csv", "comparison.md", "report.html",
-            "comparison_CAMERA25.png", "comparison_REAL275.png"} == set(os.listdir(out))
+            "comparison_CAMERA25.png", "comparison_REAL275.png", ".nocs-run"} == set(os.listdir(out))
     values = pd.read_csv(out / "comparison.csv")
     nocs = values[(values.label == "NOCS (in FastPoseCNN's table)") & (values.metric == "3D50")]
     assert nocs.set_index("class").loc["mean", "value"] == pytest.approx(87.58)
