@@ -92,3 +92,10 @@ def make_fifo(path):
     """A named pipe at `path` (nobody writes to it: reading it would block forever)."""
     os.mkfifo(path)
     return path
+
+
+def run_cli_in(cwd, *argv, env=None, timeout=300):
+    """run_cli with `cwd` as the current folder (relative paths such as '--out ..')."""
+    cmd = [os.path.join(BIN, str(argv[0]))] + [str(a) for a in argv[1:]]
+    full_env = dict(os.environ, PYOPENGL_PLATFORM="egl", OMP_NUM_THREADS="1", **(env or {}))
+    return subprocess.run(cmd, capture_output=True, text=True, env=full_env, timeout=timeout, cwd=cwd)
