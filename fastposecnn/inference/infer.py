@@ -31,6 +31,10 @@ from fastposecnn.postprocess.decode import decode, make_generator
 from fastposecnn.preprocess import network_input, resize_image
 
 
+COMMAND = "fpc-infer"
+LEGACY_RUN_FILES = ("detections.json", "infer_config.json")   # a run made before run markers
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Sizes and intrinsics of one input image: the input's and those the network sees."""
@@ -72,13 +76,15 @@ class GeometryRule:
     scaled to each image's size; a --dataset's own (nocs.dataset_io.dataset_intrinsics); explicit
     `fx,fy,cx,cy` numbers describe the first image's size and are rescaled to other sizes of the
     same aspect ratio (another aspect ratio is refused: those numbers cannot describe it).
-    processed_size(input_wh) -> the (W, H) the network sees (None: the input's size).
+    processed_size(input_wh) -> the (W, H) the network sees (None: the input's size);
+    check(w, h), when given, is called with each new processed size (e.g. a memory check).
     """
 
-    def __init__(self, intrinsics_text=None, dataset=None, processed_size=None):
+    def __init__(self, intrinsics_text=None, dataset=None, processed_size=None, check=None):
         self.intrinsics_text = intrinsics_text
         self.dataset = dataset
         self.processed_size = processed_size or (lambda wh: wh)
+        self.check = check
         self.explicit = None            # explicit numbers, at the first image's size
         self.cache = {}
 
@@ -117,15 +123,18 @@ class GeometryRule:
         """Geometry of the image at `path`, w x h pixels (one per size, cached)."""
         if (w, h) not in self.cache:
             intr = self.intrinsics(path, w, h)
-            self.cache[(w, h)] = Geometry(intr, intr).processed_at(self.processed_size((w, h)))
+            geometry = Geometry(intr, intr).processed_at(self.processed_size((w, h)))
+            if self.check is not None:
+                self.check(*geometry.processed_wh)
+            self.cache[(w, h)] = geometry
         return self.cache[(w, h)]
 
 
-def run_geometry(intrinsics_text=None, dataset=None, size_wh=None):
+def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None):
     """The GeometryRule of a run processed at size_wh (None: each input's own size; else
     fitted_size of it)."""
     return GeometryRule(intrinsics_text, dataset,
-                        None if size_wh is None else (lambda wh: fitted_size(size_wh, wh)))
+                        None if size_wh is None else (lambda wh: fitted_size(size_wh, wh)), check)
 
 
 def network_source(model, device, amp=None, full_resolution=False):
@@ -235,10 +244,11 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                   timings=None):
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
-    resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule). out_dir follows
-    nocs.atomic's folder policy (force replaces a non-empty one as a whole; `inputs` may not
-    overlap it); nothing appears there unless the whole run succeeds. Returns the JSON dict.
-    timings: a dict that gets the seconds spent per stage ("read", "infer", "write") added."""
+    resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule).
+    out_dir follows nocs.atomic's folder policy (force replaces an earlier fpc-infer run as a
+    whole; `inputs` may not overlap it); nothing appears there unless the whole run succeeds.
+    Returns the JSON dict. timings: a dict that gets the seconds spent per stage ("read",
+    "infer", "write") added."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
     timings = {} if timings is None else timings
 
@@ -280,4 +290,4 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
         _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())
         return report
 
-    return publish_folder(out_dir, build, force, inputs)
+    return publish_folder(out_dir, build, force, inputs, COMMAND, LEGACY_RUN_FILES)
