@@ -183,7 +183,9 @@ def infer_main(argv=None):
     source, info, trained_size = make_source(args, device)
     geometry = run_geometry(items[0].path, args.intrinsics, args.dataset)
     geometry = geometry.processed_at(processing_size(args.size, trained_size, geometry.input_wh))
-    check_network_memory("--size", *geometry.processed_wh, min(args.batch, len(items)), INFER_BYTES_PER_PX)
+    batch = min(args.batch, len(items))
+    check_network_memory(f"--size {geometry.processed_wh[0]}x{geometry.processed_wh[1]} with --batch {batch}",
+                         *geometry.processed_wh, batch, INFER_BYTES_PER_PX)
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,

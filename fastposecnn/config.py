@@ -168,19 +168,19 @@ def check_voting_memory(num_hypotheses, num_voters, what="num_hypotheses x num_v
 
 
 def check_network_memory(what, width, height, images, bytes_per_px):
-    """DataError before any work when `images` images of width x height would not fit (size
-    bound of nocs.limits, then the memory estimate)."""
+    """DataError before any work when `images` images of width x height would not fit: the size
+    bound of nocs.limits, then the memory estimate; `what` names the values in the message."""
     check_image_size(what, width, height)
-    check_memory_estimate(f"{what} {width}x{height} x {images} image(s)",
-                          bytes_per_px * width * height * images)
+    check_memory_estimate(what, bytes_per_px * width * height * images)
 
 
 def check_train_memory(cfg, stored_wh):
-    """The training step's bound: optim.batch_size views at data.size (or the stored size
-    `stored_wh` when null, or data.crop); voting of validation."""
+    """The training step's bound: optim.batch_size views at data.crop, data.size or (null) the
+    stored size `stored_wh`; and voting during validation."""
     w, h = cfg["data"]["crop"] or cfg["data"]["size"] or stored_wh
-    check_network_memory("data.size" if not cfg["data"]["crop"] else "data.crop", w, h,
-                         cfg["optim"]["batch_size"], TRAIN_BYTES_PER_PX)
+    batch = cfg["optim"]["batch_size"]
+    check_image_size("data.size", *stored_wh)
+    check_network_memory(f"optim.batch_size = {batch} views of {w}x{h}", w, h, batch, TRAIN_BYTES_PER_PX)
     check_voting_memory(cfg["val"]["num_hypotheses"], DECODE["num_voters"], "val.num_hypotheses x num_voters")
 
 

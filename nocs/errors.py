@@ -1,9 +1,11 @@
 """One error type for bad input files, and the CLI wrapper that turns it into a one-line message."""
 
+import contextlib
 import functools
 import os
 import signal
 import sys
+import threading
 
 
 class DataError(Exception):
@@ -41,9 +43,9 @@ def _exit_at_once(signum, frame):
     os._exit(code)
 
 
-def _handle_signals_after_loading(main_pid):
-    """SIGINT raises KeyboardInterrupt; SIGTERM raises Terminated in the main process, so the
-    running step's clean-up (temporary files) runs; a forked worker gets SIGTERM's default."""
+def _terminated_handler(main_pid):
+    """SIGTERM handler: Terminated in the process `main_pid`, so the running step's clean-up
+    (temporary files) runs; a forked worker (a data loader's) gets SIGTERM's default action."""
     def terminated(signum, frame):
         if os.getpid() != main_pid:
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -51,8 +53,28 @@ def _handle_signals_after_loading(main_pid):
             return
         raise Terminated()
 
+    return terminated
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """While a command's main runs in the main thread with SIGTERM's default action, SIGTERM
+    raises Terminated (the previous handling comes back afterwards)."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminated_handler(os.getpid()))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _handle_signals_after_loading(main_pid):
+    """SIGINT raises KeyboardInterrupt, SIGTERM Terminated (_terminated_handler)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, terminated)
+    signal.signal(signal.SIGTERM, _terminated_handler(main_pid))
 
 
 def run_console(load_main):
@@ -83,7 +105,8 @@ def exit_on_data_error(main):
     @functools.wraps(main)
     def wrapper(*args, **kwargs):
         try:
-            return main(*args, **kwargs)
+            with _sigterm_raises():
+                return main(*args, **kwargs)
         except (DataError, ConfigError) as err:
             print(f"error: {err}", file=sys.stderr)
             raise SystemExit(2) from None
