@@ -5,8 +5,9 @@ import os
 import sys
 
 from datagen.config import DEFAULTS, RULES
+from datagen.interrupts import interrupts_deferred
+from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.verify import SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
-from datagen.worker import check_render_config
 from nocs.atomic import check_not_overlapping
 from nocs.cameras import parse_size
 from nocs.config import resolve_config
@@ -15,18 +16,42 @@ from nocs.errors import exit_on_data_error
 
 def _size(text):
     try:
-        return parse_size(text, minimum=16)
+        size = parse_size(text, minimum=16)
+        check_side_px(*size)
+        return size
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def _positive_int(text):
+def _int_at_least(minimum):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} must be at least {minimum}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1)
+
+
+def _scene_count(text):
+    value = _positive_int(text)
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+        check_scene_count(value)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return value
+
+
+def _preview_views(text):
+    value = _positive_int(text)
+    if value > MAX_PREVIEW_VIEWS:
+        raise argparse.ArgumentTypeError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
     return value
 
 
@@ -54,7 +79,7 @@ def build_parser():
     p = argparse.ArgumentParser(prog="datagen", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a CAMERA-style dataset in the NOCS layout")
-    r.add_argument("--scenes", type=_positive_int, required=True, help="number of scenes (of all shards)")
+    r.add_argument("--scenes", type=_scene_count, required=True, help="number of scenes (of all shards)")
     r.add_argument("--out", required=True, help="output folder (a split, e.g. data/train)")
     r.add_argument("--config", help="YAML file overriding the defaults (configs/datagen/*.yaml)")
     r.add_argument("--seed", type=int, help="run seed (each scene's seed derives from it)")
@@ -76,11 +101,12 @@ def build_parser():
     pv = sub.add_parser("preview", help="contact sheet of views with labels drawn")
     pv.add_argument("dataset")
     pv.add_argument("--out", help="PNG path (default <dataset>/preview.png)")
-    pv.add_argument("--views", type=int, default=6, help="views on the sheet")
-    pv.add_argument("--seed", type=int, default=0, help="which views are picked")
+    pv.add_argument("--views", type=_preview_views, default=6,
+                    help=f"views on the sheet (1..{MAX_PREVIEW_VIEWS})")
+    pv.add_argument("--seed", type=_int_at_least(0), default=0, help="which views are picked")
     ve = sub.add_parser("verify", help="check labels against pixels over a NOCS-layout folder")
     ve.add_argument("dataset")
-    ve.add_argument("--max-views", type=int, help="check at most this many views")
+    ve.add_argument("--max-views", type=_positive_int, help="check at most this many views (>= 1)")
     ve.add_argument("--report", help="also write the report (Markdown) here")
     ve.add_argument("--intrinsics", metavar="camera|real|fx,fy,cx,cy",
                     help="intrinsics of the views (default: manifest.json, intrinsics.txt, else "
@@ -113,6 +139,7 @@ def render_config(args):
         flags.append(f"rgbd.depth_unit_mm={args.background_depth_unit_mm}")
     if args.meshes:
         flags.append(f"meshes.dir={os.path.abspath(args.meshes)}")
+    from datagen.worker import check_render_config
     return check_render_config(resolve_config(DEFAULTS, args.config, list(args.overrides) + flags, RULES))
 
 
@@ -133,26 +160,29 @@ def parse_arguments(argv=None):
 def main(argv=None):
     args = parse_arguments(argv)
     if args.command == "render":
-        from datagen.run import render_dataset
+        with interrupts_deferred():          # trimesh's imports would swallow a Ctrl-C
+            from datagen.run import render_dataset
         cfg = render_config(args)
-        check_not_overlapping(args.out, [p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"]) if p])
+        check_not_overlapping(args.out, [p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
+                                                     args.config) if p])
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, log=print)
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "
               f"{summary['skipped']} already there, in {args.out}")
         return 0
     if args.command == "preview":
         from datagen.preview import write_preview
-        path = write_preview(args.dataset, args.out, args.views, args.seed)
+        path = write_preview(args.dataset, args.out, args.views, args.seed)  # refuses an input as --out
         print(f"datagen: preview written to {path}")
         return 0
     from datagen.verify import verify_dataset
+    from nocs.atomic import atomic_write_bytes
     report = verify_dataset(args.dataset, args.max_views, intrinsics=args.intrinsics,
-                            sensor_depth=args.sensor_depth, depth_tolerance_mm=args.depth_tolerance_mm)
+                            sensor_depth=args.sensor_depth, depth_tolerance_mm=args.depth_tolerance_mm,
+                            report_path=args.report)
     print(report.to_text())
     if args.report:
-        with open(args.report, "w") as f:
-            f.write(report.to_text() + "\n")
+        atomic_write_bytes(args.report, (report.to_text() + "\n").encode())
     return 0 if report.ok else 1
 
 

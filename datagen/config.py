@@ -1,9 +1,10 @@
 """Default configuration of `datagen render` (a YAML file and key=value overrides update it),
 and the rules its values must meet."""
 
+from datagen.limits import MAX_SIDE_PX, MAX_VIEWS_PER_SCENE
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
-from nocs.config import boolean, list_of, number, one_of, optional, positive, text
+from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
 
 DEFAULTS = {
     "seed": 0,
@@ -75,7 +76,8 @@ _FACTOR_RANGE = list_of(number(0), length=2, ordered=True)
 
 RULES = {
     "seed": number(0, integer=True),
-    "image.width": number(16, integer=True), "image.height": number(16, integer=True),
+    "image.width": number(16, MAX_SIDE_PX, integer=True),
+    "image.height": number(16, MAX_SIDE_PX, integer=True),
     "camera.intrinsics": INTRINSICS_RULE,
     "camera.distance_m": _RANGE_M,
     "camera.elevation_deg": list_of(number(0, 90), length=2, ordered=True),
@@ -83,7 +85,8 @@ RULES = {
     "camera.look_at_jitter_m": number(0), "camera.in_view_margin": number(0, 0.49),
     "camera.tries": positive(integer=True),
     "camera.znear_m": positive(), "camera.zfar_m": positive(),
-    "scene.views": positive(integer=True),
+    "scene.views": Rule(number(1, MAX_VIEWS_PER_SCENE, integer=True),
+                        f"an integer 1..{MAX_VIEWS_PER_SCENE} (view files are named <view:04d>_*)"),
     "scene.objects": list_of(number(1, integer=True), length=2, ordered=True),
     "scene.distractors": _COUNT_RANGE,
     "scene.classes": list_of(one_of(*(c.id for c in categories.CATEGORIES)), min_length=1),

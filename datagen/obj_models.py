@@ -19,6 +19,7 @@ import numpy as np
 from nocs.atomic import atomic_write_bytes
 
 NOCS_FILE_FLIP = np.array([1.0, 1.0, -1.0])  # NOCS frame <-> CAMERA's model.obj files
+MODEL_FILE_NAMES = ("model.obj", "bbox.txt")
 
 
 def obj_text(vertices, faces):
@@ -57,7 +58,7 @@ def write_obj_models(root, subset, objects):
     written = 0
     for obj in objects:
         folder = model_dir(root, subset, obj.synset, obj.model_id)
-        missing = [n for n in ("model.obj", "bbox.txt") if not os.path.isfile(os.path.join(folder, n))]
+        missing = [n for n in MODEL_FILE_NAMES if not os.path.isfile(os.path.join(folder, n))]
         if not missing:
             continue
         for name, data in model_files(obj.parts).items():

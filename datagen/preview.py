@@ -8,6 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from datagen.limits import MAX_PREVIEW_VIEWS  # noqa: E402
+from datagen.verify import check_output_not_an_input  # noqa: E402
 from nocs import categories  # noqa: E402
 from nocs.atomic import atomic_path  # noqa: E402
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, folder_intrinsics,  # noqa: E402
@@ -33,14 +35,19 @@ def annotated_color(prefix, K):
 
 
 def write_preview(root, out=None, n_views=6, seed=0):
-    """Write a PNG contact sheet of `n_views` random views of `root`; returns its path."""
+    """Write a PNG contact sheet of `n_views` (1..MAX_PREVIEW_VIEWS) random views of `root`
+    (`seed` >= 0 picks them); returns its path. An `out` that is one of the folder's files
+    (datagen.verify.dataset_files) is refused before anything is read."""
+    if not 1 <= int(n_views) <= MAX_PREVIEW_VIEWS or int(seed) < 0:
+        raise ValueError(f"n_views {n_views}, seed {seed}: expected 1..{MAX_PREVIEW_VIEWS} views and a seed >= 0")
     prefixes = find_views(root)
     if not prefixes:
         raise DataError(root, "no views (*_color.png) found")
+    out = out or os.path.join(root, "preview.png")
+    check_output_not_an_input(out, root, prefixes)
     rng = np.random.default_rng(seed)
     picked = sorted(rng.choice(len(prefixes), size=min(n_views, len(prefixes)), replace=False))
     K = folder_intrinsics(root).K
-    out = out or os.path.join(root, "preview.png")
     fig, axes = plt.subplots(len(picked), 4, figsize=(16, 3.1 * len(picked)), squeeze=False)
     for row, index in zip(axes, picked):
         prefix = prefixes[index]

@@ -3,6 +3,9 @@
 import json
 import multiprocessing as mp
 import os
+import shutil
+import signal
+import tempfile
 
 import cv2
 from tqdm import tqdm
@@ -10,7 +13,8 @@ from tqdm import tqdm
 import nocs
 from datagen.worker import (SceneWorker, background_kind, check_render_config, intrinsics_of,
                             obj_models_subset)
-from datagen.writer import remove_stale_temporaries, scene_dir
+from datagen.limits import check_render_budget, check_scene_count
+from datagen.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.dataset_io import MANIFEST_NAME
@@ -94,36 +98,82 @@ def _render_one(index):
     return _WORKER.render_scene(index)
 
 
-def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True):
-    """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones.
+def set_damaged_aside(out, index):
+    """Move a damaged scene folder out of the way (then delete it, and its model files of another
+    size, which the new scene writes again): the scene is pending again. A folder another run
+    moved first is simply gone."""
+    stale = damaged_model_files(out, index)
+    aside = tempfile.mkdtemp(prefix=f".tmp-{index:05d}-damaged-", dir=out)
+    try:
+        os.replace(scene_dir(out, index), aside)
+    except FileNotFoundError:
+        pass
+    shutil.rmtree(aside, ignore_errors=True)
+    for path in stale:
+        os.remove(path)
 
-    Returns {"rendered": scenes made now, "skipped": scenes already there, "views": views made now}.
-    Output is byte-identical whatever `workers` and the sharding. ValueError for settings that
-    cannot make a dataset (no scene, no view), before anything is written.
+
+def _pool_without_sigint(ctx, n_proc, cfg, out):
+    """A spawn Pool whose workers never see SIGINT (blocked while they start, which they inherit):
+    Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        return ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc))
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True, log=None):
+    """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones
+    and rendering again (byte-identical) finished ones whose files do not match their done-record.
+
+    Returns {"rendered": scenes made now, "skipped": scenes already there, "views": views made now,
+    "repaired": [(scene index, why)]}. Output is byte-identical whatever `workers` and the
+    sharding. ValueError / ConfigError / DataError for settings that cannot make a dataset (no
+    scene, no view, more than memory or disk can hold), before anything is written. log: called
+    with one line per scene found damaged (e.g. print).
     """
-    if int(n_scenes) < 1 or int(workers) < 1:
-        raise ValueError(f"scenes {n_scenes} and workers {workers}: both must be at least 1")
+    if int(workers) < 1:
+        raise ValueError(f"workers {workers}: must be at least 1")
+    check_scene_count(n_scenes)
     check_render_config(cfg)
-    write_or_check_manifest(out, cfg, n_scenes)
     indices = shard_indices(n_scenes, shard, n_shards)
-    remove_stale_temporaries(out, indices)
-    pending = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
     views = int(cfg["scene"]["views"])
+    finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
+    check_render_budget(cfg, out, len(indices) - len(finished), min(workers, len(indices)))
+    write_or_check_manifest(out, cfg, n_scenes)
+    remove_stale_temporaries(out, indices)
+    repaired = [(i, why) for i in finished if (why := scene_damage(out, i, views))]
+    for i, why in repaired:
+        if log is not None:
+            log(f"datagen: scene {i:05d} is damaged ({why}): rendering it again")
+        set_damaged_aside(out, i)
+    pending = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
     bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(pending)) * views, unit="view",
                desc=f"render {out}", disable=not progress, smoothing=0.1)
     made = 0
     if workers <= 1 or len(pending) <= 1:
         worker = SceneWorker(cfg, out)
-        for i in pending:
-            n = worker.render_scene(i)
-            made += n
-            bar.update(n)
+        try:
+            for i in pending:
+                n = worker.render_scene(i)
+                made += n
+                bar.update(n)
+        finally:
+            worker.close()
     else:
         ctx = mp.get_context("spawn")
         n_proc = min(workers, len(pending))
-        with ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc)) as pool:
-            for n in pool.imap_unordered(_render_one, pending):
-                made += n
-                bar.update(n)
+        with _pool_without_sigint(ctx, n_proc, cfg, out) as pool:
+            try:
+                for n in pool.imap_unordered(_render_one, pending):
+                    made += n
+                    bar.update(n)
+            except KeyboardInterrupt:
+                pool.terminate()
+                pool.join()                      # the workers are gone: drop their scenes in progress
+                remove_stale_temporaries(out, pending)
+                raise
     bar.close()
-    return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made}
+    return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made,
+            "repaired": repaired}

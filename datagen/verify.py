@@ -1,29 +1,40 @@
 """`datagen verify`: label/pixel consistency checks over any NOCS-layout folder.
 
-Per view: the files are readable and of one size; mask ids have meta lines; label instances
-match meta lines (id and class); each box bounds its mask; and, where depth and a NOCS map are
+Per view: the files are readable and of one size, and none is missing (the colour image, mask,
+meta and label always; the NOCS map and depth when the folder is a datagen render or any view
+has one; with a manifest, every view of its scenes x views_per_scene); mask ids have meta lines;
+label instances match meta lines (id and class); every label instance has mask pixels (a label
+lists the visible instances only, in this project's renders as in SPD's labels, which take their
+instances from the mask); each box bounds its mask; and, where depth and a NOCS map are
 present, back-projecting each object pixel's depth and carrying it into the object frame with the
 label's pose lands on the NOCS map value, within 8-bit rounding plus a depth tolerance:
 |K^-1 [u, v, 1] z / s ... - nocs| <= 0.5 / 255 + tol_mm * |K^-1 [u, v, 1]| / s (+ 1e-3 slack),
 for PIXEL_PASS_FRACTION of an instance's pixels. tol_mm = 0.5 for rendered depth (its rounding
 to whole millimetres); with sensor depth (REAL275: noise of a few mm, mixed depth at edges) use
 `sensor_depth` (SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION). The intrinsics are the
-folder's (nocs.dataset_io.dataset_intrinsics) unless given.
+folder's (nocs.dataset_io.dataset_intrinsics) unless given. A folder none of whose checked views
+labels an object fails too.
 """
 
+import json
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 from tqdm import tqdm
 
-from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, folder_intrinsics, read_color,
-                             read_coord, read_depth, read_mask, read_meta)
+from datagen.writer import FILES_RECORD, SCENE_RECORD
+from nocs.atomic import check_not_overlapping
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, find_views,
+                             folder_intrinsics, read_color, read_coord, read_depth, read_mask,
+                             read_meta, view_prefix)
 from nocs.errors import DataError
 from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
 
-CHECKS = ("files", "mask_ids", "label_ids", "boxes", "nocs_depth", "nocs_in_box")
+CHECKS = ("files", "mask_ids", "label_ids", "visible", "boxes", "nocs_depth", "nocs_in_box")
+VIEW_SUFFIXES = ("_color.png", "_mask.png", "_meta.txt", "_label.pkl", "_coord.png", "_depth.png")
+OPTIONAL_SUFFIXES = ("_coord.png", "_depth.png")  # CAMERA's release ships its depth apart
 PIXEL_PASS_FRACTION = 0.995  # a view passes the NOCS check when this share of its pixels does
 RENDERED_DEPTH_TOLERANCE_MM = 0.5
 SENSOR_DEPTH_TOLERANCE_MM = 10.0
@@ -37,13 +48,14 @@ class VerifyReport:
     intrinsics: str = ""
     depth_tolerance_mm: float = RENDERED_DEPTH_TOLERANCE_MM
     pass_fraction: float = PIXEL_PASS_FRACTION
+    instances: int = 0           # label instances over the checked views
     failures: dict = field(default_factory=lambda: {c: 0 for c in CHECKS})
     examples: list = field(default_factory=list)
     nocs_errors: list = field(default_factory=list)
 
     @property
     def ok(self):
-        return self.views > 0 and not any(self.failures.values())
+        return self.views > 0 and self.instances > 0 and not any(self.failures.values())
 
     def fail(self, check, view, message):
         self.failures[check] += 1
@@ -55,6 +67,8 @@ class VerifyReport:
                  + ("all checks passed" if self.ok else "FAILED"),
                  f"  intrinsics {self.intrinsics}; NOCS check: depth tolerance "
                  f"{self.depth_tolerance_mm:g} mm, {100 * self.pass_fraction:g} % of pixels"]
+        if self.views and not self.instances:
+            lines.append(f"  no labelled object in any of the {self.views} views checked")
         lines += [f"  {c:12s} {self.failures[c]} failing views" for c in CHECKS]
         if self.nocs_errors:
             e = np.concatenate(self.nocs_errors)
@@ -91,10 +105,14 @@ def check_nocs(depth_mm, coord, mask, label, K, report, view):
                                                  "outside the labelled box")
 
 
-def verify_view(prefix, K, report):
-    """Run every check on the view at `prefix`, recording failures in `report`."""
+def verify_view(prefix, K, report, expected=OPTIONAL_SUFFIXES):
+    """Run every check on the view at `prefix`, recording failures in `report`; `expected`: the
+    optional files (OPTIONAL_SUFFIXES) this folder's views must have."""
     view = os.path.relpath(prefix, report.root)
     try:
+        for suffix in expected:
+            if not os.path.exists(prefix + suffix):
+                raise DataError(prefix + suffix, "file not found (other views of the folder have one)")
         color = read_color(prefix + "_color.png")
         size = (color.shape[1], color.shape[0])
         mask = read_mask(prefix + "_mask.png", size)
@@ -105,6 +123,7 @@ def verify_view(prefix, K, report):
     except DataError as err:
         report.fail("files", view, str(err))
         return
+    report.instances += len(label["instance_ids"])
     ids = set(np.unique(mask).tolist()) - {BACKGROUND_MASK_VALUE}
     if ids - set(meta):
         report.fail("mask_ids", view, f"mask ids {sorted(ids - set(meta))} have no meta line")
@@ -113,24 +132,90 @@ def verify_view(prefix, K, report):
             report.fail("label_ids", view, f"label instance {inst} (class {cid}) has no matching meta line")
     for inst, (y1, x1, y2, x2) in zip(label["instance_ids"], np.asarray(label["bboxes"])):
         ys, xs = np.nonzero(mask == inst)
-        if ys.size and (ys.min() < y1 or xs.min() < x1 or ys.max() >= y2 or xs.max() >= x2):
+        if not ys.size:
+            report.fail("visible", view, f"label instance {inst} has no mask pixels (a label lists "
+                                         "visible instances only)")
+        elif (ys.min() < y1 or xs.min() < x1 or ys.max() >= y2 or xs.max() >= x2):
             report.fail("boxes", view, f"box of instance {inst} does not bound its mask")
     if coord is not None and depth is not None:
         check_nocs(depth, coord, mask, label, K, report, view)
 
 
+def dataset_files(root, prefixes):
+    """Every file a datagen command reads (or a render wrote) in the folder: each view's files,
+    the scene records beside them, and the root's manifest and intrinsics file; present or not."""
+    files = [os.path.join(root, MANIFEST_NAME), os.path.join(root, INTRINSICS_FILE_NAME)]
+    folders = dict.fromkeys(os.path.dirname(p) for p in prefixes)
+    files += [os.path.join(d, name) for d in folders for name in (SCENE_RECORD, FILES_RECORD)]
+    return files + [p + suffix for p in prefixes for suffix in VIEW_SUFFIXES]
+
+
+def _input_at(out, root, prefixes):
+    """The folder's file (dataset_files) that the path `out` is or holds, else None."""
+    forms = {os.path.realpath(out),                       # out followed, and out itself
+             os.path.join(os.path.realpath(os.path.dirname(os.path.abspath(out))), os.path.basename(out))}
+    real_dirs = {}
+    for path in dataset_files(root, prefixes):
+        folder = os.path.dirname(path)
+        if folder not in real_dirs:
+            real_dirs[folder] = os.path.realpath(folder)
+        real = os.path.join(real_dirs[folder], os.path.basename(path))
+        if any(real == f or real.startswith(f.rstrip(os.sep) + os.sep) for f in forms):
+            return path
+    return None
+
+
+def check_output_not_an_input(out, root, prefixes, flag="--out"):
+    """DataError naming `out` and the input when the output path `out` (given as `flag`) is the
+    folder, lies above it, or is (or holds) one of its files (dataset_files): nocs.atomic's
+    overlap rule, applied to every file a command reads rather than to the whole folder (an output
+    may lie inside it, e.g. preview.png)."""
+    try:
+        check_not_overlapping(out, [root])
+        return                                            # apart from the folder
+    except DataError:
+        real_out, real_root = os.path.realpath(out), os.path.realpath(root).rstrip(os.sep)
+        found = _input_at(out, root, prefixes) if real_out.startswith(real_root + os.sep) else root
+    if found is not None:
+        raise DataError(out, f"would overwrite the input {found} (this {flag} is, holds or lies above "
+                             f"what the command reads): choose another {flag}")
+
+
+def manifest_views(root):
+    """[prefix] of every view a datagen render's manifest promises (scenes x views_per_scene), or
+    None for a folder without a manifest."""
+    path = os.path.join(os.fspath(root), MANIFEST_NAME)
+    if not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            manifest = json.load(f)
+        scenes, views = int(manifest["scenes"]), int(manifest["views_per_scene"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise DataError(path, f"unreadable manifest ({type(err).__name__}: {err})") from None
+    return [view_prefix(root, s, v) for s in range(scenes) for v in range(views)]
+
+
 def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_depth=False,
-                   depth_tolerance_mm=None):
-    """Check every view (or the first `max_views`) under `root` -> VerifyReport.
+                   depth_tolerance_mm=None, report_path=None):
+    """Check every view (or the first `max_views`, >= 1) under `root` -> VerifyReport.
 
     intrinsics: 'camera' | 'real' | 'fx,fy,cx,cy' (default: the folder's, dataset_intrinsics);
     sensor_depth: real sensor depth (tolerance SENSOR_DEPTH_TOLERANCE_MM, pass fraction
-    SENSOR_PASS_FRACTION); depth_tolerance_mm overrides the tolerance.
+    SENSOR_PASS_FRACTION); depth_tolerance_mm overrides the tolerance. report_path: where the
+    caller will write the report (refused, before any check, when it is one of the folder's files).
     """
-    prefixes = find_views(root)
-    if not prefixes:
+    if max_views is not None and int(max_views) < 1:
+        raise ValueError(f"max_views {max_views}: must be at least 1 (or None for every view)")
+    all_prefixes = find_views(root)
+    if not all_prefixes:
         raise DataError(root, "no views (*_color.png) found")
-    prefixes = prefixes[:max_views] if max_views else prefixes
+    if report_path is not None:
+        check_output_not_an_input(report_path, root, all_prefixes, "--report")
+    promised = manifest_views(root)
+    expected = tuple(s for s in OPTIONAL_SUFFIXES
+                     if promised is not None or any(os.path.exists(p + s) for p in all_prefixes))
+    prefixes = all_prefixes[:max_views] if max_views else all_prefixes
     found, source = folder_intrinsics(root, intrinsics, with_source=True)
     K = found.K
     tolerance = depth_tolerance_mm if depth_tolerance_mm is not None else (
@@ -141,7 +226,12 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
                           intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "
                                       f"({source})"))
+    present = set(all_prefixes)
+    for prefix in promised or ():
+        if prefix not in present:
+            report.fail("files", os.path.relpath(prefix, report.root),
+                        f"view missing ({prefix}_color.png not found; {MANIFEST_NAME} promises it)")
     for prefix in tqdm(prefixes, desc="verify", unit="view", disable=not progress):
-        verify_view(prefix, K, report)
+        verify_view(prefix, K, report, expected)
         report.views += 1
     return report

@@ -13,10 +13,11 @@ import time
 
 from datagen.backgrounds import BackgroundSource
 from datagen.composite import compose_over_frame, over_background
+from datagen.interrupts import interrupts_deferred
 from datagen.labels import view_labels
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.mixed_reality import sample_mixed_reality_scene
-from datagen.obj_models import write_obj_models
+from datagen.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
 from datagen.rgbd_frames import RGBDFrameSource, is_rgbd_folder
 from datagen.sampling import sample_scene
 from datagen.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
@@ -46,12 +47,33 @@ def rgbd_source_of(cfg):
                            cfg["rgbd"])
 
 
+FOCAL_RANGE = (0.1, 10.0)  # fx / width and fy / height: fields of view of about 157 to 6 degrees
+
+
+def check_render_intrinsics(intrinsics, source):
+    """ConfigError unless fx and fy are FOCAL_RANGE x the image's width and height and the principal
+    point lies inside the image (pixel centres at integers: -0.5 .. W - 0.5)."""
+    k, (lo, hi) = intrinsics, FOCAL_RANGE
+    w, h = k.width, k.height
+    if not (lo * w <= k.fx <= hi * w and lo * h <= k.fy <= hi * h
+            and -0.5 <= k.cx <= w - 0.5 and -0.5 <= k.cy <= h - 0.5):
+        raise ConfigError(f"{source} {k.text()} at {w}x{h}: expected fx in {lo * w:g}..{hi * w:g} and fy "
+                          f"in {lo * h:g}..{hi * h:g} px ({lo:g}-{hi:g} x the image width and height) "
+                          f"and the principal point inside the image (cx in -0.5..{w - 0.5:g}, cy in "
+                          f"-0.5..{h - 0.5:g})")
+    return intrinsics
+
+
 def intrinsics_of(cfg):
     """The Intrinsics of the rendered images: the RGB-D frames' (resized to the render size), or
-    camera.intrinsics (named ones resized to the image size)."""
+    camera.intrinsics (named ones resized to the image size); ConfigError for values no camera
+    renders with (check_render_intrinsics)."""
     if background_kind(cfg) == "rgbd":
-        return rgbd_source_of(cfg).intrinsics
-    return parse_intrinsics(str(cfg["camera"]["intrinsics"]), cfg["image"]["width"], cfg["image"]["height"])
+        return check_render_intrinsics(rgbd_source_of(cfg).intrinsics,
+                                       "the RGB-D frames' intrinsics (rgbd.intrinsics)")
+    return check_render_intrinsics(
+        parse_intrinsics(str(cfg["camera"]["intrinsics"]), cfg["image"]["width"], cfg["image"]["height"]),
+        "camera.intrinsics")
 
 
 def mesh_source_of(cfg):
@@ -99,14 +121,22 @@ class SceneWorker:
         self.clock = StageClock()
         self._renderer = None
 
+    def close(self):
+        """Release the GL context now (not in pyrender's __del__ at interpreter exit, which fails
+        noisily once EGL is torn down or when Ctrl-C lands in it)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
     @property
     def renderer(self):
         if self._renderer is None:
-            from datagen.renderer import SceneRenderer  # imports pyrender / opens GL only here
             cam = self.cfg["camera"]
-            self._renderer = SceneRenderer(self.cfg["image"]["width"], self.cfg["image"]["height"],
-                                           self.intrinsics, cam["znear_m"], cam["zfar_m"],
-                                           self.cfg["lighting"]["shading"])
+            with interrupts_deferred():
+                from datagen.renderer import SceneRenderer  # imports pyrender / opens GL only here
+                self._renderer = SceneRenderer(self.cfg["image"]["width"], self.cfg["image"]["height"],
+                                               self.intrinsics, cam["znear_m"], cam["zfar_m"],
+                                               self.cfg["lighting"]["shading"])
         return self._renderer
 
     def sample(self, index):
@@ -195,19 +225,49 @@ class SceneWorker:
         t = self.clock.stamp
         scene = self.sample(index)
         self.clock.add("sample", t)
-        models = []
+        models, model_files = [], ()
         if self.cfg["output"]["obj_models"]:
+            subset = obj_models_subset(self.cfg, self.out)
             models = [functools.partial(self._timed_models, os.path.join(self.out, "obj_models"),
-                                        obj_models_subset(self.cfg, self.out), scene.objects)]
+                                        subset, scene.objects)]
+            model_files = sorted({os.path.join(model_dir("obj_models", subset, o.synset, o.model_id), name)
+                                  for o in scene.objects for name in MODEL_FILE_NAMES})
         jobs = (functools.partial(self._timed_files, v, labels, passes["depth_m"], rgb)
                 for v, (rgb, passes, labels) in enumerate(self.view_outputs(scene)))
         write_scene(self.out, scene, jobs,
-                    self.cfg["backgrounds"]["dir"] if self.kind == "rgbd" else None, models)
+                    self.cfg["backgrounds"]["dir"] if self.kind == "rgbd" else None, models, model_files)
         return len(scene.cam2world)
 
 
+def check_clip_planes(cfg, kind):
+    """ConfigError unless camera.znear_m < camera.zfar_m and the scene lies between them: the
+    look-at point beyond znear and the far table corner (images) or the farthest depth used for
+    the plane fit (rgbd.max_depth_m) within zfar; zfar at most the 65.535 m of uint16 mm depth."""
+    cam = cfg["camera"]
+    znear, zfar = cam["znear_m"], cam["zfar_m"]
+    if kind == "rgbd":
+        farthest, what = cfg["rgbd"]["max_depth_m"], "rgbd.max_depth_m"
+    else:
+        farthest = cam["distance_m"][1] + cam["look_at_jitter_m"] + cfg["scene"]["table_size_m"][1] / 2 ** 0.5
+        what = "camera.distance_m[1] + camera.look_at_jitter_m + the table's half diagonal"
+    problem = None
+    if not znear < zfar:
+        problem = "znear_m must be below zfar_m"
+    elif kind != "rgbd" and not znear < cam["distance_m"][0]:
+        problem = f"znear_m must be below the nearest camera distance camera.distance_m[0] = {cam['distance_m'][0]:g} m"
+    elif not zfar > farthest:
+        problem = f"zfar_m must exceed the farthest scene point, {what} = {farthest:g} m"
+    elif zfar > 65.535:
+        problem = "zfar_m must be at most 65.535 m (depth is written as uint16 millimetres)"
+    if problem:
+        raise ConfigError(f"camera.znear_m {znear:g} and camera.zfar_m {zfar:g}: {problem}")
+
+
 def check_render_config(cfg):
-    """Raise ValueError for settings that cannot make a dataset together (before any file); each
+    """Raise ConfigError for settings that cannot make a dataset together (before any file); each
     value on its own is checked by datagen.config.RULES when the config is resolved."""
-    background_kind(cfg)
+    kind = background_kind(cfg)
+    check_clip_planes(cfg, kind)
+    if kind == "images":
+        intrinsics_of(cfg)           # RGB-D frames' intrinsics are checked when the folder is read
     return cfg

@@ -1,8 +1,10 @@
 """Writing scenes in the NOCS layout, atomically: a scene folder appears whole or not at all.
 
-`<out>/<scene:05d>/<view:04d>_{color,mask,coord,depth}.png`, `_meta.txt`, `_label.pkl`, and
-`<out>/<scene:05d>/scene.json` (the scene's seed and objects). A scene is built in a hidden
-temporary folder `<out>/.tmp-<scene:05d>-*` and renamed into place when complete. PNG encoding
+`<out>/<scene:05d>/<view:04d>_{color,mask,coord,depth}.png`, `_meta.txt`, `_label.pkl`,
+`<out>/<scene:05d>/scene.json` (the scene's seed and objects) and `files.json`, the scene's
+done-record: the name and size of each of its files and of its models' files (obj_models/), so
+that a rerun tells a finished scene from a damaged one cheaply (`scene_damage`). A scene is built
+in a hidden temporary folder `<out>/.tmp-<scene:05d>-*` and renamed into place when complete. PNG encoding
 and file writes run on one background thread (zlib and OpenCV release the GIL), overlapping the
 rendering of the next view; the bytes do not depend on it.
 """
@@ -22,6 +24,9 @@ from nocs.dataset_io import encode_color, encode_coord, encode_depth, encode_mas
 from nocs.label_io import encode_label
 
 _TMP_PATTERN = re.compile(r"^\.tmp-(\d{5})-")
+SCENE_RECORD = "scene.json"
+FILES_RECORD = "files.json"
+VIEW_FILE_KINDS = ("color.png", "mask.png", "coord.png", "depth.png", "meta.txt", "label.pkl")
 MAX_PENDING_VIEWS = 2  # views encoded ahead of the writer thread (bounds the memory held)
 
 
@@ -92,8 +97,70 @@ def _write_files(folder, files):
             f.write(data)
 
 
-def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=()):
-    """Write every view's files and scene.json into `<out>/<scene:05d>` atomically.
+def files_record(folder, out, model_files=()):
+    """The done-record of a scene folder: {"files": {name: bytes}} of the files in it and
+    {"models": {path relative to out: bytes}} of `model_files` (paths relative to out)."""
+    files = {e.name: e.stat().st_size for e in os.scandir(folder) if e.is_file()}
+    models = {rel: os.path.getsize(os.path.join(out, rel)) for rel in model_files}
+    return {"files": dict(sorted(files.items())), "models": dict(sorted(models.items()))}
+
+
+def scene_damage(out, scene_index, n_views):
+    """Why the finished scene folder `<out>/<scene:05d>` is not whole, or None when it is: a file
+    (or model file) of its done-record missing or of another size, an unreadable scene.json or
+    record. A folder without a record (an older render) is checked by its file names only."""
+    folder = scene_dir(out, scene_index)
+    try:
+        sizes = {e.name: e.stat().st_size for e in os.scandir(folder) if e.is_file()}
+    except OSError as err:
+        return f"unreadable folder ({err.strerror})"
+    try:
+        with open(os.path.join(folder, SCENE_RECORD)) as f:
+            json.load(f)
+    except FileNotFoundError:
+        return f"{SCENE_RECORD} missing"
+    except (OSError, ValueError) as err:
+        return f"unreadable {SCENE_RECORD} ({type(err).__name__})"
+    if FILES_RECORD not in sizes:
+        expected = {f"{v:04d}_{k}" for v in range(n_views) for k in VIEW_FILE_KINDS}
+        missing = sorted(expected - set(sizes))
+        return f"{missing[0]} missing" if missing else None
+    try:
+        with open(os.path.join(folder, FILES_RECORD)) as f:
+            record = json.load(f)
+        files, models = dict(record["files"]), dict(record.get("models", {}))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return f"unreadable {FILES_RECORD} ({type(err).__name__})"
+    for name, size in files.items():
+        if name not in sizes:
+            return f"{name} missing"
+        if sizes[name] != size:
+            return f"{name} has {sizes[name]} bytes, {size} when it was written"
+    for rel, size in models.items():
+        try:
+            found = os.path.getsize(os.path.join(out, rel))
+        except OSError:
+            return f"{rel} missing"
+        if found != size:
+            return f"{rel} has {found} bytes, {size} when it was written"
+    return None
+
+
+def damaged_model_files(out, scene_index):
+    """Paths (absolute) of the model files a scene's done-record lists whose size differs."""
+    try:
+        with open(os.path.join(scene_dir(out, scene_index), FILES_RECORD)) as f:
+            models = dict(json.load(f).get("models", {}))
+    except (OSError, ValueError, TypeError, AttributeError):
+        return []
+    paths = [os.path.join(out, rel) for rel in models]
+    return [p for p, size in zip(paths, models.values())
+            if os.path.isfile(p) and os.path.getsize(p) != size]
+
+
+def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=(), model_files=()):
+    """Write every view's files, scene.json and the done-record (files.json, listing also
+    `model_files`, paths relative to out) into `<out>/<scene:05d>` atomically.
 
     view_jobs: iterable of zero-argument callables returning {name: bytes}, one per view (pulling
     the next one renders the next view); they run on a background thread, at most
@@ -114,8 +181,11 @@ def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=()):
             finally:
                 for future in pending:
                     future.cancel()
-        with open(os.path.join(tmp, "scene.json"), "w") as f:
+        with open(os.path.join(tmp, SCENE_RECORD), "w") as f:
             json.dump(scene_record(scene, frames_root), f, indent=1, sort_keys=True)
+        record = files_record(tmp, out, model_files)
+        with open(os.path.join(tmp, FILES_RECORD), "w") as f:
+            json.dump(record, f, indent=1)
 
 
 def remove_stale_temporaries(out, scene_indices):
