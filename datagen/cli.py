@@ -2,6 +2,7 @@
 
 import argparse
 import os
+import signal
 import sys
 
 from datagen.config import DEFAULTS, RULES
@@ -156,23 +157,40 @@ def parse_arguments(argv=None):
     return args
 
 
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @exit_on_data_error
 def main(argv=None):
-    args = parse_arguments(argv)
+    """The `datagen` command (argv None: the process's own command line). Ctrl-C at any moment
+    before its work is complete: 'interrupted', exit 130; after it (the summary line, interpreter
+    shutdown, where it would only garble the exit with 'Exception ignored' noise) it is ignored."""
+    finished = _ignore_sigint if argv is None else (lambda: None)
+    code = run_command(parse_arguments(argv), finished)
+    finished()
+    return code
+
+
+def run_command(args, finished=lambda: None):
+    """Run a parsed `datagen` command line -> exit code (0, or 1 when verify finds failures);
+    `finished()` is called once the work is complete, before the summary line."""
     if args.command == "render":
-        with interrupts_deferred():          # trimesh's imports would swallow a Ctrl-C
+        with interrupts_deferred(exit_at_once=True):   # trimesh's imports would swallow a Ctrl-C
             from datagen.run import render_dataset
         cfg = render_config(args)
         check_not_overlapping(args.out, [p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
                                                      args.config) if p])
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
                                  progress=not args.quiet, log=print)
+        finished()
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "
               f"{summary['skipped']} already there, in {args.out}")
         return 0
     if args.command == "preview":
         from datagen.preview import write_preview
         path = write_preview(args.dataset, args.out, args.views, args.seed)  # refuses an input as --out
+        finished()
         print(f"datagen: preview written to {path}")
         return 0
     from datagen.verify import verify_dataset

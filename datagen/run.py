@@ -123,6 +123,34 @@ def _pool_without_sigint(ctx, n_proc, cfg, out):
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _render_pending(cfg, out, pending, workers, bar):
+    """Render the scenes `pending` (one process, or a pool of `workers`) -> views made."""
+    made = 0
+    if workers <= 1 or len(pending) <= 1:
+        worker = SceneWorker(cfg, out)
+        try:
+            for i in pending:
+                n = worker.render_scene(i)
+                made += n
+                bar.update(n)
+        finally:
+            worker.close()
+        return made
+    ctx = mp.get_context("spawn")
+    n_proc = min(workers, len(pending))
+    with _pool_without_sigint(ctx, n_proc, cfg, out) as pool:
+        try:
+            for n in pool.imap_unordered(_render_one, pending):
+                made += n
+                bar.update(n)
+        except KeyboardInterrupt:
+            pool.terminate()
+            pool.join()                          # the workers are gone: drop their scenes in progress
+            remove_stale_temporaries(out, pending)
+            raise
+    return made
+
+
 def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True, log=None):
     """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones
     and rendering again (byte-identical) finished ones whose files do not match their done-record.
@@ -151,29 +179,7 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     pending = [i for i in indices if not os.path.isdir(scene_dir(out, i))]
     bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(pending)) * views, unit="view",
                desc=f"render {out}", disable=not progress, smoothing=0.1)
-    made = 0
-    if workers <= 1 or len(pending) <= 1:
-        worker = SceneWorker(cfg, out)
-        try:
-            for i in pending:
-                n = worker.render_scene(i)
-                made += n
-                bar.update(n)
-        finally:
-            worker.close()
-    else:
-        ctx = mp.get_context("spawn")
-        n_proc = min(workers, len(pending))
-        with _pool_without_sigint(ctx, n_proc, cfg, out) as pool:
-            try:
-                for n in pool.imap_unordered(_render_one, pending):
-                    made += n
-                    bar.update(n)
-            except KeyboardInterrupt:
-                pool.terminate()
-                pool.join()                      # the workers are gone: drop their scenes in progress
-                remove_stale_temporaries(out, pending)
-                raise
-    bar.close()
+    with bar:                                    # closed (its last line drawn) before any error
+        made = _render_pending(cfg, out, pending, workers, bar)
     return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made,
             "repaired": repaired}

@@ -60,7 +60,7 @@ def test_bad_arguments_exit_2_before_anything_is_written(tmp_path, capsys, args,
 
 
 @pytest.mark.parametrize("override, message", [
-    ("scene.views=0", "scene.views = 0: expected an integer > 0"),
+    ("scene.views=0", "scene.views = 0: expected an integer 1..10000"),
     ("scene.objects=[4,2]", "scene.objects"),
     ("scene.objects=abc", "scene.objects = 'abc'"),
     ("backgrounds.kind=video", "backgrounds.kind = 'video'"),

@@ -76,7 +76,7 @@ def test_two_identical_runs_side_by_side_make_the_same_folder_as_one(tmp_path):
 
 
 def test_a_full_disk_leaves_finished_scenes_whole(tmp_path, small_disk):
-    disk = small_disk(700)
+    disk = small_disk(1100)   # above the run's disk estimate (datagen.limits), far below its models
     out = disk / "data"
     proc = render(out, scenes=40)
     assert_one_line_error(proc, "No space left on device")

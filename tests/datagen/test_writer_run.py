@@ -52,7 +52,7 @@ def test_layout_labels_and_manifest(reference):
     assert sorted(os.listdir(out)) == ["00000", "00001", "00002", "manifest.json", "obj_models"]
     for scene in ("00000", "00001", "00002"):
         names = sorted(os.listdir(out / scene))
-        assert names == sorted([f"{v:04d}_{k}" for v in range(3) for k in KINDS] + ["scene.json"])
+        assert names == sorted([f"{v:04d}_{k}" for v in range(3) for k in KINDS] + ["files.json", "scene.json"])
     prefix = str(out / "00001" / "0002")
     label, meta, mask = load_label(prefix + "_label.pkl"), read_meta(prefix + "_meta.txt"), read_mask(prefix + "_mask.png")
     assert mask.shape == (120, 160) and read_depth(prefix + "_depth.png").dtype == np.uint16
