@@ -114,13 +114,16 @@ def set_damaged_aside(out, index):
 
 
 def _pool_without_sigint(ctx, n_proc, cfg, out):
-    """A spawn Pool whose workers never see SIGINT (blocked while they start, which they inherit):
-    Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers)."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    """A spawn Pool whose workers ignore SIGINT (its disposition at their start, which they keep):
+    Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers). A
+    Ctrl-C while the pool starts stays pending (blocked) and is raised once it has started."""
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc))
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, old_handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
 def _render_pending(cfg, out, pending, workers, bar):

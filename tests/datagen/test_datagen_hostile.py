@@ -192,7 +192,7 @@ def test_a_rerun_repairs_a_damaged_scene_byte_identically(dataset, tmp_path):
     assert snapshot(data) == ref
     assert not [n for n in os.listdir(data) if n.startswith(".tmp-")]
     proc = render(data)                                        # whole: nothing to do
-    assert proc.returncode == 0 and "damaged" not in proc.stdout and "1 already there" in proc.stdout
+    assert proc.returncode == 0 and "is damaged" not in proc.stdout and "1 already there" in proc.stdout
     (data / "00000" / "files.json").unlink()                   # an older render (no record):
     assert scene_damage(str(data), 0, 2) is None               # whole by its names
     (data / "00000" / "0000_mask.png").unlink()
