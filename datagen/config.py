@@ -1,7 +1,7 @@
 """Default configuration of `datagen render` (a YAML file and key=value overrides update it),
 and the rules its values must meet."""
 
-from datagen.limits import MAX_SIDE_PX, MAX_VIEWS_PER_SCENE
+from datagen.limits import MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
@@ -72,6 +72,10 @@ DEFAULTS = {
 
 _RANGE_M = list_of(positive(), length=2, ordered=True)
 _COUNT_RANGE = list_of(number(0, integer=True), length=2, ordered=True)
+_LIGHT_COUNT_RANGE = Rule(list_of(number(0, 4, integer=True), length=2, ordered=True),
+                          "a list of 2 integers 0..4, lo <= hi (pyrender's shader draws at most 4 "
+                          "lights of a kind)")
+_TRIES = Rule(number(1, MAX_TRIES, integer=True), f"an integer 1..{MAX_TRIES}")
 _FACTOR_RANGE = list_of(number(0), length=2, ordered=True)
 
 RULES = {
@@ -83,18 +87,18 @@ RULES = {
     "camera.elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "camera.roll_deg": list_of(number(-180, 180), length=2, ordered=True),
     "camera.look_at_jitter_m": number(0), "camera.in_view_margin": number(0, 0.49),
-    "camera.tries": positive(integer=True),
+    "camera.tries": _TRIES,
     "camera.znear_m": positive(), "camera.zfar_m": positive(),
     "scene.views": Rule(number(1, MAX_VIEWS_PER_SCENE, integer=True),
                         f"an integer 1..{MAX_VIEWS_PER_SCENE} (view files are named <view:04d>_*)"),
     "scene.objects": list_of(number(1, integer=True), length=2, ordered=True),
     "scene.distractors": _COUNT_RANGE,
     "scene.classes": list_of(one_of(*(c.id for c in categories.CATEGORIES)), min_length=1),
-    "scene.gap_m": number(0), "scene.placement_tries": positive(integer=True),
+    "scene.gap_m": number(0), "scene.placement_tries": _TRIES,
     "scene.table_size_m": _RANGE_M,
     "lighting.shading": one_of("baked", "pbr"),
-    "lighting.ambient": _FACTOR_RANGE, "lighting.directional": _COUNT_RANGE,
-    "lighting.directional_intensity": _FACTOR_RANGE, "lighting.point": _COUNT_RANGE,
+    "lighting.ambient": _FACTOR_RANGE, "lighting.directional": _LIGHT_COUNT_RANGE,
+    "lighting.directional_intensity": _FACTOR_RANGE, "lighting.point": _LIGHT_COUNT_RANGE,
     "lighting.point_intensity": _FACTOR_RANGE,
     "labels.min_handle_pixels": number(0, integer=True),
     "shadows.enabled": boolean(), "shadows.strength": list_of(number(0, 1), length=2, ordered=True),
@@ -102,7 +106,7 @@ RULES = {
     "backgrounds.dir": optional(text()), "backgrounds.kind": one_of("auto", "images", "rgbd"),
     "rgbd.intrinsics": optional(INTRINSICS_RULE), "rgbd.depth_unit_mm": positive(),
     "rgbd.max_depth_m": positive(), "rgbd.plane_inlier_m": positive(),
-    "rgbd.plane_iterations": positive(integer=True), "rgbd.plane_min_inlier_fraction": number(0, 1, lo_open=True),
+    "rgbd.plane_iterations": _TRIES, "rgbd.plane_min_inlier_fraction": number(0, 1, lo_open=True),
     "rgbd.plane_max_tilt_deg": number(0, 90), "rgbd.occlusion_margin_m": number(0),
     "rgbd.light_azimuth_jitter_deg": number(0, 180),
     "rgbd.light_elevation_deg": list_of(number(0, 90), length=2, ordered=True),

@@ -13,6 +13,8 @@ from nocs.errors import ConfigError, DataError
 
 MAX_SCENES = 100_000         # scene folders are <scene:05d>
 MAX_VIEWS_PER_SCENE = 10_000  # view files are <view:04d>_*
+MAX_INSTANCES = 254          # instance ids of one scene in the uint8 mask (255 = background)
+MAX_TRIES = 100_000          # sampling tries and RANSAC iterations: beyond, a hang, not a result
 MAX_PREVIEW_VIEWS = 100      # preview rows of about 250 px: a sheet under matplotlib's 65536 px
 MAX_SIDE_PX = 16_384         # the largest GL framebuffer of Mesa's llvmpipe (and of most GPUs)
 MEMORY_BASE_BYTES = 250e6    # a render process before its frame buffers (Python, GL, meshes)

@@ -15,6 +15,7 @@ from datagen.backgrounds import BackgroundSource
 from datagen.composite import compose_over_frame, over_background
 from datagen.interrupts import interrupts_deferred
 from datagen.labels import view_labels
+from datagen.limits import MAX_INSTANCES
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.mixed_reality import sample_mixed_reality_scene
 from datagen.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
@@ -268,6 +269,11 @@ def check_render_config(cfg):
     value on its own is checked by datagen.config.RULES when the config is resolved."""
     kind = background_kind(cfg)
     check_clip_planes(cfg, kind)
+    most = cfg["scene"]["objects"][1] + cfg["scene"]["distractors"][1]
+    if most > MAX_INSTANCES:
+        raise ConfigError(f"scene.objects {cfg['scene']['objects']} and scene.distractors "
+                          f"{cfg['scene']['distractors']}: at most {MAX_INSTANCES} instances per scene "
+                          f"(up to {most} asked; the mask holds ids 1..254, 255 is the background)")
     if kind == "images":
         intrinsics_of(cfg)           # RGB-D frames' intrinsics are checked when the folder is read
     return cfg
