@@ -1,21 +1,26 @@
 # `make demo` runs the main job on the embedded default; `make test` runs the test suite.
-# Both set the project up on first use (scripts/setup.sh).
+# Both set the project up on first use (scripts/setup.sh); `make test` also installs, where
+# missing, what only the tests need (scripts/setup_test.sh: Chromium, Slurm) and ends with the
+# reasons of any skipped test.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test setup clean
+.PHONY: demo test setup setup-test clean
 
-$(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh
+$(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh scripts/apt_install.sh
 	bash scripts/setup.sh
 
 setup: $(VENV)/.installed
 
+setup-test: $(VENV)/.installed
+	bash scripts/setup_test.sh
+
 demo: $(VENV)/.installed
 	$(PY) scripts/demo_loop.py --out out/demo --fresh
 
-test: $(VENV)/.installed
-	$(PY) -m pytest -q tests
+test: setup-test
+	$(PY) -m pytest -q -rs tests
 
 clean:
 	rm -rf out

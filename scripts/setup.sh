@@ -1,15 +1,14 @@
 #!/usr/bin/env bash
 # One-time set-up on a fresh machine: system EGL libraries (headless rendering), a virtual
-# environment in .venv, the pinned Python packages and this project (editable).
+# environment in .venv, the pinned Python packages and this project (editable). What only the tests
+# need is installed by scripts/setup_test.sh (`make test`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 
 if ! ldconfig -p 2>/dev/null | grep -q 'libEGL_mesa.so'; then
-  echo "setup: installing the EGL/Mesa libraries for headless rendering"
-  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libgl1 >/dev/null
+  bash scripts/apt_install.sh "the EGL/Mesa libraries for headless rendering" \
+    libegl1 libegl-mesa0 libgl1-mesa-dri libgl1
 fi
 
 if [ ! -x "$VENV/bin/python" ]; then

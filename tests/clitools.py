@@ -1,5 +1,6 @@
 """Helpers of the command-line tests: run the project's real commands and check how they fail."""
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -39,6 +40,11 @@ def snapshot(folder):
             with open(path, "rb") as f:
                 out[os.path.relpath(path, folder)] = f.read()
     return out
+
+
+def tree_digest(folder):
+    """{relative path: sha256 hex} of every file under `folder` (byte-identity of large trees)."""
+    return {name: hashlib.sha256(data).hexdigest() for name, data in snapshot(folder).items()}
 
 
 def other_user():

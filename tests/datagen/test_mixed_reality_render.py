@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from clitools import tree_digest
 from datagen.cli import main
 from datagen.rgbd_frames import find_rgbd_frames
 from datagen.sensor_frames import write_sensor_frames
@@ -58,16 +59,6 @@ def test_render_on_rgbd_frames_writes_a_dataset_that_verifies(frames, tmp_path, 
     assert colour.shape == (240, 320, 3)
 
 
-def _digest(root):
-    import hashlib
-    out = {}
-    for d, _, files in os.walk(root):
-        for f in files:
-            p = os.path.join(d, f)
-            out[os.path.relpath(p, root)] = hashlib.sha256(open(p, "rb").read()).hexdigest()
-    return out
-
-
 def test_same_bytes_whatever_the_workers_and_shards_on_resized_frames(frames, tmp_path):
     """Frames of 320x240 rendered at 160x120 (intrinsics resized with them), 1 vs 2 workers vs shards."""
     root, _ = frames
@@ -78,8 +69,8 @@ def test_same_bytes_whatever_the_workers_and_shards_on_resized_frames(frames, tm
     assert main(["render", "--out", str(two), "--workers", "2", *args]) == 0
     assert main(["render", "--out", str(shards), "--shard", "2/2", *args]) == 0
     assert main(["render", "--out", str(shards), "--shard", "1/2", *args]) == 0
-    reference = _digest(one)
-    assert _digest(two) == reference and _digest(shards) == reference
+    reference = tree_digest(one)
+    assert tree_digest(two) == reference and tree_digest(shards) == reference
     manifest = json.load(open(one / "manifest.json"))
     half = INTR.resized(160, 120)
     assert (manifest["intrinsics"]["fx"], manifest["intrinsics"]["cx"]) == (half.fx, half.cx)

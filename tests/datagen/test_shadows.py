@@ -1,13 +1,13 @@
 """Contact shadows: darker surface right under an object, nothing else touched (labels included)."""
 
 import copy
-import hashlib
 import os
 
 import numpy as np
 import pytest
 import trimesh
 
+from clitools import tree_digest
 from datagen.composite import over_background
 from datagen.config import DEFAULTS
 from datagen.materials import sample_table_material
@@ -69,15 +69,6 @@ def test_shadows_darken_the_table_around_the_base_only():
     assert occlusion[near].mean() > occlusion[surface & (occlusion > 0) & ~near].mean()
 
 
-def _digests(root):
-    out = {}
-    for d, _, files in os.walk(root):
-        for f in files:
-            p = os.path.join(d, f)
-            out[os.path.relpath(p, root)] = hashlib.sha256(open(p, "rb").read()).hexdigest()
-    return out
-
-
 def test_the_switch_changes_colour_only(tmp_path):
     cfg = copy.deepcopy(DEFAULTS)
     cfg["image"]["width"], cfg["image"]["height"] = 160, 120
@@ -86,7 +77,7 @@ def test_the_switch_changes_colour_only(tmp_path):
     off["shadows"]["enabled"] = False
     render_dataset(cfg, str(tmp_path / "on" / "train"), 1, progress=False)
     render_dataset(off, str(tmp_path / "off" / "train"), 1, progress=False)
-    on, no = _digests(tmp_path / "on" / "train"), _digests(tmp_path / "off" / "train")
+    on, no = tree_digest(tmp_path / "on" / "train"), tree_digest(tmp_path / "off" / "train")
     differ = sorted(k for k in on if on[k] != no[k])
     assert "00000/0000_color.png" in differ and "00000/0001_color.png" in differ
     assert set(differ) <= {"manifest.json", "00000/0000_color.png", "00000/0001_color.png"}

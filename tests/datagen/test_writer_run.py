@@ -1,7 +1,6 @@
 """The writer and the run driver: layout, determinism across workers and shards, atomicity, resume."""
 
 import copy
-import hashlib
 import json
 import os
 import shutil
@@ -14,6 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from clitools import tree_digest
 from datagen import writer
 from datagen.config import DEFAULTS
 from datagen.run import render_dataset, shard_indices
@@ -24,16 +24,6 @@ from nocs.label_io import load_label, save_label
 from nocs.pose import make_RT
 
 KINDS = ("color.png", "mask.png", "coord.png", "depth.png", "meta.txt", "label.pkl")
-
-
-def tree_digest(root):
-    """{relative path: sha256} of every file under root."""
-    out = {}
-    for d, _, files in os.walk(root):
-        for f in files:
-            p = os.path.join(d, f)
-            out[os.path.relpath(p, root)] = hashlib.sha256(open(p, "rb").read()).hexdigest()
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@ values and file-system faults give one line naming the thing, a non-zero exit, n
 leave earlier outputs byte-identical."""
 
 import os
+import re
 import shutil
 import tempfile
 
@@ -11,9 +12,10 @@ import pytest
 import torch
 
 from clitools import assert_one_line_error, other_user, run_cli, snapshot
-from fastposecnn.checkpoint import checkpoint_dict, save_checkpoint
+from fastposecnn.checkpoint import checkpoint_dict, load_checkpoint, save_checkpoint
 from fastposecnn.model import FastPoseCNN
 from fastposecnn.testing.toy_views import write_toy_dataset
+from fastposecnn.training.state import load_state
 
 TINY = ["data.size=[64,48]", "data.workers=0", "data.augment=null", "model.pyramid_channels=8",
         "model.segmentation_channels=8", "optim.batch_size=2", "schedule.stage1_steps=1",
@@ -89,12 +91,18 @@ def test_a_diverging_run_stops_with_one_line_and_keeps_the_last_good_checkpoint(
                    f"output_dir={out}")
     line = assert_one_line_error(proc, "diverged at step", code=3)
     assert "loss term" in line or "gradient norm" in line or "non-finite values" in line
-    for name in ("last.pt", "best.pt"):
-        path = out / "checkpoints" / name
-        if path.exists():   # whatever was saved is finite and loads
-            proc = run_cli("fpc-infer", "--checkpoint", path, "--dataset", data / "val",
-                           "--out", tmp_path / f"inf_{name}", "--no-overlays")
-            assert proc.returncode == 0, proc.stderr[-2000:]
+    diverged_at = int(re.search(r"diverged at step (\d+)", line).group(1))
+    assert diverged_at >= 2, line      # (this run is deterministic: step 1 is good, step 2 is not)
+    last = out / "checkpoints" / "last.pt"
+    assert f"the last good checkpoint is {last}" in line
+    # checkpoints every step: the one kept is of the step before the divergence, finite, loadable
+    _, ckpt = load_checkpoint(last)
+    assert ckpt["extra"]["step"] == diverged_at - 1
+    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == diverged_at - 1
+    assert not (out / "checkpoints" / "best.pt").exists()     # no validation set, so no best
+    proc = run_cli("fpc-infer", "--checkpoint", last, "--dataset", data / "val",
+                   "--out", tmp_path / "inf", "--no-overlays")
+    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 def test_fpc_infer_refuses_a_checkpoint_with_non_finite_weights(data, tmp_path):

@@ -1,7 +1,7 @@
 """scripts/slurm_render.sbatch: array tasks map to `--shard I/N`; on a single-node Slurm when one
-can be started here (Debian's slurm-wlm with auth/none; the test installs nothing)."""
+can be started here (Debian's slurm-wlm with auth/none, which scripts/setup_test.sh installs as
+root; the test starts its own slurmctld and slurmd and stops them after)."""
 
-import hashlib
 import os
 import shutil
 import socket
@@ -11,6 +11,8 @@ import time
 
 import pytest
 
+from clitools import tree_digest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, "scripts", "slurm_render.sbatch")
 DATAGEN = os.path.join(os.path.dirname(sys.executable), "datagen")
@@ -18,15 +20,6 @@ RENDER_ARGS = ["--size", "96x72", "--views-per-scene", "2", "--seed", "7", "scen
                "scene.distractors=[0,0]"]
 ENV = {**os.environ, "PYOPENGL_PLATFORM": "egl", "OMP_NUM_THREADS": "1", "LP_NUM_THREADS": "1",
        "DATAGEN": DATAGEN}
-
-
-def tree_digest(root):
-    out = {}
-    for d, _, files in os.walk(root):
-        for f in files:
-            p = os.path.join(d, f)
-            out[os.path.relpath(p, root)] = hashlib.sha256(open(p, "rb").read()).hexdigest()
-    return out
 
 
 @pytest.fixture(scope="module")
