@@ -6,6 +6,10 @@
 # skips (its slurmd needs root), so Slurm is not installed then.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if ! command -v apt-get >/dev/null; then
+  echo "setup: no apt-get here: install Chromium (and, as root, Slurm) yourself, or their tests skip"
+  exit 0
+fi
 
 if ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null \
     && ! command -v google-chrome >/dev/null; then
