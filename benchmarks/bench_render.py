@@ -13,6 +13,10 @@ and where a view's CPU time goes.
   thread CPU time of the main thread (sample, raster = scene build + GL submission + readback,
   composite, shadows, labels) and of the writer thread (PNG encoding + writes, obj_models);
   "llvmpipe" is the rest of the process CPU time (the rasteriser's thread).
+- Encode (ms per image, one thread, best of 5, the views of the stage-split run): nocs.png (numpy
+  Sub filter + ISA-L deflate at output.png_compression) beside OpenCV's encoder with the flags the
+  writer used until 2026-12 (level 1, Sub filter, RLE strategy for colour), same arrays, same
+  decoded pixels; and the files' mean size.
 - The RGB-D mode runs on frames made by datagen.sensor_frames (12 frames, 3 captures, at the
   benchmark size; frames are analysed once per worker and cached, as a small capture folder is).
 
@@ -21,6 +25,7 @@ and where a view's CPU time goes.
 
 import argparse
 import copy
+import glob
 import os
 import shutil
 import sys
@@ -75,8 +80,41 @@ def end_to_end(cfg, n_scenes, workers):
         shutil.rmtree(out, ignore_errors=True)
 
 
+ENCODED = ("color", "mask", "coord", "depth")
+
+
+def _best_thread_ms(fn, repeats=5):
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.thread_time()
+        fn()
+        best = min(best, time.thread_time() - t)
+    return 1000 * best
+
+
+def encode_times(folder, level):
+    """{kind: (OpenCV ms, nocs.png ms, OpenCV KiB, nocs.png KiB)} per image over a render's views."""
+    import cv2
+    import numpy as np
+    from nocs.png import encode_png
+    flags = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+    sums = {k: np.zeros(4) for k in ENCODED}
+    paths = sorted(glob.glob(os.path.join(folder, "*", "*_color.png")))
+    for path in paths:
+        for kind in ENCODED:
+            stored = cv2.imread(path.replace("_color.png", f"_{kind}.png"), cv2.IMREAD_UNCHANGED)
+            ours = np.ascontiguousarray(stored[:, :, ::-1]) if stored.ndim == 3 else stored
+            kind_flags = flags + ([cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+                                  if kind == "color" else [])
+            theirs = cv2.imencode(".png", stored, kind_flags)[1]
+            sums[kind] += [_best_thread_ms(lambda: cv2.imencode(".png", stored, kind_flags)),
+                           _best_thread_ms(lambda: encode_png(ours, level)),
+                           len(theirs) / 1024, len(encode_png(ours, level)) / 1024]
+    return {k: tuple(v / len(paths)) for k, v in sums.items()}
+
+
 def stage_split(cfg, n_scenes):
-    """{stage: CPU ms per view} of one in-process worker (LP_NUM_THREADS=1 for llvmpipe)."""
+    """({stage: CPU ms per view}, encode_times) of one in-process worker (LP_NUM_THREADS=1)."""
     out = tempfile.mkdtemp(prefix="bench_stages_")
     try:
         worker = SceneWorker(cfg, os.path.join(out, "train"))
@@ -89,7 +127,7 @@ def stage_split(cfg, n_scenes):
         python = sum(worker.clock.seconds.values())
         stages["llvmpipe (rasteriser thread)"] = 1000 * (process - python) / views
         stages["total CPU"] = 1000 * process / views
-        return stages
+        return stages, encode_times(os.path.join(out, "train"), cfg["output"]["png_compression"])
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -123,7 +161,7 @@ def main(argv=None):
             make_frames(cfg, frames_dir)
             configs["rgbd"] = rgbd_config(cfg, frames_dir)
         raster = raster_fps(cfg, range(min(args.scenes, 8)))
-        rows, splits = [], {}
+        rows, splits, encodes = [], {}, {}
         for mode in args.modes:
             mcfg = configs[mode]
             short = end_to_end(mcfg, 2, 2)
@@ -136,7 +174,7 @@ def main(argv=None):
                 rows.append((mode, workers, rate, steady))
             lp = os.environ.get("LP_NUM_THREADS")
             os.environ["LP_NUM_THREADS"] = "1"
-            splits[mode] = stage_split(mcfg, min(args.scenes, 4))
+            splits[mode], encodes[mode] = stage_split(mcfg, min(args.scenes, 4))
             if lp is None:
                 os.environ.pop("LP_NUM_THREADS")
             else:
@@ -152,6 +190,12 @@ def main(argv=None):
              "|---|" + "---|" * len(args.modes)]
     for stage in STAGES + ("llvmpipe (rasteriser thread)", "total CPU"):
         split.append(f"| {stage} | " + " | ".join(f"{splits[m][stage]:.1f}" for m in args.modes) + " |")
+    encode = ["| image (ms, KiB) | " + " | ".join(f"{m}: OpenCV ms | {m}: nocs.png ms | {m}: OpenCV KiB | "
+                                            f"{m}: nocs.png KiB" for m in args.modes) + " |",
+              "|---|" + "---|---|---|---|" * len(args.modes)]
+    for kind in ENCODED:
+        encode.append(f"| {kind} | " + " | ".join(" | ".join(f"{v:.1f}" for v in encodes[m][kind])
+                                                 for m in args.modes) + " |")
     best = {m: max((r for mm, w, r, _ in rows if mm == m)) for m in args.modes}
     notes = (f"{args.scenes} scenes x {cfg['scene']['views']} views = {views} views at {args.size} per run, "
              f"shading '{cfg['lighting']['shading']}', shadows {'on' if cfg['shadows']['enabled'] else 'off'}, "
@@ -162,7 +206,7 @@ def main(argv=None):
     if "synthetic" in best:
         notes += (f"\n\nAt {best['synthetic']:.1f} views/s the 275K-image CAMERA training set takes "
                   f"{275_000 / best['synthetic'] / 3600:.1f} h here.")
-    text = "\n".join(table) + "\n\n" + "\n".join(split)
+    text = "\n".join(table) + "\n\n" + "\n".join(split) + "\n\n" + "\n".join(encode)
     last = ", ".join(f"{m}: {best[m]:.1f} labelled views/s" for m in args.modes) + f", raster {raster:.1f} fps"
     print(text)
     print(notes)

@@ -63,7 +63,7 @@ DEFAULTS = {
     },
     "meshes": {"dir": None, "on_error": "skip"},  # mesh folder, or procedural when None
     "output": {
-        "png_compression": 1,
+        "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
         "obj_models": True,              # write <out>/obj_models/<subset>/<synset>/<model_id>/{model.obj,bbox.txt}
         "obj_models_subset": None,       # None: the name of the --out folder (NOCS reads train / val)
     },
@@ -104,7 +104,7 @@ RULES = {
     "rgbd.light_azimuth_jitter_deg": number(0, 180),
     "rgbd.light_elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "meshes.dir": optional(text()), "meshes.on_error": one_of("skip", "raise"),
-    "output.png_compression": number(0, 9, integer=True), "output.obj_models": boolean(),
+    "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
 }
 """What each value must be (nocs.config rules); the defaults' types are checked too."""

@@ -3,7 +3,7 @@
 `<out>/<scene:05d>/<view:04d>_{color,mask,coord,depth}.png`, `_meta.txt`, `_label.pkl`, and
 `<out>/<scene:05d>/scene.json` (the scene's seed and objects). A scene is built in a hidden
 temporary folder `<out>/.tmp-<scene:05d>-*` and renamed into place when complete. PNG encoding
-and file writes run on one background thread (zlib and OpenCV release the GIL), overlapping the
+and file writes run on one background thread (ISA-L's deflate releases the GIL), overlapping the
 rendering of the next view; the bytes do not depend on it.
 """
 
@@ -14,7 +14,6 @@ import json
 import os
 import re
 
-import cv2
 import numpy as np
 
 from nocs.atomic import atomic_directory, remove_stale_directories
@@ -37,20 +36,15 @@ def depth_to_mm(depth_m):
     return mm.astype(np.uint16)
 
 
-def view_files(view_index, labels, depth_m, rgb, png_compression):
-    """The files of one view as {name: bytes}; depth is written in millimetres (uint16)."""
-    # One fixed row filter (SUB) instead of libpng's per-row search: 1.5-3x faster to encode
-    # at the same size for these images; zlib's run-length strategy for the colour image (about
-    # 20 % faster than the default at 7 % more bytes; not for the others, where it is no faster).
-    params = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression),
-              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
-    colour_params = params + [cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+def view_files(view_index, labels, depth_m, rgb, png_level):
+    """The files of one view as {name: bytes}; depth is written in millimetres (uint16); PNGs by
+    nocs.png at ISA-L deflate level `png_level` (0-3)."""
     prefix = f"{view_index:04d}"
     return {
-        f"{prefix}_color.png": encode_color(rgb, colour_params),
-        f"{prefix}_mask.png": encode_mask(labels["mask"], params),
-        f"{prefix}_coord.png": encode_coord(labels["coord"], params, labels.get("coord_foreground")),
-        f"{prefix}_depth.png": encode_depth(depth_to_mm(depth_m), params),
+        f"{prefix}_color.png": encode_color(rgb, png_level),
+        f"{prefix}_mask.png": encode_mask(labels["mask"], png_level),
+        f"{prefix}_coord.png": encode_coord(labels["coord"], png_level, labels.get("coord_foreground")),
+        f"{prefix}_depth.png": encode_depth(depth_to_mm(depth_m), png_level),
         f"{prefix}_meta.txt": format_meta(labels["meta"]).encode(),
         f"{prefix}_label.pkl": encode_label(labels["label"]),
     }

@@ -16,6 +16,7 @@ import numpy as np
 
 from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
 from nocs.errors import DataError
+from nocs.png import encode_png
 
 BACKGROUND_MASK_VALUE = 255
 MANIFEST_NAME = "manifest.json"        # a datagen render's description, at the dataset root
@@ -220,24 +221,17 @@ def read_meta(path):
     return lines
 
 
-def _imencode(path, img, params=()):
-    ok, buf = cv2.imencode(".png", img, list(params))
-    if not ok:
-        raise DataError(path, "PNG encoding failed")
-    return buf.tobytes()
+def encode_color(rgb, level=1):
+    """(H, W, 3) uint8 RGB -> PNG bytes (nocs.png; level: ISA-L deflate level 0-3)."""
+    return encode_png(rgb, level)
 
 
-def encode_color(rgb, params=()):
-    """(H, W, 3) uint8 RGB -> PNG bytes (params: OpenCV imwrite flags)."""
-    return _imencode("color", np.ascontiguousarray(rgb[:, :, ::-1]), params)
-
-
-def encode_mask(mask, params=()):
+def encode_mask(mask, level=1):
     """(H, W) uint8 instance ids (255 = background) -> single-channel PNG bytes."""
-    return _imencode("mask", mask.astype(np.uint8), params)
+    return encode_png(mask.astype(np.uint8, copy=False), level)
 
 
-def encode_coord(coord, params=(), foreground=None):
+def encode_coord(coord, level=1, foreground=None):
     """(H, W, 3) float NOCS in [0, 1] (0 = background) -> PNG bytes holding x, y, 1 - z.
 
     Background pixels (all zero) are written as 0 in every channel, as CAMERA does.
@@ -250,16 +244,16 @@ def encode_coord(coord, params=(), foreground=None):
     values = coord[rows, cols]
     keep = np.any(values > 0, axis=1)
     rows, cols, values = rows[keep], cols[keep], values[keep]
-    bgr = np.zeros(coord.shape, np.uint8)
-    quantised = np.clip(values[:, ::-1] * 255.0 + 0.5, 0, 255).astype(np.uint8)  # round half up
-    quantised[:, 0] = 255 - quantised[:, 0]
-    bgr[rows, cols] = quantised
-    return _imencode("coord", bgr, params)
+    rgb = np.zeros(coord.shape, np.uint8)
+    quantised = np.clip(values * 255.0 + 0.5, 0, 255).astype(np.uint8)  # round half up
+    quantised[:, 2] = 255 - quantised[:, 2]
+    rgb[rows, cols] = quantised
+    return encode_png(rgb, level)
 
 
-def encode_depth(depth_mm, params=()):
+def encode_depth(depth_mm, level=1):
     """(H, W) uint16 millimetres -> uint16 PNG bytes."""
-    return _imencode("depth", depth_mm.astype(np.uint16), params)
+    return encode_png(depth_mm.astype(np.uint16, copy=False), level)
 
 
 def format_meta(lines):

@@ -195,3 +195,26 @@ def test_coord_foreground_hint_gives_the_same_bytes():
     assert io.encode_coord(coord, foreground=hint) == io.encode_coord(coord)
     raw = cv2.imdecode(np.frombuffer(io.encode_coord(coord, foreground=hint), np.uint8), cv2.IMREAD_COLOR)
     assert raw[6, 9].tolist() == [0, 0, 0] and raw[7, 10].tolist() == [255 - 128, 0, 0]
+
+
+def test_view_writers_decode_as_opencvs_own_files_did():
+    """colour, mask, depth and NOCS files (nocs.png) decode to the pixels that OpenCV's encoder,
+    the writer until 2026-12, gave for the same arrays."""
+    rng = np.random.default_rng(5)
+    rgb = rng.integers(0, 256, (48, 64, 3)).astype(np.uint8)
+    mask = np.full((48, 64), 255, np.uint8)
+    mask[10:30, 5:40] = 3
+    depth_mm = rng.integers(0, 65536, (48, 64)).astype(np.uint16)
+    coord = np.where(mask[..., None] == 3, rng.random((48, 64, 3)), 0).astype(np.float32)
+    quantised = np.clip(coord * 255 + 0.5, 0, 255).astype(np.uint8)      # x, y, z rounded
+    bgr = np.stack([255 - quantised[..., 2], quantised[..., 1], quantised[..., 0]], -1)
+    opencv = {"color": rgb[:, :, ::-1], "mask": mask, "depth": depth_mm,
+              "coord": np.where(mask[..., None] == 3, bgr, 0).astype(np.uint8)}
+    ours = {"color": io.encode_color(rgb), "mask": io.encode_mask(mask),
+            "depth": io.encode_depth(depth_mm), "coord": io.encode_coord(coord)}
+    for kind, data in ours.items():
+        decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        ok, theirs = cv2.imencode(".png", opencv[kind])
+        expected = cv2.imdecode(theirs, cv2.IMREAD_UNCHANGED)
+        assert decoded.dtype == expected.dtype, kind
+        np.testing.assert_array_equal(decoded, expected, err_msg=kind)
