@@ -136,6 +136,10 @@ def main(argv=None):
         from datagen.run import render_dataset
         cfg = render_config(args)
         check_not_overlapping(args.out, [p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"]) if p])
+        if cfg["meshes"]["dir"]:
+            from datagen.worker import mesh_source_of
+            for line in mesh_source_of(cfg).describe():
+                print(f"datagen: {line}", flush=True)
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
                                  progress=not args.quiet)
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "

@@ -1,6 +1,8 @@
 """Default configuration of `datagen render` (a YAML file and key=value overrides update it),
 and the rules its values must meet."""
 
+from datagen.materials import MATERIAL_SOURCES
+from datagen.meshes.orientation import UNITS, UP_AXES
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.config import boolean, list_of, number, one_of, optional, positive, text
@@ -61,7 +63,16 @@ DEFAULTS = {
         "light_azimuth_jitter_deg": 30.0,  # around the direction estimated from the photo
         "light_elevation_deg": [30.0, 70.0],
     },
-    "meshes": {"dir": None, "on_error": "skip"},  # mesh folder, or procedural when None
+    "meshes": {
+        "dir": None,                     # mesh folder, or procedural when None
+        "on_error": "skip",
+        "up_axis": "auto",               # 'y' | 'z' | 'auto' (a folder's meshes.yaml may say otherwise)
+        "units": "auto",                 # 'm' | 'cm' | 'mm' | 'auto' (true sizes; unknown: sampled)
+    },
+    "materials": {
+        "source": "mixed",               # 'mesh' | 'random' | 'mixed': a mesh's own looks (texture,
+                                         # vertex colours, base colour), random ones, or own where it has them
+    },
     "output": {
         "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
         "obj_models": True,              # write <out>/obj_models/<subset>/<synset>/<model_id>/{model.obj,bbox.txt}
@@ -104,6 +115,8 @@ RULES = {
     "rgbd.light_azimuth_jitter_deg": number(0, 180),
     "rgbd.light_elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "meshes.dir": optional(text()), "meshes.on_error": one_of("skip", "raise"),
+    "meshes.up_axis": one_of(*UP_AXES), "meshes.units": one_of(*UNITS),
+    "materials.source": one_of(*MATERIAL_SOURCES),
     "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
 }

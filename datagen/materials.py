@@ -5,6 +5,7 @@ import colorsys
 import cv2
 import numpy as np
 
+from datagen.meshes.looks import look_of
 from datagen.scene import Material
 
 
@@ -25,6 +26,25 @@ def sample_object_material(rng, banded=True):
     return Material(base_color=random_color(rng) + (1.0,),
                     metallic=float(rng.uniform(0.0, 0.6) if rng.uniform() < 0.3 else 0.0),
                     roughness=float(rng.uniform(0.25, 0.95)), vertex_bands=bands)
+
+
+MATERIAL_SOURCES = ("mesh", "random", "mixed")
+NEUTRAL_GREY = (0.6, 0.6, 0.6, 1.0)  # 'mesh' source, a mesh without an authored look
+
+
+def part_material(sampled, part, source):
+    """The Material of one part under materials.source: 'random' -> `sampled`; 'mixed' -> the
+    mesh's own look (datagen.meshes.looks) where it has one, else `sampled`; 'mesh' -> its own
+    look, else plain neutral grey. Own looks keep the sampled metallic / roughness unless the
+    file sets them. `sampled` is drawn in every case, so the choice never shifts other draws."""
+    look = look_of(part) if source != "random" else None
+    if look is None:
+        if source == "mesh":
+            return Material(NEUTRAL_GREY, 0.0, sampled.roughness)
+        return sampled
+    return Material(tuple(float(c) for c in look.base_color),
+                    sampled.metallic if look.metallic is None else look.metallic,
+                    sampled.roughness if look.roughness is None else look.roughness, from_mesh=True)
 
 
 def vertex_colors(vertices, material):

@@ -23,6 +23,7 @@ import pyrender  # noqa: E402
 
 from datagen.framebuffer import FramebufferReader  # noqa: E402
 from datagen.materials import vertex_colors  # noqa: E402
+from datagen.meshes.looks import look_of  # noqa: E402
 from datagen.scene import Light, Material  # noqa: E402
 from datagen.shading import baked_colors, light_irradiance  # noqa: E402
 
@@ -87,6 +88,19 @@ class SceneRenderer:
             self._meshes[key] = _pbr(material)
         return self._meshes[key]
 
+    def _textured_material(self, material, look):
+        """The GL material of a part drawn with its mesh's texture: the base colour factor in the
+        PBR shader; in the baked (unlit) pass the scene's light gain, as the shared material."""
+        key = ("texture", id(look), material if self.shading == "pbr" else None)
+        if key not in self._meshes:
+            if self.shading == "pbr":
+                self._meshes[key] = (look, _pbr(material, look.texture))
+            else:
+                self._meshes[key] = (look, pyrender.MetallicRoughnessMaterial(
+                    baseColorFactor=np.ones(4), metallicFactor=0.0, roughnessFactor=1.0,
+                    baseColorTexture=pyrender.Texture(source=look.texture, source_channels="RGB")))
+        return self._meshes[key][1]
+
     def _table_mesh(self, scene):
         vertices, uv, faces = _table_grid(scene.table_size_m)
         normals = np.tile([0.0, 1.0, 0.0], (len(vertices), 1))
@@ -116,13 +130,26 @@ class SceneRenderer:
             return self._meshes[key][1]
         vertices = np.asarray(mesh.vertices, np.float64)
         normals = np.asarray(mesh.vertex_normals, np.float64)
-        albedo = vertex_colors(vertices, material)[:, :3] / 255.0 * material.base_color[:3]
+        look = look_of(mesh) if material.from_mesh else None
+        if look is not None and look.vertex_rgba is not None:
+            colours = look.vertex_rgba[:, :3] / 255.0
+        else:
+            colours = vertex_colors(vertices, material)[:, :3] / 255.0
+        albedo = colours * material.base_color[:3]
         irradiance = (light_irradiance(vertices * obj.scale_m, normals, lights, scene.ambient)
                       if lights else np.ones_like(albedo))
+        if self.shading == "baked":
+            gl_material = self._objects_material
+        else:
+            gl_material = self._pbr_material(material)
+            albedo = colours if look is not None else albedo  # the factor multiplies in the shader
+        texcoords = None
+        if look is not None and look.texture is not None:  # the texture times the vertex colours
+            texcoords = look.uv
+            gl_material = self._textured_material(material, look)
         prim = pyrender.Primitive(
-            positions=vertices, normals=normals, indices=np.asarray(mesh.faces),
-            color_0=baked_colors(albedo, irradiance),
-            material=self._objects_material if self.shading == "baked" else self._pbr_material(material))
+            positions=vertices, normals=normals, texcoord_0=texcoords, indices=np.asarray(mesh.faces),
+            color_0=baked_colors(albedo, irradiance), material=gl_material)
         self._meshes[key] = (mesh, pyrender.Mesh([prim]))  # holds the part: its id stays unique
         return self._meshes[key][1]
 
@@ -132,6 +159,10 @@ class SceneRenderer:
         gain = float(scene.light_gain)
         gl = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[scene.ambient * gain] * 3)
         self._objects_material.baseColorFactor = np.array([gain, gain, gain, 1.0])
+        if self.shading == "baked":
+            for key, value in self._meshes.items():
+                if key[0] == "texture":
+                    value[1].baseColorFactor = np.array([gain, gain, gain, 1.0])
         seg = {}
         if scene.table_size_m is not None:
             seg[gl.add(self._table_mesh(scene))] = _TABLE_CODE

@@ -7,7 +7,7 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 import numpy as np
 
 from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
-from datagen.materials import sample_object_material, sample_table_material, table_texture
+from datagen.materials import part_material, sample_object_material, sample_table_material, table_texture
 from datagen.scene import Light, Scene, SceneObject
 from nocs import categories
 from nocs.pose import project, rotation_x, rotation_y
@@ -135,8 +135,9 @@ def sample_candidates(rng, cfg, mesh_source, scale_sampler):
         mesh = mesh_source.sample(cid, rng)
         synset = categories.by_id(cid).synset
         model_id = mesh.model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
-        candidates.append((cid, synset, model_id,
-                           mesh.parts, np.asarray(mesh.extents, float), scale_sampler(cid, rng)))
+        scale_m = scale_sampler(cid, rng)  # drawn always: a known size does not shift later draws
+        candidates.append((cid, synset, model_id, mesh.parts, np.asarray(mesh.extents, float),
+                           scale_m if mesh.diagonal_m is None else float(mesh.diagonal_m)))
     for _ in range(n_dis):
         model_id, mesh = sample_distractor(rng)
         candidates.append((0, DISTRACTOR_SYNSET, model_id, (("body", mesh),),
@@ -161,7 +162,8 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
         # every candidate consumes the same random numbers: whether one object fits does not
         # change the draws (and so the look) of the objects after it.
         yaw = rng.uniform(0, 2 * np.pi)
-        materials = tuple(sample_object_material(rng) for _ in parts)
+        materials = tuple(part_material(sample_object_material(rng), mesh, cfg["materials"]["source"])
+                          for _, mesh in parts)
         if spot is None:
             continue
         R, t = resting_pose(extents, scale, spot, yaw)

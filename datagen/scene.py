@@ -15,13 +15,15 @@ class Material:
     """PBR material: base colour RGBA in [0, 1] floats, metallic and roughness in [0, 1].
 
     `vertex_bands` optionally paints horizontal bands: tuple of (y_low, y_high, rgb) in the
-    part's NOCS-centred coordinates.
+    part's NOCS-centred coordinates. `from_mesh`: the part is drawn with its mesh's own look
+    (datagen.meshes.looks: texture or vertex colours, times base_color).
     """
 
     base_color: tuple
     metallic: float
     roughness: float
     vertex_bands: tuple = ()
+    from_mesh: bool = False
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,8 @@ def intrinsics_of(cfg):
 def mesh_source_of(cfg):
     """The embedded procedural meshes, or the user's mesh folder when meshes.dir is set."""
     if cfg["meshes"]["dir"]:
-        return FolderMeshSource(cfg["meshes"]["dir"], on_error=cfg["meshes"]["on_error"])
+        m = cfg["meshes"]
+        return FolderMeshSource(m["dir"], on_error=m["on_error"], up_axis=m["up_axis"], units=m["units"])
     return ProceduralMeshSource()
 
 

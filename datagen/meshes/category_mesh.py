@@ -17,6 +17,8 @@ class CategoryMesh:
     class_id: 1..6 (nocs.categories). model_name: unique per model, no whitespace.
     parts: tuple of (part_name, trimesh.Trimesh) in the NOCS frame; the mug's handle is "handle".
     extents: (3,) tight box extents of all parts together, NOCS units, norm 1.
+    diagonal_m: the model's true box diagonal in metres when its file's unit is known, else None
+    (the scene then samples a plausible size, datagen.meshes.scale).
     The base of an upright model is the plane y = -extents[1] / 2. Treat the meshes as read-only
     (sources may cache and share them); copy before modifying.
     """
@@ -25,6 +27,7 @@ class CategoryMesh:
     model_name: str
     parts: tuple
     extents: np.ndarray
+    diagonal_m: float | None = None
 
     @cached_property
     def mesh(self):

@@ -7,44 +7,58 @@ Layouts (the category of a file is found from its path, nearest folder first):
   this one; datagen's own obj_models/ trees are written that way, datagen.obj_models).
 - Category folders: `<root>/.../<category_name>/<anything>.<ext>`; model_name '<category>/<path>'.
 - NOCS REAL models: `<root>/.../<category_name>_<anything>.<ext>`; model_name '<file stem>'.
-Formats: .obj .ply .glb .gltf .stl .off (trimesh.load, forced to one mesh). Meshes are taken to be
-in the NOCS orientation already (+y up, headings as in nocs.categories; after the z flip above for
-the synset layout) and are only centred and scaled (tight box diagonal 1); each becomes one part
-named "model".
+Formats: .obj .ply .glb .gltf .stl .off (trimesh.load, forced to one mesh, with its materials:
+datagen.meshes.looks). Up axis and units (datagen.meshes.orientation): `up_axis` y | z | auto and
+`units` m | cm | mm | auto, from the nearest `meshes.yaml` in the file's folder or above (keys
+`up_axis`, `units`), else the source's defaults (config `meshes.up_axis`, `meshes.units`); the
+synset layout is +y up and normalised (auto keeps it so). A z-up mesh is turned y-up; then the
+mesh is centred and scaled (tight box diagonal 1) and becomes one part named "model", its true
+size (when the unit is known) in CategoryMesh.diagonal_m. `describe()` gives one line per mesh
+folder saying what was assumed.
 """
 
+import collections
 import os
 import warnings
 from collections import OrderedDict
 
 import numpy as np
 import trimesh
+import yaml
 
 from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_parts
+from datagen.meshes.looks import attach_look
+from datagen.meshes.orientation import (UNITS, UP_AXES, Z_UP_TO_Y_UP, Decision, decide_units,
+                                        decide_up_axis)
 from nocs.categories import CATEGORIES, by_id
 from nocs.errors import DataError
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
+SETTINGS_FILE = "meshes.yaml"          # per-folder up_axis / units
+_SETTINGS = {"up_axis": UP_AXES, "units": UNITS}
 _BY_FOLDER = {c.name: c for c in CATEGORIES} | {c.synset: c for c in CATEGORIES}
+LOOKED_AT_PER_FOLDER = 8               # meshes describe() loads per folder to report on
 
 
 def _category_of(rel_path):
-    """(category, model_name) of a path relative to the root, or None when no category applies."""
+    """(category, model_name, mesh folder) of a path relative to the root, or None when no
+    category applies; the mesh folder is the one naming the category (or the file's folder)."""
     folders = rel_path.split(os.sep)[:-1]
     stem, _ = os.path.splitext(os.path.basename(rel_path))
     for depth in range(len(folders) - 1, -1, -1):
         category = _BY_FOLDER.get(folders[depth])
         if category is not None:
             rest = folders[depth + 1:] + ([] if stem == "model" and depth < len(folders) - 1 else [stem])
-            return category, "/".join([folders[depth]] + rest)
+            return category, "/".join([folders[depth]] + rest), os.sep.join(folders[:depth + 1])
     for category in CATEGORIES:
         if stem.startswith(category.name + "_"):
-            return category, stem
+            return category, stem, os.sep.join(folders)
     return None
 
 
 def index_mesh_folder(root):
-    """{class_id: [(path, model_name), ...]} of the mesh files under root, sorted by path.
+    """{class_id: [(path, model_name, mesh folder), ...]} of the mesh files under root, sorted by
+    path (mesh folder relative to root, see _category_of).
 
     Files whose category cannot be told from the path are left out. model_names are unique and
     contain no whitespace (a clash falls back to the path relative to root).
@@ -60,14 +74,31 @@ def index_mesh_folder(root):
             rel = os.path.relpath(path, root)
             found = _category_of(rel)
             if found is not None:
-                entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0]))
+                entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0], found[2]))
     names = [e[2] for e in entries]
     index = {}
-    for class_id, path, model_name, rel in entries:
+    for class_id, path, model_name, rel, group in entries:
         if names.count(model_name) > 1:
             model_name = rel.replace(os.sep, "/")
-        index.setdefault(class_id, []).append((path, "_".join(model_name.split())))
+        index.setdefault(class_id, []).append((path, "_".join(model_name.split()), group))
     return index
+
+
+def read_folder_settings(path):
+    """{key: value} of one meshes.yaml (keys up_axis, units); DataError(path, problem) if bad."""
+    try:
+        with open(path) as f:
+            settings = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise DataError(path, f"unreadable ({type(err).__name__})") from None
+    if not isinstance(settings, dict):
+        raise DataError(path, "expected a mapping such as 'up_axis: z'")
+    for key, value in settings.items():
+        if key not in _SETTINGS:
+            raise DataError(path, f"unknown key {key!r} (known: {', '.join(_SETTINGS)})")
+        if value not in _SETTINGS[key]:
+            raise DataError(path, f"{key} {value!r}: expected one of {', '.join(_SETTINGS[key])}")
+    return settings
 
 
 def in_release_frame(model_name, class_id):
@@ -75,8 +106,9 @@ def in_release_frame(model_name, class_id):
     return model_name.split("/", 1)[0] == by_id(class_id).synset
 
 
-def load_normalised_mesh(path, flip_z=False):
-    """(Trimesh in the NOCS frame, extents (3,)) of one mesh file; DataError(path, problem) if unusable.
+def read_checked_mesh(path, flip_z=False):
+    """The Trimesh of one mesh file (file units, its visuals kept), checked; DataError(path,
+    problem) if unusable.
 
     flip_z: the file stores the model with z negated (CAMERA's ShapeNet files): negate it back
     (and reverse the face winding, so normals stay outward).
@@ -95,13 +127,23 @@ def load_normalised_mesh(path, flip_z=False):
         raise DataError(path, "face indices out of range")
     if not np.all(np.isfinite(mesh.vertices)):
         raise DataError(path, "non-finite (NaN or inf) vertex coordinates")
-    if flip_z:
-        mesh = trimesh.Trimesh(np.asarray(mesh.vertices) * [1.0, 1.0, -1.0], faces[:, ::-1], process=False)
+    if flip_z:  # vertices and faces in place: uv and vertex colours stay with their vertices
+        mesh.vertices = np.asarray(mesh.vertices) * [1.0, 1.0, -1.0]
+        mesh.faces = faces[:, ::-1]
     used = np.asarray(mesh.vertices)[np.unique(faces)]
     mesh.remove_unreferenced_vertices()
     problem = box_problem(used.max(0) - used.min(0))
     if problem is not None:
         raise DataError(path, problem)
+    return mesh
+
+
+def load_normalised_mesh(path, flip_z=False, up_axis="y"):
+    """(Trimesh in the NOCS frame, extents (3,)) of one mesh file (read_checked_mesh), turned
+    y-up when up_axis is 'z', centred, diagonal 1."""
+    mesh = read_checked_mesh(path, flip_z)
+    if up_axis == "z":
+        mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
     parts, extents = normalise_parts([("model", mesh)])
     return parts[0][1], extents
 
@@ -115,9 +157,13 @@ class FolderMeshSource:
     redrawn while the file is broken, so results do not depend on what was loaded before.
     """
 
-    def __init__(self, root, on_error="skip", cache_size=64):
+    def __init__(self, root, on_error="skip", cache_size=64, up_axis="auto", units="auto"):
         if on_error not in ("skip", "raise"):
             raise ValueError(f"on_error must be 'skip' or 'raise', got {on_error!r}")
+        if up_axis not in UP_AXES or units not in UNITS:
+            raise ValueError(f"up_axis {up_axis!r} / units {units!r}: expected one of "
+                             f"{', '.join(UP_AXES)} / {', '.join(UNITS)}")
+        self.defaults = {"up_axis": up_axis, "units": units}
         self.root = os.fspath(root)
         if not os.path.isdir(self.root):
             raise DataError(self.root, "mesh folder not found")
@@ -129,6 +175,24 @@ class FolderMeshSource:
                             + ") under a category or synset folder")
         self._cache = OrderedDict()
         self._broken = {}  # path -> problem
+        self._decisions = {}  # path -> (up Decision, units Decision, diagonal_m)
+        self._folder_settings = {}  # folder -> {key: value} of its meshes.yaml, or {}
+        for entries in self._index.values():  # every meshes.yaml checked before any rendering
+            for entry in entries:
+                self.settings_of(entry[0])
+
+    def settings_of(self, path):
+        """{'up_axis', 'units'} of a mesh file: the nearest meshes.yaml per key, else the defaults."""
+        out, folder = {}, os.path.dirname(os.path.abspath(path))
+        top = os.path.abspath(self.root)
+        while True:
+            if folder not in self._folder_settings:
+                found = os.path.join(folder, SETTINGS_FILE)
+                self._folder_settings[folder] = read_folder_settings(found) if os.path.isfile(found) else {}
+            out = self._folder_settings[folder] | out
+            if folder == top or os.path.dirname(folder) == folder:
+                return self.defaults | out
+            folder = os.path.dirname(folder)
 
     def class_ids(self):
         """Class ids with at least one indexed file, ascending."""
@@ -136,29 +200,44 @@ class FolderMeshSource:
 
     def model_names(self, class_id):
         """model_names of the indexed files of class_id, in index order."""
-        return [name for _, name in self._index.get(class_id, [])]
+        return [entry[1] for entry in self._index.get(class_id, [])]
 
     def __len__(self):
         return sum(len(v) for v in self._index.values())
 
     def _load(self, class_id, entry):
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""
-        path, model_name = entry
+        path, model_name, _ = entry
         if path in self._broken:
             return None
         if path in self._cache:
             self._cache.move_to_end(path)
             return self._cache[path]
+        release = in_release_frame(model_name, class_id)
+        settings = self.settings_of(path)  # a bad meshes.yaml is an error, not a broken mesh
         try:
-            mesh, extents = load_normalised_mesh(path, in_release_frame(model_name, class_id))
+            mesh = read_checked_mesh(path, release)
         except DataError as err:
             if self.on_error == "raise":
                 raise
             self._broken[path] = err.problem
             warnings.warn(f"skipping mesh {err}", stacklevel=3)
             return None
-        item = CategoryMesh(class_id=class_id, model_name=model_name, parts=(("model", mesh),),
-                            extents=extents)
+        if release and settings["up_axis"] == "auto":
+            up = Decision("y", "NOCS obj_models layout")
+        else:
+            up = decide_up_axis(mesh, settings["up_axis"])
+        if up.value == "z":
+            mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
+        v = np.asarray(mesh.vertices)
+        diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
+        unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release)
+        parts, extents = normalise_parts([("model", mesh)])
+        attach_look(parts[0][1])
+        diagonal_m = None if unit.value is None else diagonal * unit.value
+        self._decisions[path] = (up, unit, diagonal_m)
+        item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,
+                            diagonal_m=diagonal_m)
         self._cache[path] = item
         if len(self._cache) > self.cache_size:
             self._cache.popitem(last=False)
@@ -173,7 +252,7 @@ class FolderMeshSource:
         if not entries:
             raise DataError(self.root, f"no mesh of class {class_id} in the folder")
         while True:
-            if all(path in self._broken for path, _ in entries):
+            if all(entry[0] in self._broken for entry in entries):
                 raise DataError(self.root, f"no usable mesh of class {class_id} "
                                 f"(all {len(entries)} files broken)")
             item = self._load(int(class_id), entries[int(rng.integers(len(entries)))])
@@ -186,3 +265,32 @@ class FolderMeshSource:
             for entry in entries:
                 self._load(class_id, entry)
         return dict(self._broken)
+
+    def describe(self):
+        """One line per mesh folder: its file count and what was assumed (up axis, units), from
+        up to LOOKED_AT_PER_FOLDER of its meshes (loaded here; the others decide alike on load)."""
+        groups = collections.defaultdict(list)
+        for class_id, entries in sorted(self._index.items()):
+            for entry in entries:
+                groups[entry[2]].append((class_id, entry))
+        lines = []
+        for group, members in sorted(groups.items()):
+            looked = members[:LOOKED_AT_PER_FOLDER]
+            for class_id, entry in looked:
+                self._load(class_id, entry)
+            decided = [self._decisions[e[0]] for _, e in looked if e[0] in self._decisions]
+            counts = [collections.Counter(_said(d[k]) for d in decided) for k in (0, 1)]
+            said = ["; ".join(f"{text}" + (f" x{n}" if len(c) > 1 else "") for text, n in c.items())
+                    or "none readable" for c in counts]
+            sizes = [d[2] for d in decided if d[2] is not None]
+            if sizes:
+                said[1] += f", diagonals {min(sizes):.3g}-{max(sizes):.3g} m"
+            name = (group or ".") + "/"
+            lines.append(f"meshes {name}: {len(members)} files ({len(looked)} looked at): "
+                         f"up {said[0]}; units {said[1]}")
+        return lines
+
+
+def _said(decision):
+    value = decision.value if isinstance(decision.value, str) else ""
+    return (f"{value} " if value else "") + f"({decision.why})" + (" GUESSED" if decision.guessed else "")

@@ -1,0 +1,88 @@
+"""A mesh's own looks, as authored: a base colour texture with its uv, vertex colours, or a plain
+base colour (and PBR metallic / roughness where the file has them).
+
+Read from trimesh's visuals: OBJ + MTL (map_Kd textures, Kd colours; several materials are packed
+into one texture atlas by trimesh), glTF / GLB PBR materials (baseColorTexture, baseColorFactor,
+metallicFactor, roughnessFactor), PLY / OBJ vertex colours (face colours are spread to vertices).
+Procedural meshes and files without any of these have no look (None).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_TRIMESH_DEFAULT_RGBA = (102, 102, 102, 255)  # trimesh's colour for "nothing was authored"
+
+
+@dataclass(frozen=True, eq=False)
+class MeshLook:
+    """texture: (h, w, 3) uint8 RGB or None, sampled at uv (V, 2) (origin bottom-left, OBJ's
+    convention); vertex_rgba: (V, 4) uint8 or None; base_color: RGBA floats in [0, 1]
+    multiplying both; metallic / roughness in [0, 1] or None (not authored)."""
+
+    texture: np.ndarray | None = None
+    uv: np.ndarray | None = None
+    vertex_rgba: np.ndarray | None = None
+    base_color: tuple = (1.0, 1.0, 1.0, 1.0)
+    metallic: float | None = None
+    roughness: float | None = None
+
+
+def _rgb_image(image):
+    if image is None:
+        return None
+    array = np.asarray(image.convert("RGB") if hasattr(image, "convert") else image)
+    return np.ascontiguousarray(array[..., :3]).astype(np.uint8)
+
+
+def _factor(value, default=None):
+    return default if value is None else float(value)
+
+
+def mesh_look(mesh):
+    """The MeshLook of a Trimesh's visuals, or None when it has no authored look."""
+    visual = getattr(mesh, "visual", None)
+    kind = getattr(visual, "kind", None)
+    if kind == "texture":
+        material = visual.material
+        pbr = hasattr(material, "baseColorFactor")
+        image = _rgb_image(material.baseColorTexture if pbr else getattr(material, "image", None))
+        uv = None if visual.uv is None else np.asarray(visual.uv, np.float64)
+        if pbr:
+            factor = material.baseColorFactor
+            if factor is None:
+                base = (1.0, 1.0, 1.0, 1.0)
+            else:
+                factor = np.asarray(factor).ravel()[:4]
+                scale = 255.0 if np.issubdtype(factor.dtype, np.integer) else 1.0
+                base = tuple(float(c) / scale for c in factor)
+            metallic, roughness = _factor(material.metallicFactor), _factor(material.roughnessFactor)
+        else:
+            diffuse = tuple(int(c) for c in np.asarray(material.diffuse).ravel()[:4])
+            # an OBJ texture replaces Kd (trimesh's atlas keeps the default Kd): take it as is
+            base = (1.0, 1.0, 1.0, 1.0) if image is not None else tuple(c / 255.0 for c in diffuse)
+            if image is None and diffuse == _TRIMESH_DEFAULT_RGBA:
+                return None
+            metallic = roughness = None
+        if image is not None and uv is not None and len(uv) == len(mesh.vertices):
+            return MeshLook(texture=image, uv=uv, base_color=base, metallic=metallic, roughness=roughness)
+        return MeshLook(base_color=base, metallic=metallic, roughness=roughness)
+    if kind in ("vertex", "face"):
+        rgba = np.asarray(visual.vertex_colors, np.uint8)
+        if len(rgba) == len(mesh.vertices) and not np.all(rgba == _TRIMESH_DEFAULT_RGBA):
+            return MeshLook(vertex_rgba=rgba)
+    return None
+
+
+LOOK_KEY = "datagen_look"  # where a loaded mesh keeps its MeshLook (Trimesh.metadata)
+
+
+def attach_look(mesh):
+    """Store mesh_look(mesh) in mesh.metadata (done once, when a mesh file is loaded)."""
+    mesh.metadata[LOOK_KEY] = mesh_look(mesh)
+    return mesh
+
+
+def look_of(mesh):
+    """The MeshLook attached to a loaded mesh, or None (procedural meshes, no authored look)."""
+    return getattr(mesh, "metadata", {}).get(LOOK_KEY)
