@@ -1,7 +1,7 @@
 """Default configuration of `datagen render` (a YAML file and key=value overrides update it),
 and the rules its values must meet."""
 
-from datagen.materials import MATERIAL_SOURCES
+from datagen.materials import MATERIAL_SOURCES, PATTERNS
 from datagen.meshes.orientation import UNITS, UP_AXES
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
@@ -72,6 +72,9 @@ DEFAULTS = {
     "materials": {
         "source": "mixed",               # 'mesh' | 'random' | 'mixed': a mesh's own looks (texture,
                                          # vertex colours, base colour), random ones, or own where it has them
+        "pattern_probability": 0.0,      # chance that a random-material part of a category object
+                                         # wears a pattern (0: none, and renders as before)
+        "patterns": ["label", "stripes", "checks", "dots"],
     },
     "output": {
         "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
@@ -116,7 +119,8 @@ RULES = {
     "rgbd.light_elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "meshes.dir": optional(text()), "meshes.on_error": one_of("skip", "raise"),
     "meshes.up_axis": one_of(*UP_AXES), "meshes.units": one_of(*UNITS),
-    "materials.source": one_of(*MATERIAL_SOURCES),
+    "materials.source": one_of(*MATERIAL_SOURCES), "materials.pattern_probability": number(0, 1),
+    "materials.patterns": list_of(one_of(*PATTERNS), min_length=1),
     "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
 }

@@ -1,6 +1,8 @@
-"""Random materials for objects and the table, and procedural table textures."""
+"""Random materials for objects and the table, procedural table textures, and the patterns
+(labels, stripes, checks, dots) that may be wrapped around procedural objects."""
 
 import colorsys
+import dataclasses
 
 import cv2
 import numpy as np
@@ -45,6 +47,76 @@ def part_material(sampled, part, source):
     return Material(tuple(float(c) for c in look.base_color),
                     sampled.metallic if look.metallic is None else look.metallic,
                     sampled.roughness if look.roughness is None else look.roughness, from_mesh=True)
+
+
+PATTERNS = ("label", "stripes", "checks", "dots")
+PATTERN_TEXTURE_PX = 256
+
+
+def sample_pattern(rng, cfg_materials, part_name):
+    """() or (kind, seed): a pattern for one random-material part of a category object, drawn with
+    probability materials.pattern_probability among materials.patterns (mug handles: none).
+    Draws nothing when the probability is 0, so the default leaves every other draw as it was."""
+    probability = float(cfg_materials["pattern_probability"])
+    if probability <= 0:
+        return ()
+    hit, kind, seed = rng.uniform() < probability, rng.choice(cfg_materials["patterns"]), rng.integers(2**31)
+    return (str(kind), int(seed)) if hit and part_name != "handle" else ()
+
+
+def pattern_texture(pattern, base_rgb):
+    """(PATTERN_TEXTURE_PX, PATTERN_TEXTURE_PX, 3) uint8 texture of a pattern (kind, seed) over the
+    part's base colour: u runs around the object, v from its base (row -1) to its top (row 0)."""
+    kind, seed = pattern
+    rng = np.random.default_rng(seed)
+    n = PATTERN_TEXTURE_PX
+    base = np.asarray(base_rgb[:3], float) * 255
+    ink, paper = np.array(random_color(rng)) * 255, np.array(random_color(rng, value=(0.6, 1.0))) * 255
+    v, u = np.mgrid[0:n, 0:n] / n
+    if kind == "label":      # a band of paper around the body, with lines of 'text' and a stripe
+        low, high = sorted(rng.uniform(0.2, 0.8, 2))
+        high = max(high, low + 0.2)
+        band = (v >= low) & (v <= high)
+        rows = np.floor((v - low) / (high - low) * rng.integers(4, 9))
+        text = band & (np.sin(2 * np.pi * (u * rng.integers(20, 60) + rows * 0.37)) > 0.3) & (rows % 2 == 1)
+        stripe = band & (np.abs(v - (low + high) / 2) < 0.02)
+        image = np.where(band[..., None], paper, base)
+        image = np.where((text | stripe)[..., None], ink, image)
+    elif kind == "stripes":  # stripes around, along or across the body
+        angle = rng.choice([0.0, 0.5, 1.0]) * np.pi / 2
+        phase = (np.cos(angle) * v + np.sin(angle) * u) * rng.integers(3, 12)
+        image = np.where((phase % 1 < rng.uniform(0.3, 0.7))[..., None], ink, base)
+    elif kind == "checks":
+        cells = rng.integers(4, 16)
+        image = np.where(((np.floor(u * cells) + np.floor(v * cells)) % 2 == 1)[..., None], ink, base)
+    else:                    # dots on a grid
+        cells = rng.integers(6, 20)
+        du, dv = (u * cells) % 1 - 0.5, (v * cells) % 1 - 0.5
+        image = np.where((du ** 2 + dv ** 2 < rng.uniform(0.04, 0.16))[..., None], ink, base)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def cylindrical_uv(vertices):
+    """(V, 3) normalised part vertices -> (V, 2) uv: u the angle about the y axis (0..1), v the
+    height (0 at the bottom, 1 at the top), as a label is wrapped around a bottle."""
+    vertices = np.asarray(vertices, float)
+    u = (np.arctan2(vertices[:, 2], vertices[:, 0]) / (2 * np.pi)) % 1.0
+    low, high = vertices[:, 1].min(), vertices[:, 1].max()
+    return np.stack([u, (vertices[:, 1] - low) / max(high - low, 1e-12)], axis=1)
+
+
+def object_materials(rng, parts, class_id, cfg_materials):
+    """One Material per (name, Trimesh) part of an object: sampled, then its mesh's own look per
+    materials.source (part_material), then maybe a pattern (category objects, random materials:
+    sample_pattern; the pattern replaces the colour bands)."""
+    out = []
+    for name, mesh in parts:
+        material = part_material(sample_object_material(rng), mesh, cfg_materials["source"])
+        pattern = sample_pattern(rng, cfg_materials, name) if class_id > 0 else ()
+        if pattern and not material.from_mesh:
+            material = dataclasses.replace(material, vertex_bands=(), pattern=pattern)
+        out.append(material)
+    return tuple(out)
 
 
 def vertex_colors(vertices, material):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.materials import part_material, sample_object_material
+from datagen.materials import object_materials
 from datagen.photo_lighting import photo_lights, sample_light_shape, sample_view_light
 from datagen.sampling import footprint_radius_m, resting_pose, sample_candidates, scene_rng
 from datagen.scene import Scene, SceneObject
@@ -119,8 +119,7 @@ def sample_mixed_reality_scene(index, cfg, mesh_source, scale_sampler, frames):
     instances = []
     for cid, synset, model_id, parts, extents, scale in sample_candidates(rng, cfg, mesh_source,
                                                                           scale_sampler):
-        materials = tuple(part_material(sample_object_material(rng), mesh, cfg["materials"]["source"])
-                          for _, mesh in parts)
+        materials = object_materials(rng, parts, cid, cfg["materials"])
         instances.append(SceneObject(len(instances) + 1, cid, synset, model_id, parts, extents,
                                      float(scale), np.eye(3), np.zeros(3), materials))
     shadow_strength = float(rng.uniform(*cfg["shadows"]["strength"]))

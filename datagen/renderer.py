@@ -14,6 +14,7 @@ diag(1, -1, -1, 1). Readback goes through datagen.framebuffer (no depth for the 
 segmentation pass drawn straight into the single-sampled framebuffer).
 """
 
+import dataclasses
 import os
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -22,8 +23,8 @@ import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
 
 from datagen.framebuffer import FramebufferReader  # noqa: E402
-from datagen.materials import vertex_colors  # noqa: E402
-from datagen.meshes.looks import look_of  # noqa: E402
+from datagen.materials import cylindrical_uv, pattern_texture, vertex_colors  # noqa: E402
+from datagen.meshes.looks import MeshLook, look_of  # noqa: E402
 from datagen.scene import Light, Material  # noqa: E402
 from datagen.shading import baked_colors, light_irradiance  # noqa: E402
 
@@ -88,10 +89,20 @@ class SceneRenderer:
             self._meshes[key] = _pbr(material)
         return self._meshes[key]
 
+    def _pattern_look(self, mesh, material):
+        """MeshLook of a part wearing a procedural pattern: its texture wrapped around y."""
+        key = ("pattern", id(mesh), material.pattern, material.base_color)
+        if key not in self._meshes:
+            self._meshes[key] = (mesh, MeshLook(texture=pattern_texture(material.pattern, material.base_color),
+                                                uv=cylindrical_uv(mesh.vertices)))
+        return self._meshes[key][1]
+
     def _textured_material(self, material, look):
         """The GL material of a part drawn with its mesh's texture: the base colour factor in the
         PBR shader; in the baked (unlit) pass the scene's light gain, as the shared material."""
         key = ("texture", id(look), material if self.shading == "pbr" else None)
+        if material.pattern:  # the pattern's texture already holds the base colour
+            material = dataclasses.replace(material, base_color=(1.0, 1.0, 1.0, 1.0))
         if key not in self._meshes:
             if self.shading == "pbr":
                 self._meshes[key] = (look, _pbr(material, look.texture))
@@ -131,11 +142,16 @@ class SceneRenderer:
         vertices = np.asarray(mesh.vertices, np.float64)
         normals = np.asarray(mesh.vertex_normals, np.float64)
         look = look_of(mesh) if material.from_mesh else None
-        if look is not None and look.vertex_rgba is not None:
-            colours = look.vertex_rgba[:, :3] / 255.0
+        if material.pattern:  # the pattern's texture carries the colours
+            look = self._pattern_look(mesh, material)
+            colours = np.ones_like(vertices)
+            albedo = colours
         else:
-            colours = vertex_colors(vertices, material)[:, :3] / 255.0
-        albedo = colours * material.base_color[:3]
+            if look is not None and look.vertex_rgba is not None:
+                colours = look.vertex_rgba[:, :3] / 255.0
+            else:
+                colours = vertex_colors(vertices, material)[:, :3] / 255.0
+            albedo = colours * material.base_color[:3]
         irradiance = (light_irradiance(vertices * obj.scale_m, normals, lights, scene.ambient)
                       if lights else np.ones_like(albedo))
         if self.shading == "baked":

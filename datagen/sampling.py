@@ -7,7 +7,7 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 import numpy as np
 
 from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
-from datagen.materials import part_material, sample_object_material, sample_table_material, table_texture
+from datagen.materials import object_materials, sample_table_material, table_texture
 from datagen.scene import Light, Scene, SceneObject
 from nocs import categories
 from nocs.pose import project, rotation_x, rotation_y
@@ -162,8 +162,7 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
         # every candidate consumes the same random numbers: whether one object fits does not
         # change the draws (and so the look) of the objects after it.
         yaw = rng.uniform(0, 2 * np.pi)
-        materials = tuple(part_material(sample_object_material(rng), mesh, cfg["materials"]["source"])
-                          for _, mesh in parts)
+        materials = object_materials(rng, parts, cid, cfg["materials"])
         if spot is None:
             continue
         R, t = resting_pose(extents, scale, spot, yaw)

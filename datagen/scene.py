@@ -16,7 +16,8 @@ class Material:
 
     `vertex_bands` optionally paints horizontal bands: tuple of (y_low, y_high, rgb) in the
     part's NOCS-centred coordinates. `from_mesh`: the part is drawn with its mesh's own look
-    (datagen.meshes.looks: texture or vertex colours, times base_color).
+    (datagen.meshes.looks: texture or vertex colours, times base_color). `pattern`: () or
+    (kind, seed) of a procedural texture wrapped around the part (datagen.materials.PATTERNS).
     """
 
     base_color: tuple
@@ -24,6 +25,7 @@ class Material:
     roughness: float
     vertex_bands: tuple = ()
     from_mesh: bool = False
+    pattern: tuple = ()
 
 
 @dataclass(frozen=True)

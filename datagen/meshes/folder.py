@@ -292,5 +292,6 @@ class FolderMeshSource:
 
 
 def _said(decision):
-    value = decision.value if isinstance(decision.value, str) else ""
-    return (f"{value} " if value else "") + f"({decision.why})" + (" GUESSED" if decision.guessed else "")
+    """'z (auto: round about z)' for an up axis, the reason itself for units; GUESSED if one."""
+    text = f"{decision.value} ({decision.why})" if isinstance(decision.value, str) else decision.why
+    return text + (" GUESSED" if decision.guessed else "")

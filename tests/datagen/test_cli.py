@@ -26,7 +26,7 @@ def test_user_meshes_and_backgrounds_and_overrides(tmp_path, capsys):
     cv2.imwrite(str(bgs / "room.png"), np.full((300, 400, 3), (10, 200, 30), np.uint8))
     out = tmp_path / "data"
     assert _render(out, "--meshes", str(meshes), "--backgrounds", str(bgs), "scene.distractors=[0,0]",
-                   "scene.classes=[1,4]") == 0
+                   "scene.classes=[1,4]", "scene.table_size_m=[0.4,0.5]") == 0
     label = pickle.load(open(out / "00000" / "0000_label.pkl", "rb"))
     assert set(label["class_ids"]) <= {1, 4} and len(label["class_ids"]) >= 1
     assert all(m.startswith(("bottle_", "can_")) for m in label["model_list"])
@@ -40,7 +40,22 @@ def test_user_meshes_and_backgrounds_and_overrides(tmp_path, capsys):
     assert main(["preview", str(out), "--views", "2"]) == 0
     sheet = cv2.imread(str(out / "preview.png"))
     assert sheet is not None and sheet.shape[0] > 200
-    assert "verify" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "verify" in said
+    for name in ("bottle", "can"):  # trimesh's cylinders stand on z: found and turned upright
+        assert f"datagen: meshes {name}/: 1 files (1 looked at): up z (auto: round about z)" in said
+
+
+def test_a_bad_meshes_yaml_is_a_one_line_error_naming_it(tmp_path, capsys):
+    (tmp_path / "meshes" / "can").mkdir(parents=True)
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(tmp_path / "meshes" / "can" / "a.obj")
+    (tmp_path / "meshes" / "can" / "meshes.yaml").write_text("units: inches\n")
+    with pytest.raises(SystemExit) as err:
+        _render(tmp_path / "o", "--meshes", str(tmp_path / "meshes"))
+    text = capsys.readouterr().err.strip()
+    assert err.value.code == 2 and text.count("\n") == 0
+    assert "meshes.yaml" in text and "units 'inches': expected one of m, cm, mm, auto" in text
+    assert not os.path.exists(tmp_path / "o")
 
 
 @pytest.mark.parametrize("args, message", [
