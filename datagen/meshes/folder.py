@@ -28,8 +28,8 @@ import yaml
 
 from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_parts
 from datagen.meshes.looks import attach_look
-from datagen.meshes.orientation import (UNITS, UP_AXES, Z_UP_TO_Y_UP, Decision, decide_units,
-                                        decide_up_axis)
+from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
+                                        turn_y_up)
 from nocs.categories import CATEGORIES, by_id
 from nocs.errors import DataError
 
@@ -141,9 +141,7 @@ def read_checked_mesh(path, flip_z=False):
 def load_normalised_mesh(path, flip_z=False, up_axis="y"):
     """(Trimesh in the NOCS frame, extents (3,)) of one mesh file (read_checked_mesh), turned
     y-up when up_axis is 'z', centred, diagonal 1."""
-    mesh = read_checked_mesh(path, flip_z)
-    if up_axis == "z":
-        mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
+    mesh = turn_y_up(read_checked_mesh(path, flip_z), up_axis)
     parts, extents = normalise_parts([("model", mesh)])
     return parts[0][1], extents
 
@@ -227,9 +225,7 @@ class FolderMeshSource:
             up = Decision("y", "NOCS obj_models layout")
         else:
             up = decide_up_axis(mesh, settings["up_axis"])
-        if up.value == "z":
-            mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
-        v = np.asarray(mesh.vertices)
+        v = np.asarray(turn_y_up(mesh, up.value).vertices)
         diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
         unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release)
         parts, extents = normalise_parts([("model", mesh)])

@@ -43,6 +43,13 @@ class Decision:
     guessed: bool = False
 
 
+def turn_y_up(mesh, up_axis):
+    """Rotate a Trimesh in place so that its up axis ('y' or 'z') becomes +y; returns it."""
+    if up_axis == "z":
+        mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
+    return mesh
+
+
 def roundness(vertices, axis):
     """min / max width of the vertices projected on the plane perpendicular to axis (1 or 2),
     over 12 directions 15 deg apart (1 = round)."""
