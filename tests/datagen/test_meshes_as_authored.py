@@ -173,6 +173,11 @@ def test_a_written_textured_model_reads_back_with_its_texture(tmp_path):
     folder.mkdir(parents=True)
     for name, data in model_files(model.parts).items():
         (folder / name).write_bytes(data)
+    lines = (folder / "model.obj").read_text().splitlines()    # as SPD's and NOCS's line parsers read
+    vertices = np.array([[float(x) for x in l[2:].split(" ")] for l in lines if l[:2] == "v "])
+    faces = np.array([[int(i.split("/")[0]) - 1 for i in l[1:].strip().split(" ")] for l in lines if l[0] == "f"])
+    np.testing.assert_allclose(vertices * [1, 1, -1], model.mesh.vertices, atol=1e-5)
+    np.testing.assert_array_equal(faces, np.asarray(model.mesh.faces)[:, ::-1])
     back = FolderMeshSource(tmp_path / "obj_models").sample(3, np.random.default_rng(0))
     np.testing.assert_allclose(back.mesh.vertices, model.mesh.vertices, atol=1e-5)
     look, original = look_of(back.parts[0][1]), look_of(model.parts[0][1])
