@@ -157,12 +157,13 @@ def test_the_texture_pattern_is_in_the_rendered_pixels(tmp_path, shading):
     assert min(red, blue) < 0.05                         # a random material has no checker
 
 
-def test_vertex_colours_are_rendered_as_authored(tmp_path):
+@pytest.mark.parametrize("shading", ["baked", "pbr"])
+def test_vertex_colours_are_rendered_as_authored(tmp_path, shading):
     mesh = trimesh.creation.box(extents=[0.1, 0.14, 0.1]).subdivide().subdivide()
     colours = np.where(mesh.vertices[:, :1] > 0, [220, 20, 20, 255], [20, 20, 220, 255])  # halves in x
     mesh.visual.vertex_colors = colours.astype(np.uint8)
     write(tmp_path / "meshes" / "can" / "painted.ply", mesh)
-    red, blue = _reds_and_blues(_render_one_view(tmp_path / "meshes", tmp_path / "out", "mesh", class_id=4))
+    red, blue = _reds_and_blues(_render_one_view(tmp_path / "meshes", tmp_path / "out", "mesh", shading, 4))
     assert red > 0.15 and blue > 0.15, (red, blue)
 
 
