@@ -105,6 +105,21 @@ def cylindrical_uv(vertices):
     return np.stack([u, (vertices[:, 1] - low) / max(high - low, 1e-12)], axis=1)
 
 
+def wrapped_uv(vertices, faces):
+    """cylindrical_uv without a seam: faces across u = 0 / 1 get copies of their vertices at u + 1
+    (the texture repeats). -> (source vertex index (V',), uv (V', 2), faces (F, 3) into V')."""
+    uv, faces = cylindrical_uv(vertices), np.asarray(faces)
+    u = uv[faces, 0]
+    low = ((u.max(1) - u.min(1)) > 0.5)[:, None] & (u < 0.5)
+    copied = np.unique(faces[low])
+    remap = np.full(len(uv), -1)
+    remap[copied] = len(uv) + np.arange(len(copied))
+    out = faces.copy()
+    out[low] = remap[faces[low]]
+    return (np.concatenate([np.arange(len(uv)), copied]),
+            np.concatenate([uv, uv[copied] + [1.0, 0.0]]), out)
+
+
 def object_materials(rng, parts, class_id, cfg_materials):
     """One Material per (name, Trimesh) part of an object: sampled, then its mesh's own look per
     materials.source (part_material), then maybe a pattern (category objects, random materials:

@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
 
 from datagen.framebuffer import FramebufferReader  # noqa: E402
-from datagen.materials import cylindrical_uv, pattern_texture, vertex_colors  # noqa: E402
+from datagen.materials import pattern_texture, vertex_colors, wrapped_uv  # noqa: E402
 from datagen.meshes.looks import MeshLook, look_of  # noqa: E402
 from datagen.scene import Light, Material  # noqa: E402
 from datagen.shading import baked_colors, light_irradiance  # noqa: E402
@@ -89,12 +89,11 @@ class SceneRenderer:
             self._meshes[key] = _pbr(material)
         return self._meshes[key]
 
-    def _pattern_look(self, mesh, material):
-        """MeshLook of a part wearing a procedural pattern: its texture wrapped around y."""
-        key = ("pattern", id(mesh), material.pattern, material.base_color)
+    def _pattern_texture(self, material):
+        """The texture of a procedural pattern (made once per scene)."""
+        key = ("pattern", material.pattern, material.base_color)
         if key not in self._meshes:
-            self._meshes[key] = (mesh, MeshLook(texture=pattern_texture(material.pattern, material.base_color),
-                                                uv=cylindrical_uv(mesh.vertices)))
+            self._meshes[key] = (None, pattern_texture(material.pattern, material.base_color))
         return self._meshes[key][1]
 
     def _textured_material(self, material, look):
@@ -141,9 +140,12 @@ class SceneRenderer:
             return self._meshes[key][1]
         vertices = np.asarray(mesh.vertices, np.float64)
         normals = np.asarray(mesh.vertex_normals, np.float64)
+        faces = np.asarray(mesh.faces)
         look = look_of(mesh) if material.from_mesh else None
-        if material.pattern:  # the pattern's texture carries the colours
-            look = self._pattern_look(mesh, material)
+        if material.pattern:  # the pattern's texture carries the colours; seam vertices copied
+            source, uv, faces = wrapped_uv(vertices, faces)
+            vertices, normals = vertices[source], normals[source]
+            look = MeshLook(texture=self._pattern_texture(material), uv=uv)
             colours = np.ones_like(vertices)
             albedo = colours
         else:
@@ -164,7 +166,7 @@ class SceneRenderer:
             texcoords = look.uv
             gl_material = self._textured_material(material, look)
         prim = pyrender.Primitive(
-            positions=vertices, normals=normals, texcoord_0=texcoords, indices=np.asarray(mesh.faces),
+            positions=vertices, normals=normals, texcoord_0=texcoords, indices=faces,
             color_0=baked_colors(albedo, irradiance), material=gl_material)
         self._meshes[key] = (mesh, pyrender.Mesh([prim]))  # holds the part: its id stays unique
         return self._meshes[key][1]

@@ -6,7 +6,7 @@ import pytest
 
 from datagen.config import DEFAULTS
 from datagen.materials import (PATTERNS, cylindrical_uv, object_materials, pattern_texture,
-                               sample_object_material)
+                               sample_object_material, wrapped_uv)
 from datagen.meshes import procedural_mesh
 from datagen.worker import SceneWorker
 from nocs.dataset_io import read_color, read_mask
@@ -33,9 +33,16 @@ def test_every_pattern_has_two_colours_and_handles_stay_plain():
     assert all(m.pattern == () for m in distractor)          # class 0: never
 
 
-def test_uv_wraps_around_the_up_axis():
+def test_uv_wraps_around_the_up_axis_without_a_seam():
     uv = cylindrical_uv(np.array([[1.0, -0.5, 0], [0, 0.5, 1.0], [-1.0, 0, 0]]))
     np.testing.assert_allclose(uv, [[0.0, 0.0], [0.25, 1.0], [0.5, 0.5]])
+    can = procedural_mesh(4, 0).mesh
+    source, uv, faces = wrapped_uv(can.vertices, can.faces)
+    np.testing.assert_array_equal(np.asarray(can.vertices)[source][faces], np.asarray(can.vertices)[can.faces])
+    v = np.asarray(can.vertices)[source]
+    off_axis = np.all(np.hypot(v[faces, 0], v[faces, 2]) > 1e-9, axis=1)  # u is undefined on the axis
+    assert np.ptp(uv[faces[off_axis], 0], axis=1).max() < 0.1   # no face spans the whole texture
+    assert len(source) > len(can.vertices)                   # the seam's vertices were copied
 
 
 def _chroma(rgb):
