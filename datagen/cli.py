@@ -183,6 +183,10 @@ def run_command(args, finished=lambda: None):
         check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
                                                           args.config) if p],
                             reuse=True)   # resumable: a folder with finished scenes is used
+        if cfg["meshes"]["dir"]:
+            from datagen.worker import mesh_source_of
+            for line in mesh_source_of(cfg).describe():
+                print(f"datagen: {line}", flush=True)
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
                                  progress=not args.quiet, log=print)
         finished()

@@ -2,6 +2,8 @@
 and the rules its values must meet."""
 
 from datagen.limits import MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
+from datagen.materials import MATERIAL_SOURCES, PATTERNS
+from datagen.meshes.orientation import UNITS, UP_AXES
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
@@ -62,9 +64,21 @@ DEFAULTS = {
         "light_azimuth_jitter_deg": 30.0,  # around the direction estimated from the photo
         "light_elevation_deg": [30.0, 70.0],
     },
-    "meshes": {"dir": None, "on_error": "skip"},  # mesh folder, or procedural when None
+    "meshes": {
+        "dir": None,                     # mesh folder, or procedural when None
+        "on_error": "skip",
+        "up_axis": "auto",               # 'y' | 'z' | 'auto' (a folder's meshes.yaml may say otherwise)
+        "units": "auto",                 # 'm' | 'cm' | 'mm' | 'auto' (true sizes; unknown: sampled)
+    },
+    "materials": {
+        "source": "mixed",               # 'mesh' | 'random' | 'mixed': a mesh's own looks (texture,
+                                         # vertex colours, base colour), random ones, or own where it has them
+        "pattern_probability": 0.0,      # chance that a random-material part of a category object
+                                         # wears a pattern (0: none, and renders as before)
+        "patterns": ["label", "stripes", "checks", "dots"],
+    },
     "output": {
-        "png_compression": 1,
+        "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
         "obj_models": True,              # write <out>/obj_models/<subset>/<synset>/<model_id>/{model.obj,bbox.txt}
         "obj_models_subset": None,       # None: the name of the --out folder (NOCS reads train / val)
     },
@@ -111,7 +125,10 @@ RULES = {
     "rgbd.light_azimuth_jitter_deg": number(0, 180),
     "rgbd.light_elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "meshes.dir": optional(text()), "meshes.on_error": one_of("skip", "raise"),
-    "output.png_compression": number(0, 9, integer=True), "output.obj_models": boolean(),
+    "meshes.up_axis": one_of(*UP_AXES), "meshes.units": one_of(*UNITS),
+    "materials.source": one_of(*MATERIAL_SOURCES), "materials.pattern_probability": number(0, 1),
+    "materials.patterns": list_of(one_of(*PATTERNS), min_length=1),
+    "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
 }
 """What each value must be (nocs.config rules); the defaults' types are checked too."""
