@@ -151,3 +151,23 @@ def test_sizes_from_coord_unit_diagonal():
     coord[2, 2] = [0.8, 0.9, 0.55]
     est = sizes_from_coord(coord, mask, [1])[0]
     np.testing.assert_allclose(est, np.array([0.6, 0.8, 0.1]) / np.linalg.norm([0.6, 0.8, 0.1]), rtol=1e-4)
+
+
+def test_zoom_is_a_longer_focal_length_and_a_window_of_the_training_size(toy_root):
+    plain = NocsViews(toy_root, size=(80, 60))
+    zoom = NocsViews(toy_root, size=(80, 60), zoom=(1.3, 1.6), seed=7)
+    scales = []
+    for i in range(len(zoom)):
+        a, z = plain[i], zoom[i]
+        assert z["image"].shape == (60, 80, 3) and z["class_map"].shape == (60, 80)
+        scale = float(z["K"][0, 0] / a["K"][0, 0])
+        assert 1.29 < scale < 1.61 and abs(float(z["K"][1, 1] / a["K"][1, 1]) - scale) < 0.02
+        scales.append(scale)
+        K = z["K"].numpy().astype(float)       # labels follow: centres project with the new K
+        centre = pose.project(K, z["instances"]["translations_m"].numpy())
+        np.testing.assert_allclose(z["instances"]["centroids_px"].numpy(), centre, atol=1e-4)
+        inside = (centre[:, 0] >= 0) & (centre[:, 0] < 80) & (centre[:, 1] >= 0) & (centre[:, 1] < 60)
+        for u, v in centre[inside]:                                  # on an object (its own or an occluder)
+            assert int(z["class_map"][int(round(v)), int(round(u))]) != 0
+    assert len(set(round(s, 3) for s in scales)) > 1                                # a draw per view
+    assert torch.equal(zoom[0]["K"], zoom[0]["K"])                                  # seeded
