@@ -24,7 +24,7 @@ from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
 
 BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small.yaml")
-BUDGET_STEPS = 1200
+BUDGET_STEPS = 800
 TRAIN = ("train640", 100, 1000, ())                         # folder, scenes, seed, datagen overrides
 HELD_OUT = {"default": ("held640", 20, 2000, ()),
             "fx900": ("held640_f900", 10, 2100, ("camera.intrinsics=900,900,319.5,239.5",)),
