@@ -75,11 +75,7 @@ def run_lever(name, out_root, data_root):
     cfg, summary, seconds = lr.train_run(os.path.join(out, "run"), overrides, BASELINE)
     model = lr.load_model(os.path.join(out, "run"))
     min_area = cfg["val"]["min_instance_area"]
-    results = {}
-    for held_name, folder in held_out_sets(data_root).items():
-        table = lr.score(model, folder, lever.size, min_area)
-        results[held_name] = {k: float(v) for k, v in table.loc["mean"].items()}
-        results[f"{held_name}_classes"] = table.round(2).to_dict()
+    results = score_all(model, data_root, lever.size, min_area)
     resumes = sorted(int(f[len("run_resume_"):-len(".json")]) for f in os.listdir(os.path.join(out, "run"))
                      if f.startswith("run_resume_"))
     record = {"name": name, "overrides": overrides, "train_s": seconds, "steps": summary["steps"],
@@ -87,6 +83,29 @@ def run_lever(name, out_root, data_root):
               "images_per_s": lr.median_speed(os.path.join(out, "run")),
               "eval_min_area": min_area, "results": results}
     lr.save_json(os.path.join(out, "lever.json"), record)
+    return record
+
+
+def score_all(model, data_root, size, min_area):
+    """{held-out set: mean metrics, "<set>_classes": per-class table} of a model."""
+    results = {}
+    for held_name, folder in held_out_sets(data_root).items():
+        table = lr.score(model, folder, size, min_area)
+        results[held_name] = {k: float(v) for k, v in table.loc["mean"].items()}
+        results[f"{held_name}_classes"] = table.round(2).to_dict()
+    return results
+
+
+def score_interim(name, out_root, data_root):
+    """Score a lever still training: its best.pt (the model of its latest validation, which
+    runs every 400 steps) -> <out>/<name>/interim.json with that checkpoint's step."""
+    from fastposecnn.checkpoint import load_checkpoint
+
+    model, ckpt = load_checkpoint(os.path.join(out_root, name, "run", "checkpoints", "best.pt"))
+    cfg = ckpt["extra"]["train_config"]
+    record = {"name": name, "step": int(ckpt["extra"]["step"]), "interim": True,
+              "results": score_all(model, data_root, tuple(cfg["data"]["size"]), cfg["val"]["min_instance_area"])}
+    lr.save_json(os.path.join(out_root, name, "interim.json"), record)
     return record
 
 
@@ -104,14 +123,16 @@ def table_body(out_root):
             "|---|---|---|---|---|---|---|---|---|"]
     for name, lever in LEVERS.items():
         path = os.path.join(out_root, name, "lever.json")
-        if not os.path.isfile(path):
+        interim = os.path.join(out_root, name, "interim.json")
+        if not os.path.isfile(path) and not os.path.isfile(interim):
             rows.append(f"| {name} | {lever.what} | not run | | | | | | |")
             continue
-        rec = json.load(open(path))
+        rec = json.load(open(path if os.path.isfile(path) else interim))
         main = rec["results"]["default"]
+        when = (f"interim: step {rec['step']} of {BUDGET_STEPS}" if rec.get("interim") else _minutes(rec))
         rows.append(f"| {name} | {lever.what} | " + " | ".join(f"{main[m]:.1f}" for m in lr.TABLE)
                     + f" | {rec['results']['fx900']['3D25']:.1f} / {rec['results']['fx400']['3D25']:.1f}"
-                    + f" | {_minutes(rec)} |")
+                    + f" | {when} |")
     return (f"One change at a time, each trained for the same {BUDGET_STEPS} steps of batch 8 on the "
             "1,000 views (100 scenes) of a fresh 640x480 render (seed 1000) reduced to the training size by the "
             "preprocessing fpc-infer uses, scored with the last checkpoint on 640x480 held-out views "
@@ -119,7 +140,8 @@ def table_body(out_root):
             "rendered with fx = fy = 900 and 400 (seeds 2100, 2200); mean AP over the six classes, %, "
             "reference 3D IoU, pose-only, decoding min_area 10. Runs used 1 torch thread each, side "
             "by side with other work on the machine: the minutes are as measured, the steps are the "
-            "budget.\n\n" + "\n".join(rows))
+            "budget. An interim row scores the model of a lever's latest validation (`--interim`, "
+            "best.pt) while it still trains.\n\n" + "\n".join(rows))
 
 
 def main(argv=None):
@@ -130,10 +152,22 @@ def main(argv=None):
     p.add_argument("--data", default=os.path.join(lr.ROOT, "out", "bench_levers", "data"),
                    help="renders: train640 and the held-out sets (made when missing)")
     p.add_argument("--only", help=argparse.SUPPRESS)
+    p.add_argument("--interim", action="store_true",
+                   help="score the levers still training at their latest validation (best.pt) and write the table")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     if args.only:
         run_lever(args.only, args.out, args.data)
+        return 0
+    if args.interim:
+        for name in args.levers:
+            if (not os.path.isfile(os.path.join(args.out, name, "lever.json"))
+                    and os.path.isfile(os.path.join(args.out, name, "run", "checkpoints", "best.pt"))):
+                score_interim(name, args.out, args.data)
+        body = table_body(args.out)
+        print(body)
+        if not args.no_write:
+            update_section("Learning levers (bench_levers.py)", body)
         return 0
     render_set(args.data, TRAIN)
     held_out_sets(args.data)
