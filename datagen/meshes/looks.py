@@ -48,6 +48,7 @@ def mesh_look(mesh):
         pbr = hasattr(material, "baseColorFactor")
         image = _rgb_image(material.baseColorTexture if pbr else getattr(material, "image", None))
         uv = None if visual.uv is None else np.asarray(visual.uv, np.float64)
+        textured = image is not None and uv is not None and len(uv) == len(mesh.vertices)
         if pbr:
             factor = material.baseColorFactor
             if factor is None:
@@ -59,12 +60,12 @@ def mesh_look(mesh):
             metallic, roughness = _factor(material.metallicFactor), _factor(material.roughnessFactor)
         else:
             diffuse = tuple(int(c) for c in np.asarray(material.diffuse).ravel()[:4])
-            # an OBJ texture replaces Kd (trimesh's atlas keeps the default Kd): take it as is
-            base = (1.0, 1.0, 1.0, 1.0) if image is not None else tuple(c / 255.0 for c in diffuse)
-            if image is None and diffuse == _TRIMESH_DEFAULT_RGBA:
+            if not textured and diffuse == _TRIMESH_DEFAULT_RGBA:
                 return None
+            # an OBJ texture replaces Kd (trimesh's atlas keeps the default Kd): take it as is
+            base = (1.0, 1.0, 1.0, 1.0) if textured else tuple(c / 255.0 for c in diffuse)
             metallic = roughness = None
-        if image is not None and uv is not None and len(uv) == len(mesh.vertices):
+        if textured:
             return MeshLook(texture=image, uv=uv, base_color=base, metallic=metallic, roughness=roughness)
         return MeshLook(base_color=base, metallic=metallic, roughness=roughness)
     if kind in ("vertex", "face"):

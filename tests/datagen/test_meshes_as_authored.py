@@ -121,6 +121,11 @@ def test_looks_of_obj_mtl_glb_and_ply(tmp_path):
     look = mesh_look(trimesh.load(write(tmp_path / "c.ply", coloured), force="mesh", process=False))
     assert sorted(map(tuple, np.unique(look.vertex_rgba, axis=0))) == [(0, 200, 0, 255), (200, 0, 200, 255)]
     assert mesh_look(trimesh.load(write(tmp_path / "plain.obj", trimesh.creation.box()), force="mesh")) is None
+    (tmp_path / "red.mtl").write_text("newmtl red\nKd 0.8 0.2 0.1\n")
+    (tmp_path / "red.obj").write_text("mtllib red.mtl\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                                      "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    red = mesh_look(trimesh.load(tmp_path / "red.obj", force="mesh", process=False))
+    assert red.texture is None and red.base_color == pytest.approx((0.8, 0.2, 0.1, 1.0), abs=1 / 255)
     assert look_of(procedural_mesh(1, 0).mesh) is None
 
 
