@@ -86,7 +86,7 @@ def write_obj_models(root, subset, objects):
     written = 0
     for obj in objects:
         folder = model_dir(root, subset, obj.synset, obj.model_id)
-        if os.path.isfile(os.path.join(folder, "model.obj")) and os.path.isfile(os.path.join(folder, "bbox.txt")):
+        if all(os.path.isfile(os.path.join(folder, n)) for n in ("model.obj", "bbox.txt")):
             continue  # model.obj is written last: with it, the model's other files are there
         files = model_files(obj.parts)
         for name in sorted(files, key=lambda n: n == "model.obj"):
