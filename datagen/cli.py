@@ -8,7 +8,7 @@ import sys
 from datagen.config import DEFAULTS, RULES
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
-from datagen.verify import SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
+from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs.atomic import check_not_overlapping
 from nocs.cameras import parse_size
 from nocs.config import resolve_config
@@ -66,6 +66,20 @@ def _non_negative_float(text):
     return value
 
 
+def _depth_tolerance_mm(text):
+    value = _non_negative_float(text)
+    if value > MAX_DEPTH_TOLERANCE_MM:
+        raise argparse.ArgumentTypeError(f"{text} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
+                                         "the NOCS check would accept poses off by an object's size)")
+    return value
+
+
+def _png_path(text):
+    if not text.lower().endswith(".png"):
+        raise argparse.ArgumentTypeError(f"{text!r}: the sheet is a PNG, name it <name>.png")
+    return text
+
+
 def _shard(text):
     try:
         i, n = (int(v) for v in text.split("/"))
@@ -101,7 +115,7 @@ def build_parser():
     r.add_argument("overrides", nargs="*", help="config overrides key=value, e.g. scene.objects=[2,4]")
     pv = sub.add_parser("preview", help="contact sheet of views with labels drawn")
     pv.add_argument("dataset")
-    pv.add_argument("--out", help="PNG path (default <dataset>/preview.png)")
+    pv.add_argument("--out", type=_png_path, help="PNG path (default <dataset>/preview.png)")
     pv.add_argument("--views", type=_preview_views, default=6,
                     help=f"views on the sheet (1..{MAX_PREVIEW_VIEWS})")
     pv.add_argument("--seed", type=_int_at_least(0), default=0, help="which views are picked")
@@ -116,9 +130,9 @@ def build_parser():
                     help="depth from a real sensor (REAL275): per-pixel tolerance "
                          f"{SENSOR_DEPTH_TOLERANCE_MM:g} mm and {100 * SENSOR_PASS_FRACTION:g} %% of an "
                          "object's pixels must pass (edges carry mixed depth)")
-    ve.add_argument("--depth-tolerance-mm", type=_non_negative_float, metavar="MM",
+    ve.add_argument("--depth-tolerance-mm", type=_depth_tolerance_mm, metavar="MM",
                     help="per-pixel depth tolerance of the NOCS check (default 0.5, the rounding of "
-                         "rendered depth to whole millimetres)")
+                         f"rendered depth to whole millimetres; at most {MAX_DEPTH_TOLERANCE_MM:g})")
     return p
 
 

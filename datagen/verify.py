@@ -39,6 +39,7 @@ PIXEL_PASS_FRACTION = 0.995  # a view passes the NOCS check when this share of i
 RENDERED_DEPTH_TOLERANCE_MM = 0.5
 SENSOR_DEPTH_TOLERANCE_MM = 10.0
 SENSOR_PASS_FRACTION = 0.9
+MAX_DEPTH_TOLERANCE_MM = 100.0  # beyond, the NOCS check accepts poses off by the size of an object
 
 
 @dataclass
@@ -220,8 +221,9 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     K = found.K
     tolerance = depth_tolerance_mm if depth_tolerance_mm is not None else (
         SENSOR_DEPTH_TOLERANCE_MM if sensor_depth else RENDERED_DEPTH_TOLERANCE_MM)
-    if not (np.isfinite(tolerance) and tolerance >= 0):
-        raise ValueError(f"depth tolerance {tolerance!r} mm: must be a non-negative number")
+    if not 0 <= tolerance <= MAX_DEPTH_TOLERANCE_MM:
+        raise ValueError(f"depth tolerance {tolerance!r} mm: expected 0..{MAX_DEPTH_TOLERANCE_MM:g} mm "
+                         "(beyond, the NOCS check would accept poses off by an object's size)")
     report = VerifyReport(root=os.fspath(root), depth_tolerance_mm=float(tolerance),
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
                           intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "

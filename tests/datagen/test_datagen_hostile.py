@@ -143,6 +143,10 @@ def test_verify_fails_where_no_view_shows_an_object(dataset, tmp_path):
     (["--views-per-scene", str(10 ** 12)], ("scene.views", str(10 ** 12), "1..10000")),
     (["--size", "100000x100000"], ("--size", "100000x100000", "at most 16384 px")),
     (["--size", "8000x8000", "--workers", "100"], ("8000x8000", "100 worker", "of memory", "available")),
+    (["scene.objects=[1,1000]"], ("scene.objects [1, 1000]", "at most 254 instances")),
+    (["lighting.point=[0,9]"], ("lighting.point", "at most 4 lights")),
+    (["camera.tries=1e12"], ("camera.tries", "1..100000")),
+    (["rgbd.plane_iterations=1e12"], ("rgbd.plane_iterations", "1..100000")),
 ])
 def test_values_beyond_their_bounds_are_one_line_before_any_work(tmp_path, extra, needles):
     out = tmp_path / "data"
@@ -167,11 +171,17 @@ def test_scene_counts_and_disk_are_bounded(tmp_path):
     (["--views", "-3"], ("--views", "-3", "at least 1")),
     (["--views", "101"], ("--views", "101", "at most 100")),
     (["--seed", "-1"], ("--seed", "-1", "at least 0")),
+    (["--out", "sheet.jpg"], ("--out", "sheet.jpg", "PNG")),
 ])
 def test_preview_counts_are_bounded(dataset, flags, needles):
     before = snapshot(dataset)
     assert_one_line_error(run_cli("datagen", "preview", dataset, *flags), *needles)
     assert snapshot(dataset) == before
+
+
+def test_a_verify_tolerance_that_accepts_anything_is_refused(dataset):
+    proc = run_cli("datagen", "verify", dataset, "--depth-tolerance-mm", "1e308")
+    assert_one_line_error(proc, "--depth-tolerance-mm", "1e308", "at most 100 mm")
 
 
 # -- a rerun repairs what a finished scene lost ---------------------------------------------------
