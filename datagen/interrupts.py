@@ -28,7 +28,11 @@ def interrupts_deferred(exit_at_once=False):
         yield
         return
     caught = []
-    signal.signal(signal.SIGINT, _exit_at_once if exit_at_once else lambda signum, frame: caught.append(signum))
+
+    def record(signum, frame):
+        caught.append(signum)
+
+    signal.signal(signal.SIGINT, _exit_at_once if exit_at_once else record)
     try:
         yield
     finally:

@@ -39,7 +39,8 @@ def write_preview(root, out=None, n_views=6, seed=0):
     (`seed` >= 0 picks them); returns its path. An `out` that is one of the folder's files
     (datagen.verify.dataset_files) is refused before anything is read."""
     if not 1 <= int(n_views) <= MAX_PREVIEW_VIEWS or int(seed) < 0:
-        raise ValueError(f"n_views {n_views}, seed {seed}: expected 1..{MAX_PREVIEW_VIEWS} views and a seed >= 0")
+        raise ValueError(f"n_views {n_views}, seed {seed}: expected 1..{MAX_PREVIEW_VIEWS} views and "
+                         "a seed >= 0")
     prefixes = find_views(root)
     if not prefixes:
         raise DataError(root, "no views (*_color.png) found")

@@ -170,10 +170,11 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     check_render_config(cfg)
     indices = shard_indices(n_scenes, shard, n_shards)
     views = int(cfg["scene"]["views"])
-    finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
-    check_render_budget(cfg, out, len(indices) - len(finished), min(workers, len(indices)))
+    n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
+    check_render_budget(cfg, out, n_new, min(workers, max(1, n_new)))
     write_or_check_manifest(out, cfg, n_scenes)
     remove_stale_temporaries(out, indices)
+    finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
     repaired = [(i, why) for i in finished if (why := scene_damage(out, i, views))]
     for i, why in repaired:
         if log is not None:

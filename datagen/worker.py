@@ -255,7 +255,8 @@ def check_clip_planes(cfg, kind):
     if not znear < zfar:
         problem = "znear_m must be below zfar_m"
     elif kind != "rgbd" and not znear < cam["distance_m"][0]:
-        problem = f"znear_m must be below the nearest camera distance camera.distance_m[0] = {cam['distance_m'][0]:g} m"
+        problem = ("znear_m must be below the nearest camera distance camera.distance_m[0] = "
+                   f"{cam['distance_m'][0]:g} m")
     elif not zfar > farthest:
         problem = f"zfar_m must exceed the farthest scene point, {what} = {farthest:g} m"
     elif zfar > 65.535:

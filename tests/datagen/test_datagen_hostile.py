@@ -48,8 +48,7 @@ def test_preview_out_onto_a_file_of_the_dataset_is_refused(dataset, tmp_path):
     link = tmp_path / "sheet.png"
     link.symlink_to(dataset / "00000" / "0001_color.png")
     for out, named in ((dataset / "00000" / "0000_color.png", "0000_color.png"),
-                       (dataset / "00000", "00000"),
-                       (dataset / "manifest.json", "manifest.json"),
+                       (dataset / "00000" / "0001_depth.png", "0001_depth.png"),
                        (link, "0001_color.png")):
         proc = run_cli("datagen", "preview", dataset, "--out", out)
         assert_one_line_error(proc, str(out), named, "would overwrite the input", "--out")
@@ -61,7 +60,8 @@ def test_preview_out_onto_a_file_of_the_dataset_is_refused(dataset, tmp_path):
 
 def test_verify_report_onto_a_label_is_refused(dataset, tmp_path):
     before = snapshot(dataset)
-    for out in (dataset / "00000" / "0000_label.pkl", dataset / "00000" / "scene.json", dataset):
+    for out in (dataset / "00000" / "0000_label.pkl", dataset / "00000" / "scene.json",
+                dataset / "manifest.json", dataset / "00000", dataset):
         proc = run_cli("datagen", "verify", dataset, "--report", out)
         assert_one_line_error(proc, str(out), "would overwrite the input", "--report")
     assert snapshot(dataset) == before

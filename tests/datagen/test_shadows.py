@@ -89,4 +89,5 @@ def test_the_switch_changes_colour_only(tmp_path):
     on, no = _digests(tmp_path / "on" / "train"), _digests(tmp_path / "off" / "train")
     differ = sorted(k for k in on if on[k] != no[k])
     assert "00000/0000_color.png" in differ and "00000/0001_color.png" in differ
-    assert set(differ) <= {"manifest.json", "00000/0000_color.png", "00000/0001_color.png"}
+    assert set(differ) <= {"manifest.json", "00000/0000_color.png", "00000/0001_color.png",
+                           "00000/files.json"}       # the done-record holds the colour files' sizes
