@@ -1,9 +1,11 @@
-"""What a datagen command may ask for: counts the NOCS layout can name, a frame GL can draw, and the memory
-and disk a run needs against what the machine has (checked before any work, one line each).
+"""What a datagen command may ask for: counts the NOCS layout can name, a frame GL can draw, and
+the memory and disk a run needs against what the machine has (checked before any work, one line
+each, stating the limit or the estimate).
 
-The estimates are lower bounds measured on this renderer (datagen 640x480 to 2560x1920, baked
-shading: 130 bytes of process memory per pixel over a 270 MB base; 1.1-1.9 bytes of files per
-pixel per view), so a refused run would certainly not fit, and a run that fits is never refused.
+The estimates are lower bounds of what this renderer was measured to use (baked shading,
+640x480 to 2560x1920: about 130 bytes of process memory per pixel over a 270 MB base, and 1.1-1.9
+bytes of files per pixel per view), so a refused run would not fit, and one that fits is not
+refused. Models (obj_models/) are not counted: user meshes are shared between scenes.
 """
 
 import os

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from datagen.writer import FILES_RECORD, SCENE_RECORD
+from datagen.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.atomic import check_not_overlapping
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, find_views,
                              folder_intrinsics, read_color, read_coord, read_depth, read_mask,
@@ -33,7 +33,7 @@ from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
 
 CHECKS = ("files", "mask_ids", "label_ids", "visible", "boxes", "nocs_depth", "nocs_in_box")
-VIEW_SUFFIXES = ("_color.png", "_mask.png", "_meta.txt", "_label.pkl", "_coord.png", "_depth.png")
+VIEW_SUFFIXES = tuple("_" + kind for kind in VIEW_FILE_KINDS)
 OPTIONAL_SUFFIXES = ("_coord.png", "_depth.png")  # CAMERA's release ships its depth apart
 PIXEL_PASS_FRACTION = 0.995  # a view passes the NOCS check when this share of its pixels does
 RENDERED_DEPTH_TOLERANCE_MM = 0.5
