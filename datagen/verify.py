@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
+from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
 from datagen.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.atomic import check_not_overlapping
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, find_views,
@@ -194,6 +195,9 @@ def manifest_views(root):
         scenes, views = int(manifest["scenes"]), int(manifest["views_per_scene"])
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DataError(path, f"unreadable manifest ({type(err).__name__}: {err})") from None
+    if not (1 <= scenes <= MAX_SCENES and 1 <= views <= MAX_VIEWS_PER_SCENE):
+        raise DataError(path, f"manifest promises {scenes} scenes x {views} views: expected 1..{MAX_SCENES} "
+                              f"x 1..{MAX_VIEWS_PER_SCENE}")
     return [view_prefix(root, s, v) for s in range(scenes) for v in range(views)]
 
 

@@ -95,6 +95,13 @@ def test_verify_fails_on_a_missing_file_or_view(dataset, tmp_path):
     assert proc.returncode == 1 and "00000/0001: files: view missing" in proc.stdout
 
 
+def test_verify_refuses_a_manifest_promising_too_many_views(dataset, tmp_path):
+    data = copy_of(dataset, tmp_path)
+    manifest = data / "manifest.json"
+    manifest.write_text(manifest.read_text().replace('"scenes": 1,', f'"scenes": {10 ** 12},'))
+    assert_one_line_error(run_cli("datagen", "verify", data), "manifest.json", str(10 ** 12), "1..100000")
+
+
 @pytest.mark.parametrize("value", ["-1", "0"])
 def test_verify_max_views_below_one_is_refused(dataset, value):
     proc = run_cli("datagen", "verify", dataset, "--max-views", value)
