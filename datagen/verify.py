@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from datagen.writer import FILES_RECORD, SCENE_RECORD
+from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
+from datagen.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.atomic import check_not_overlapping
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, find_views,
                              folder_intrinsics, read_color, read_coord, read_depth, read_mask,
@@ -33,12 +34,13 @@ from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
 
 CHECKS = ("files", "mask_ids", "label_ids", "visible", "boxes", "nocs_depth", "nocs_in_box")
-VIEW_SUFFIXES = ("_color.png", "_mask.png", "_meta.txt", "_label.pkl", "_coord.png", "_depth.png")
+VIEW_SUFFIXES = tuple("_" + kind for kind in VIEW_FILE_KINDS)
 OPTIONAL_SUFFIXES = ("_coord.png", "_depth.png")  # CAMERA's release ships its depth apart
 PIXEL_PASS_FRACTION = 0.995  # a view passes the NOCS check when this share of its pixels does
 RENDERED_DEPTH_TOLERANCE_MM = 0.5
 SENSOR_DEPTH_TOLERANCE_MM = 10.0
 SENSOR_PASS_FRACTION = 0.9
+MAX_DEPTH_TOLERANCE_MM = 100.0  # beyond, the NOCS check accepts poses off by the size of an object
 
 
 @dataclass
@@ -193,6 +195,9 @@ def manifest_views(root):
         scenes, views = int(manifest["scenes"]), int(manifest["views_per_scene"])
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DataError(path, f"unreadable manifest ({type(err).__name__}: {err})") from None
+    if not (1 <= scenes <= MAX_SCENES and 1 <= views <= MAX_VIEWS_PER_SCENE):
+        raise DataError(path, f"manifest promises {scenes} scenes x {views} views: expected 1..{MAX_SCENES} "
+                              f"x 1..{MAX_VIEWS_PER_SCENE}")
     return [view_prefix(root, s, v) for s in range(scenes) for v in range(views)]
 
 
@@ -220,8 +225,9 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     K = found.K
     tolerance = depth_tolerance_mm if depth_tolerance_mm is not None else (
         SENSOR_DEPTH_TOLERANCE_MM if sensor_depth else RENDERED_DEPTH_TOLERANCE_MM)
-    if not (np.isfinite(tolerance) and tolerance >= 0):
-        raise ValueError(f"depth tolerance {tolerance!r} mm: must be a non-negative number")
+    if not 0 <= tolerance <= MAX_DEPTH_TOLERANCE_MM:
+        raise ValueError(f"depth tolerance {tolerance!r} mm: expected 0..{MAX_DEPTH_TOLERANCE_MM:g} mm "
+                         "(beyond, the NOCS check would accept poses off by an object's size)")
     report = VerifyReport(root=os.fspath(root), depth_tolerance_mm=float(tolerance),
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
                           intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "

@@ -48,8 +48,7 @@ def test_preview_out_onto_a_file_of_the_dataset_is_refused(dataset, tmp_path):
     link = tmp_path / "sheet.png"
     link.symlink_to(dataset / "00000" / "0001_color.png")
     for out, named in ((dataset / "00000" / "0000_color.png", "0000_color.png"),
-                       (dataset / "00000", "00000"),
-                       (dataset / "manifest.json", "manifest.json"),
+                       (dataset / "00000" / "0001_depth.png", "0001_depth.png"),
                        (link, "0001_color.png")):
         proc = run_cli("datagen", "preview", dataset, "--out", out)
         assert_one_line_error(proc, str(out), named, "would overwrite the input", "--out")
@@ -61,7 +60,8 @@ def test_preview_out_onto_a_file_of_the_dataset_is_refused(dataset, tmp_path):
 
 def test_verify_report_onto_a_label_is_refused(dataset, tmp_path):
     before = snapshot(dataset)
-    for out in (dataset / "00000" / "0000_label.pkl", dataset / "00000" / "scene.json", dataset):
+    for out in (dataset / "00000" / "0000_label.pkl", dataset / "00000" / "scene.json",
+                dataset / "manifest.json", dataset / "00000", dataset):
         proc = run_cli("datagen", "verify", dataset, "--report", out)
         assert_one_line_error(proc, str(out), "would overwrite the input", "--report")
     assert snapshot(dataset) == before
@@ -93,6 +93,13 @@ def test_verify_fails_on_a_missing_file_or_view(dataset, tmp_path):
             (data / "00000" / name).unlink()
     proc = run_cli("datagen", "verify", data)
     assert proc.returncode == 1 and "00000/0001: files: view missing" in proc.stdout
+
+
+def test_verify_refuses_a_manifest_promising_too_many_views(dataset, tmp_path):
+    data = copy_of(dataset, tmp_path)
+    manifest = data / "manifest.json"
+    manifest.write_text(manifest.read_text().replace('"scenes": 1,', f'"scenes": {10 ** 12},'))
+    assert_one_line_error(run_cli("datagen", "verify", data), "manifest.json", str(10 ** 12), "1..100000")
 
 
 @pytest.mark.parametrize("value", ["-1", "0"])
@@ -143,6 +150,10 @@ def test_verify_fails_where_no_view_shows_an_object(dataset, tmp_path):
     (["--views-per-scene", str(10 ** 12)], ("scene.views", str(10 ** 12), "1..10000")),
     (["--size", "100000x100000"], ("--size", "100000x100000", "at most 16384 px")),
     (["--size", "8000x8000", "--workers", "100"], ("8000x8000", "100 worker", "of memory", "available")),
+    (["scene.objects=[1,1000]"], ("scene.objects [1, 1000]", "at most 254 instances")),
+    (["lighting.point=[0,9]"], ("lighting.point", "at most 4 lights")),
+    (["camera.tries=1e12"], ("camera.tries", "1..100000")),
+    (["rgbd.plane_iterations=1e12"], ("rgbd.plane_iterations", "1..100000")),
 ])
 def test_values_beyond_their_bounds_are_one_line_before_any_work(tmp_path, extra, needles):
     out = tmp_path / "data"
@@ -167,11 +178,17 @@ def test_scene_counts_and_disk_are_bounded(tmp_path):
     (["--views", "-3"], ("--views", "-3", "at least 1")),
     (["--views", "101"], ("--views", "101", "at most 100")),
     (["--seed", "-1"], ("--seed", "-1", "at least 0")),
+    (["--out", "sheet.jpg"], ("--out", "sheet.jpg", "PNG")),
 ])
 def test_preview_counts_are_bounded(dataset, flags, needles):
     before = snapshot(dataset)
     assert_one_line_error(run_cli("datagen", "preview", dataset, *flags), *needles)
     assert snapshot(dataset) == before
+
+
+def test_a_verify_tolerance_that_accepts_anything_is_refused(dataset):
+    proc = run_cli("datagen", "verify", dataset, "--depth-tolerance-mm", "1e308")
+    assert_one_line_error(proc, "--depth-tolerance-mm", "1e308", "at most 100 mm")
 
 
 # -- a rerun repairs what a finished scene lost ---------------------------------------------------
