@@ -2,11 +2,18 @@
 and the rules its values must meet."""
 
 from datagen.limits import MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
-from datagen.materials import MATERIAL_SOURCES, PATTERNS
-from datagen.meshes.orientation import UNITS, UP_AXES
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
+
+# the choices of a few keys, here so that this module (read by the command line before any
+# heavy import: trimesh swallows a Ctrl-C while it loads) needs neither datagen.materials nor
+# datagen.meshes
+MATERIAL_SOURCES = ("mesh", "random", "mixed")
+PATTERNS = ("label", "stripes", "checks", "dots")
+UP_AXES = ("y", "z", "auto")
+UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+UNITS = tuple(UNITS_M) + ("auto",)
 
 DEFAULTS = {
     "seed": 0,

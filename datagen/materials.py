@@ -7,6 +7,7 @@ import dataclasses
 import cv2
 import numpy as np
 
+from datagen.config import MATERIAL_SOURCES, PATTERNS
 from datagen.meshes.looks import look_of
 from datagen.scene import Material
 
@@ -30,7 +31,6 @@ def sample_object_material(rng, banded=True):
                     roughness=float(rng.uniform(0.25, 0.95)), vertex_bands=bands)
 
 
-MATERIAL_SOURCES = ("mesh", "random", "mixed")
 NEUTRAL_GREY = (0.6, 0.6, 0.6, 1.0)  # 'mesh' source, a mesh without an authored look
 
 
@@ -49,7 +49,6 @@ def part_material(sampled, part, source):
                     sampled.roughness if look.roughness is None else look.roughness, from_mesh=True)
 
 
-PATTERNS = ("label", "stripes", "checks", "dots")
 PATTERN_TEXTURE_PX = 256
 
 

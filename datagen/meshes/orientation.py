@@ -24,10 +24,8 @@ import numpy as np
 
 from datagen.meshes.scale import METRIC_DIAGONAL_RANGE_M
 from nocs.categories import by_id
+from datagen.config import UNITS, UNITS_M, UP_AXES
 
-UP_AXES = ("y", "z", "auto")
-UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-UNITS = tuple(UNITS_M) + ("auto",)
 ROUND, NOT_ROUND, BASE_MIN, BASE_RATIO = 0.9, 0.85, 0.02, 4.0
 _AXIS = {"y": 1, "z": 2}
 Z_UP_TO_Y_UP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # (x, y, z) -> (x, z, -y)
