@@ -14,9 +14,11 @@ import os
 import re
 
 import torch
+from torch import nn
 
 from nocs.errors import DataError
 from fastposecnn.model.mobilenet import MobileNetV2Encoder
+from fastposecnn.model.pretrained import packaged_weights
 from fastposecnn.model.resnet import ResNetEncoder
 
 ENCODERS = {"resnet18": lambda: ResNetEncoder("resnet18"), "resnet34": lambda: ResNetEncoder("resnet34"),
@@ -90,7 +92,6 @@ def read_weights_file(path, expected_sha256=None):
 def load_backbone_file(encoder, source):
     """Load `source` ("imagenet": the packaged ImageNet file of the encoder's architecture; or a
     path) into `encoder` -> {"file": its base name, "sha256": hex}."""
-    from fastposecnn.model.pretrained import packaged_weights
     expected = None
     if source == "imagenet":
         source, expected = packaged_weights(encoder.name)
@@ -102,3 +103,30 @@ def load_backbone_file(encoder, source):
 def load_torchvision_file(encoder, path):
     """Read a torchvision weights file (e.g. resnet18-f37072fd.pth) into `encoder`."""
     return load_backbone_file(encoder, path)
+
+
+def imagenet_classifier(backbone="mobilenet_v2", source="imagenet"):
+    """The encoder with its ImageNet head, loaded from `source` -> eval-mode module mapping
+    (B, 3, H, W) ImageNet-normalised images to (B, 1000) logits."""
+    encoder = build_encoder(backbone)
+    info = load_backbone_file(encoder, source)
+    path = packaged_weights(backbone)[0] if source == "imagenet" else source
+    sd, _ = read_weights_file(path, info["sha256"])
+    prefix = encoder.head_prefix
+    weight = sd.get(f"{prefix}1.weight", sd.get(f"{prefix}weight"))
+    bias = sd.get(f"{prefix}1.bias", sd.get(f"{prefix}bias"))
+    if weight is None or bias is None:
+        raise DataError(path, "has no ImageNet classifier weights")
+    head = nn.Linear(weight.shape[1], weight.shape[0])
+    head.load_state_dict({"weight": weight, "bias": bias})
+    return _Classifier(encoder, head).eval()
+
+
+class _Classifier(nn.Module):
+    def __init__(self, encoder, head):
+        super().__init__()
+        self.encoder, self.head = encoder, head
+
+    def forward(self, images):
+        feats = self.encoder(images)[-1]
+        return self.head(torch.flatten(nn.functional.adaptive_avg_pool2d(feats, 1), 1))

@@ -10,7 +10,8 @@ import torch
 
 from nocs.errors import DataError
 from fastposecnn.model import FastPoseCNN, MobileNetV2Encoder, build_model, load_backbone_file
-from fastposecnn.model.pretrained import imagenet_classifier, packaged_weights
+from fastposecnn.model.backbones import imagenet_classifier
+from fastposecnn.model.pretrained import packaged_weights
 from fastposecnn.preprocess import network_input
 
 # ImageNet class ids
