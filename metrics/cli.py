@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from nocs.errors import exit_on_data_error
-from metrics.compare import compare
+from metrics.compare import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
                               DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate)
 from metrics.iou3d import VARIANTS
@@ -118,6 +118,8 @@ def run_eval(args):
 
 
 def run_compare(args):
+    if args.out:
+        check_output_folder(args.out, args.force, args.runs, COMPARE_COMMAND, COMPARE_LEGACY_FILES)
     methods = args.methods.split(",") if args.methods else None
     _, text = compare(args.runs, args.dataset, args.out, args.force, args.modality, methods)
     print(text)

@@ -81,17 +81,18 @@ def test_out_dot_dot_with_force_is_refused_and_the_current_folder_survives(world
 
 def test_a_root_or_home_folder_is_never_an_output(world, tmp_path, monkeypatch):
     home = _home_like(tmp_path / "home")
-    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("HOME", str(home))                 # every command below sees it
+    monkeypatch.setenv("MPLCONFIGDIR", str(tmp_path / "mpl"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     for out in (os.sep, str(home)):
         with pytest.raises(DataError, match="file-system root|home folder"):
             check_output_folder(out, reuse=True)
-    env = {"HOME": str(home), "MPLCONFIGDIR": str(tmp_path / "mpl"), "XDG_CACHE_HOME": str(tmp_path / "cache")}
     before = snapshot(home)
-    proc = run_cli("datagen", "render", "--scenes", "1", "--out", home, "--size", "64x48", env=env)
+    proc = run_cli("datagen", "render", "--scenes", "1", "--out", home, "--size", "64x48")
     assert_one_line_error(proc, str(home), "your home folder")
     proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", os.sep, "--force")
     assert_one_line_error(proc, "the file-system root")
-    proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", home, "--force", env=env)
+    proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", home, "--force")
     assert_one_line_error(proc, str(home), "your home folder")
     assert snapshot(home) == before
 

@@ -22,7 +22,7 @@ from fastposecnn.training.trainer import Trainer
 
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
 COMMAND = "fpc-train"
-LEGACY_RUN_FILES = ("config.yaml", "run.json")   # a run made before run markers (nocs.atomic)
+LEGACY_RUN_FILES = ("run.json", "checkpoints")   # a run made before run markers (nocs.atomic)
 
 
 def is_run_folder(path):
