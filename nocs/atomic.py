@@ -111,9 +111,11 @@ def _system_folders():
         home = parent
 
 
-def check_not_system_folder(out_dir):
-    """DataError unless out_dir is neither a file-system root nor the home folder (or above it)."""
+def check_not_system_folder(out_dir, shown=None):
+    """DataError (naming `shown`, default out_dir) unless out_dir is neither a file-system root
+    nor the home folder (or above it)."""
     out = os.path.realpath(os.fspath(out_dir))
+    out_dir = shown or out_dir
     if out in _system_folders():
         what = "the file-system root" if os.path.dirname(out) == out else \
             "your home folder" if out == os.path.realpath(os.path.expanduser("~")) else \
@@ -121,10 +123,11 @@ def check_not_system_folder(out_dir):
         raise DataError(out_dir, f"is {what}: refusing to write a run there (choose a folder of its own)")
 
 
-def check_not_overlapping(out_dir, inputs):
-    """DataError unless out_dir is none of `inputs` (every file and folder the command reads),
-    contains none and lies inside none."""
+def check_not_overlapping(out_dir, inputs, shown=None):
+    """DataError (naming `shown`, default out_dir) unless out_dir is none of `inputs` (every file
+    and folder the command reads), contains none and lies inside none."""
     out = os.path.realpath(os.fspath(out_dir))
+    out_dir = shown or out_dir
     for item in inputs:
         src = os.path.realpath(os.fspath(item))
         if _inside(out, src) or _inside(src, out):
@@ -211,31 +214,33 @@ def check_output_folder(out_dir, force=False, inputs=(), command=None, legacy_fi
     otherwise refused, unless force=True and it holds a run of `command` (is_run_of): --force
     never replaces a folder the command did not make.
     """
-    check_not_system_folder(out_dir)
-    check_not_overlapping(out_dir, inputs)
-    out = os.path.realpath(os.fspath(out_dir))
+    path = os.fspath(out_dir)
+    out = os.path.realpath(path)
+    shown = path if os.path.isabs(path) else f"{path} ({os.path.abspath(path)})"   # '..' named
+    check_not_system_folder(out, shown)
+    check_not_overlapping(out, inputs, shown)
     if not os.path.lexists(out):
         ancestor = os.path.dirname(out)
         while not os.path.lexists(ancestor):
             ancestor = os.path.dirname(ancestor)
         if not os.path.isdir(ancestor):
-            raise DataError(out_dir, f"lies under a file, not a folder ({ancestor})")
+            raise DataError(shown, f"lies under a file, not a folder ({ancestor})")
         return
     if not os.path.isdir(out):
-        raise DataError(out_dir, "exists and is not a folder")
+        raise DataError(shown, "exists and is not a folder")
     try:
         empty = not os.listdir(out)
     except OSError as err:
-        raise os_error(out_dir, err) from None
+        raise os_error(shown, err) from None
     if empty or reuse:
         return
     if not force:
-        raise DataError(out_dir, "output folder exists and is not empty (use --force to replace it, "
+        raise DataError(shown, "output folder exists and is not empty (use --force to replace it, "
                                  "or choose another --out)")
     if command is None or not is_run_of(out, command, legacy_files):
-        raise DataError(out_dir, f"is not a folder {command or 'this command'} made (no {RUN_MARKER} "
-                                 "of its runs): --force replaces only its own runs; choose another "
-                                 "output folder")
+        raise DataError(shown, f"is not a folder this command made (no {RUN_MARKER} of a "
+                                 f"{command or 'its'} run): --force replaces only {command or 'its'} "
+                                 "runs; choose another output folder")
 
 
 _RANDOM = r"[a-z0-9_]{8}"   # tempfile's random part
@@ -243,7 +248,8 @@ _RANDOM = r"[a-z0-9_]{8}"   # tempfile's random part
 
 def remove_stale_temporaries(out_dir):
     """Delete what killed runs left beside out_dir: `.tmp-<name>-*` folders of publish_folder
-    whose writer is gone (flock), and `.old-<name>-*` folders of an interrupted replacement."""
+    whose writer is gone (flock), and `.old-<name>-*` folders of an interrupted replacement (put
+    back as out_dir when a kill between the two renames left no out_dir)."""
     out_dir = os.fspath(out_dir).rstrip(os.sep)
     parent, name = os.path.dirname(out_dir) or ".", os.path.basename(out_dir)
     pattern = re.compile(r"^\.(tmp|old)-" + re.escape(name) + "-" + _RANDOM + f"({re.escape(LOCK_SUFFIX)})?$")
@@ -256,7 +262,11 @@ def remove_stale_temporaries(out_dir):
             continue
         tmp = os.path.join(parent, ".tmp-" + entry[len(".xxx-"):].removesuffix(LOCK_SUFFIX))
         if is_abandoned(tmp):
-            shutil.rmtree(os.path.join(parent, entry), ignore_errors=True)
+            path = os.path.join(parent, entry)
+            if entry.startswith(".old-") and not os.path.lexists(out_dir) and os.path.isdir(path):
+                os.replace(path, out_dir)     # killed between the two renames: the old run is back
+                continue
+            shutil.rmtree(path, ignore_errors=True)
             with contextlib.suppress(FileNotFoundError):
                 os.remove(tmp + LOCK_SUFFIX)
 

@@ -15,7 +15,7 @@ from fastposecnn.checkpoint import save_checkpoint
 from fastposecnn.model import FastPoseCNN
 from fastposecnn.model.resnet import ResNetEncoder
 from fastposecnn.testing.toy_views import write_toy_dataset
-from nocs.atomic import RUN_MARKER, check_output_folder
+from nocs.atomic import RUN_MARKER, check_output_folder, remove_stale_temporaries
 from nocs.errors import DataError
 
 TINY_TRAIN = ["data.size=[64,48]", "data.workers=0", "data.augment=null", "model.pyramid_channels=8",
@@ -52,7 +52,7 @@ def test_force_never_replaces_a_folder_the_command_did_not_make(world, tmp_path)
                   "--no-overlays"],
                  ["fpc-metrics", "eval", world / "infer", "--no-plots"]):
         proc = run_cli(*argv, "--out", home, "--force")
-        assert_one_line_error(proc, str(home), "is not a folder", "made", RUN_MARKER)
+        assert_one_line_error(proc, str(home), "is not a folder this command made", RUN_MARKER, argv[0])
         assert snapshot(home) == before
     # a folder made by another command is not this one's either
     proc = run_cli("fpc-metrics", "eval", world / "infer", "--no-plots", "--out", tmp_path / "ev")
@@ -60,7 +60,7 @@ def test_force_never_replaces_a_folder_the_command_did_not_make(world, tmp_path)
     eval_before = snapshot(tmp_path / "ev")
     proc = run_cli("fpc-infer", "--checkpoint", world / "ckpt" / "tiny.pt", "--dataset", world / "data",
                    "--no-overlays", "--out", tmp_path / "ev", "--force")
-    assert_one_line_error(proc, "ev", "is not a folder fpc-infer made")
+    assert_one_line_error(proc, "ev", "is not a folder this command made", "fpc-infer run")
     assert snapshot(tmp_path / "ev") == eval_before
     # ... but its own earlier run is replaced
     proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", tmp_path / "ev", "--force")
@@ -75,7 +75,7 @@ def test_out_dot_dot_with_force_is_refused_and_the_current_folder_survives(world
     before = snapshot(parent)
     for argv in (["fpc-metrics", "eval", world / "infer"], ["fpc-metrics", "compare", world / "ev0"]):
         proc = run_cli_in(sub, *argv, "--out", "..", "--force")
-        assert_one_line_error(proc, "is not a folder fpc-metrics")
+        assert_one_line_error(proc, str(parent), "is not a folder this command made", "fpc-metrics")
         assert snapshot(parent) == before
 
 
@@ -183,6 +183,13 @@ def test_a_symlink_loop_inside_a_dataset_is_walked_once(world, tmp_path):
 
 def test_leftovers_of_killed_runs_are_cleaned_and_force_onto_a_symlink_leaves_none(world, tmp_path):
     out = tmp_path / "ev"
+    # killed between the two renames of a replacement: no `ev`, the old run in `.old-ev-*`
+    interrupted = tmp_path / ".old-ev-q1w2e3r4"
+    interrupted.mkdir()
+    (interrupted / "summary.csv").write_text("the old run\n")
+    (interrupted / "evaluation.json").write_text("{}")        # an eval run from before markers
+    remove_stale_temporaries(out)
+    assert (out / "summary.csv").read_text() == "the old run\n" and not interrupted.exists()
     stale_tmp = tmp_path / ".tmp-ev-abcd1234"       # a killed run's unfinished folder (no live lock)
     stale_tmp.mkdir()
     (stale_tmp / "summary.csv").write_text("half\n")
@@ -190,7 +197,7 @@ def test_leftovers_of_killed_runs_are_cleaned_and_force_onto_a_symlink_leaves_no
     stale_old.mkdir()
     unrelated = tmp_path / ".tmp-evening"           # not a temporary of this output: kept
     unrelated.mkdir()
-    proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", out, "--no-plots")
+    proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", out, "--no-plots", "--force")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert not stale_tmp.exists() and not stale_old.exists() and unrelated.exists()
     # --force onto a symlink: the link's folder gets the new run, nothing is left beside it
