@@ -248,11 +248,12 @@ _RANDOM = r"[a-z0-9_]{8}"   # tempfile's random part
 
 def remove_stale_temporaries(out_dir):
     """Delete what killed runs left beside out_dir: `.tmp-<name>-*` folders of publish_folder
-    whose writer is gone (flock), and `.old-<name>-*` folders of an interrupted replacement (put
-    back as out_dir when a kill between the two renames left no out_dir)."""
+    whose writer is gone (flock), `.old-<name>-*` folders of an interrupted replacement (put back
+    as out_dir when a kill between the two renames left no out_dir) and `.del-<name>-*` folders
+    of claim_output_folder that a kill left half deleted."""
     out_dir = os.fspath(out_dir).rstrip(os.sep)
     parent, name = os.path.dirname(out_dir) or ".", os.path.basename(out_dir)
-    pattern = re.compile(r"^\.(tmp|old)-" + re.escape(name) + "-" + _RANDOM + f"({re.escape(LOCK_SUFFIX)})?$")
+    pattern = re.compile(r"^\.(tmp|old|del)-" + re.escape(name) + "-" + _RANDOM + f"({re.escape(LOCK_SUFFIX)})?$")
     try:
         names = os.listdir(parent)
     except OSError:
@@ -330,7 +331,7 @@ def claim_output_folder(out_dir, force=False, inputs=(), command=None, legacy_fi
     if os.path.isdir(out_dir) and os.listdir(out_dir):
         lock_run_folder(out_dir, command).release()    # refuses while another run writes there
         parent = make_parent(out_dir)
-        old = tempfile.mkdtemp(prefix=".old-" + os.path.basename(out_dir) + "-", dir=parent)
+        old = tempfile.mkdtemp(prefix=".del-" + os.path.basename(out_dir) + "-", dir=parent)
         os.rmdir(old)
         try:
             os.replace(out_dir, old)

@@ -12,8 +12,7 @@ import torch
 import yaml
 
 import nocs
-from nocs.atomic import (atomic_write_bytes, claim_output_folder, is_run_of, lock_run_folder,
-                         remove_stale_files)
+from nocs.atomic import atomic_write_bytes, claim_output_folder, lock_run_folder, remove_stale_files
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
 from fastposecnn.training.runtime import end_distributed
@@ -23,11 +22,6 @@ from fastposecnn.training.trainer import Trainer
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
 COMMAND = "fpc-train"
 LEGACY_RUN_FILES = ("run.json", "checkpoints")   # a run made before run markers (nocs.atomic)
-
-
-def is_run_folder(path):
-    """True when `path` holds an fpc-train run (what --force may replace)."""
-    return is_run_of(path, COMMAND, LEGACY_RUN_FILES)
 
 
 def differing_keys(a, b, prefix=""):
