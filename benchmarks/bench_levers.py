@@ -14,6 +14,7 @@ script at commit 94ebe7e, from configs/train/cpu_small_2026-12-13.yaml.)
 """
 
 import argparse
+import glob
 import os
 import subprocess
 import sys
@@ -96,16 +97,17 @@ def score_all(model, data_root, size, min_area):
     return results
 
 
-def score_interim(name, out_root, data_root):
-    """Score a lever still training: its best.pt (the model of its latest validation, which
-    runs every 400 steps) -> <out>/<name>/interim.json with that checkpoint's step."""
+def score_interim(name, out_root, data_root, checkpoint):
+    """Score a checkpoint of a lever before its budget's end (e.g. best.pt while it trains: the
+    model of its latest validation, every 400 steps) -> <out>/<name>/interim_step<N>.json."""
     from fastposecnn.checkpoint import load_checkpoint
 
-    model, ckpt = load_checkpoint(os.path.join(out_root, name, "run", "checkpoints", "best.pt"))
+    model, ckpt = load_checkpoint(os.path.join(out_root, name, "run", checkpoint))
     cfg = ckpt["extra"]["train_config"]
-    record = {"name": name, "step": int(ckpt["extra"]["step"]), "interim": True,
+    step = int(ckpt["extra"]["step"])
+    record = {"name": name, "step": step, "interim": True,
               "results": score_all(model, data_root, tuple(cfg["data"]["size"]), cfg["val"]["min_instance_area"])}
-    lr.save_json(os.path.join(out_root, name, "interim.json"), record)
+    lr.save_json(os.path.join(out_root, name, f"interim_step{step}.json"), record)
     return record
 
 
@@ -122,17 +124,19 @@ def table_body(out_root):
     rows = ["| lever | what changes | 3D25 | 3D50 | 5°5cm | 10°5cm | 10°10cm | 3D25 at fx 900 / 400 | train min (1 thread) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for name, lever in LEVERS.items():
-        path = os.path.join(out_root, name, "lever.json")
-        interim = os.path.join(out_root, name, "interim.json")
-        if not os.path.isfile(path) and not os.path.isfile(interim):
+        folder = os.path.join(out_root, name)
+        found = sorted(glob.glob(os.path.join(folder, "interim_step*.json")),
+                       key=lambda f: int(f.rsplit("step", 1)[1][:-5]))
+        found += [os.path.join(folder, "lever.json")] if os.path.isfile(os.path.join(folder, "lever.json")) else []
+        if not found:
             rows.append(f"| {name} | {lever.what} | not run | | | | | | |")
-            continue
-        rec = json.load(open(path if os.path.isfile(path) else interim))
-        main = rec["results"]["default"]
-        when = (f"interim: step {rec['step']} of {BUDGET_STEPS}" if rec.get("interim") else _minutes(rec))
-        rows.append(f"| {name} | {lever.what} | " + " | ".join(f"{main[m]:.1f}" for m in lr.TABLE)
-                    + f" | {rec['results']['fx900']['3D25']:.1f} / {rec['results']['fx400']['3D25']:.1f}"
-                    + f" | {when} |")
+        for path in found:
+            rec = json.load(open(path))
+            main = rec["results"]["default"]
+            when = (f"step {rec['step']} of {BUDGET_STEPS} (interim)" if rec.get("interim") else _minutes(rec))
+            rows.append(f"| {name} | {lever.what} | " + " | ".join(f"{main[m]:.1f}" for m in lr.TABLE)
+                        + f" | {rec['results']['fx900']['3D25']:.1f} / {rec['results']['fx400']['3D25']:.1f}"
+                        + f" | {when} |")
     return (f"One change at a time, each trained for the same {BUDGET_STEPS} steps of batch 8 on the "
             "1,000 views (100 scenes) of a fresh 640x480 render (seed 1000) reduced to the training size by the "
             "preprocessing fpc-infer uses, scored with the last checkpoint on 640x480 held-out views "
@@ -140,8 +144,8 @@ def table_body(out_root):
             "rendered with fx = fy = 900 and 400 (seeds 2100, 2200); mean AP over the six classes, %, "
             "reference 3D IoU, pose-only, decoding min_area 10. Runs used 1 torch thread each, side "
             "by side with other work on the machine: the minutes are as measured, the steps are the "
-            "budget. An interim row scores the model of a lever's latest validation (`--interim`, "
-            "best.pt) while it still trains.\n\n" + "\n".join(rows))
+            "budget. An interim row scores a checkpoint saved before the budget's end (`--interim`: "
+            "the model of a validation, every 400 steps), at equal steps across levers.\n\n" + "\n".join(rows))
 
 
 def main(argv=None):
@@ -152,8 +156,9 @@ def main(argv=None):
     p.add_argument("--data", default=os.path.join(lr.ROOT, "out", "bench_levers", "data"),
                    help="renders: train640 and the held-out sets (made when missing)")
     p.add_argument("--only", help=argparse.SUPPRESS)
-    p.add_argument("--interim", action="store_true",
-                   help="score the levers still training at their latest validation (best.pt) and write the table")
+    p.add_argument("--interim", metavar="CHECKPOINT", nargs="?", const="checkpoints/best.pt",
+                   help="score this checkpoint of each lever's run folder (default: best.pt, the "
+                        "model of its latest validation) and write the table")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     if args.only:
@@ -161,9 +166,8 @@ def main(argv=None):
         return 0
     if args.interim:
         for name in args.levers:
-            if (not os.path.isfile(os.path.join(args.out, name, "lever.json"))
-                    and os.path.isfile(os.path.join(args.out, name, "run", "checkpoints", "best.pt"))):
-                score_interim(name, args.out, args.data)
+            if os.path.isfile(os.path.join(args.out, name, "run", args.interim)):
+                score_interim(name, args.out, args.data, args.interim)
         body = table_body(args.out)
         print(body)
         if not args.no_write:
