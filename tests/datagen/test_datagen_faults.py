@@ -42,7 +42,7 @@ def test_a_run_that_failed_before_its_first_scene_does_not_block_the_folder(tmp_
     out = tmp_path / "data"
     proc = render(out, "--meshes", tmp_path / "meshes", "meshes.on_error=raise", "scene.classes=[4]")
     assert_one_line_error(proc, "broken.obj")
-    assert os.listdir(out) == ["manifest.json"]          # the run's manifest: no scene, no temporary
+    assert not out.exists()              # the mesh folder is read (and described) before anything is written
     assert render(out).returncode == 0                                  # other settings: fine
     assert sorted(n for n in os.listdir(out) if n.isdigit()) == ["00000", "00001"]
 

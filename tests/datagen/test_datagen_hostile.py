@@ -141,7 +141,8 @@ def test_verify_fails_where_no_view_shows_an_object(dataset, tmp_path):
 # -- bounded values: one line before any work -----------------------------------------------------
 
 @pytest.mark.parametrize("extra, needles", [
-    (["camera.intrinsics=1e308,1e308,32,24"], ("camera.intrinsics", "1e+308", "fx in 6.4..640")),
+    (["camera.intrinsics=1e308,1e308,32,24"], ("camera.intrinsics", "1e308", "at most 1e7 px")),
+    (["camera.intrinsics=1e6,1e6,32,24"], ("camera.intrinsics", "1e+06", "fx in 6.4..640")),
     (["camera.intrinsics=50,50,-20,24"], ("camera.intrinsics", "cx in -0.5..63.5")),
     (["camera.zfar_m=0.01"], ("camera.zfar_m 0.01", "znear_m must be below zfar_m")),
     (["camera.zfar_m=2"], ("camera.zfar_m 2", "farthest scene point")),
