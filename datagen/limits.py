@@ -12,6 +12,7 @@ import os
 import shutil
 
 from nocs.errors import ConfigError, DataError
+from nocs.limits import available_memory_bytes
 
 MAX_SCENES = 100_000         # scene folders are <scene:05d>
 MAX_VIEWS_PER_SCENE = 10_000  # view files are <view:04d>_*
@@ -41,18 +42,6 @@ def check_side_px(width, height):
     if max(int(width), int(height)) > MAX_SIDE_PX:
         raise ValueError(f"size {width}x{height}: width and height must be at most {MAX_SIDE_PX} px "
                          "(the largest frame GL renders on Mesa's llvmpipe and most GPUs)")
-
-
-def available_memory_bytes():
-    """MemAvailable of /proc/meminfo (memory the kernel can give without swapping), or None."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
 
 
 def render_memory_bytes(width, height):
