@@ -102,9 +102,9 @@ def build_infer_parser():
     p.add_argument("--device", default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int, default=1, help="images per forward pass")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
-                   help="size the network sees: WxH, 'checkpoint' (default: the size it was "
-                        "trained at; an input of another aspect ratio gets that many pixels; "
-                        "intrinsics follow) or 'input' (no resizing)")
+                   help="size the network sees: WxH (every input resized to it), 'checkpoint' "
+                        "(default: the size it was trained at; an input of another aspect ratio "
+                        "gets that many pixels; intrinsics follow) or 'input' (no resizing)")
     p.add_argument("--amp", choices=sorted(AMP), default="none",
                    help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
@@ -149,8 +149,8 @@ def make_source(args, device):
 
 
 def processing_size(requested, trained):
-    """The (W, H) the network is given (fitted to each input's aspect ratio: inference.fitted_size):
-    --size WxH, the checkpoint's training size, or None (each input's own size)."""
+    """The (W, H) the network is given: --size WxH (exactly), the checkpoint's training size
+    (fitted to each input's aspect ratio: inference.fitted_size), or None (each input's own size)."""
     if isinstance(requested, tuple):
         return requested
     if requested == "checkpoint" and trained:
@@ -186,6 +186,7 @@ def infer_main(argv=None):
     source, info, trained_size = make_source(args, device)
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
+                            fit=not isinstance(args.size, tuple),
                             check=lambda w, h: check_network_memory(f"--size {w}x{h} with --batch {batch}",
                                                                     w, h, batch, INFER_BYTES_PER_PX))
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,

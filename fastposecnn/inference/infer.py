@@ -130,11 +130,16 @@ class GeometryRule:
         return self.cache[(w, h)]
 
 
-def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None):
+def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None, fit=True):
     """The GeometryRule of a run processed at size_wh (None: each input's own size; else
-    fitted_size of it)."""
-    return GeometryRule(intrinsics_text, dataset,
-                        None if size_wh is None else (lambda wh: fitted_size(size_wh, wh)), check)
+    fitted_size of it, or exactly size_wh when not `fit`)."""
+    if size_wh is None:
+        processed = None
+    elif fit:
+        processed = lambda wh: fitted_size(size_wh, wh)       # noqa: E731
+    else:
+        processed = lambda wh: tuple(size_wh)                 # noqa: E731
+    return GeometryRule(intrinsics_text, dataset, processed, check)
 
 
 def network_source(model, device, amp=None, full_resolution=False):

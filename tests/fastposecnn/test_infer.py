@@ -15,6 +15,7 @@ from fastposecnn.checkpoint import checkpoint_dict, save_checkpoint
 from fastposecnn.cli import infer_main as main
 from fastposecnn.config import DECODE
 from fastposecnn.inference import collect_inputs, run_geometry, run_inference
+from fastposecnn.inference.infer import fitted_size
 from fastposecnn.model import FastPoseCNN
 from fastposecnn.testing.synthetic_outputs import raw_outputs_from_instances
 
@@ -111,9 +112,19 @@ def _fails(argv, capsys, match):
     return err
 
 
+def test_the_checkpoint_size_is_fitted_to_each_input_aspect_ratio():
+    assert fitted_size((160, 120), (640, 480)) == (160, 120)
+    assert fitted_size((64, 48), (320, 240)) == (64, 48)
+    w, h = fitted_size((64, 48), (451, 300))                            # 3:2: about 64 x 48 pixels
+    assert (w, h) == (68, 46) and abs(w * h - 64 * 48) < 0.03 * 64 * 48
+    geometry = run_geometry(None, None, (64, 48))(None, 451, 300)
+    assert geometry.processed_wh == (68, 46)
+    assert geometry.processed_intrinsics.fx == pytest.approx(CAMERA.resized(451, 300).fx * 68 / 451)
+
+
 def test_a_folder_of_photos_of_different_sizes(ckpt, tmp_path):
-    """Default (CAMERA's) and preset intrinsics are scaled to each image; the network sees each at
-    the checkpoint's pixel count with its own aspect ratio; boxes come back at each input's size."""
+    """Default (CAMERA's) and preset intrinsics are scaled to each image; boxes come back at
+    each input's size."""
     imgs = tmp_path / "photos"
     imgs.mkdir()
     rng = np.random.default_rng(2)
@@ -124,9 +135,8 @@ def test_a_folder_of_photos_of_different_sizes(ckpt, tmp_path):
                  "--size", "64x48"]) == 0
     report = json.loads((out / "detections.json").read_text())
     sizes = {tuple(s["input_size_wh"]): s for s in report["run"]["sizes"]}
-    assert sizes[(640, 480)]["processed_size_wh"] == [64, 48]
-    assert sizes[(320, 240)]["processed_size_wh"] == [64, 48]
-    assert sizes[(451, 300)]["processed_size_wh"] == [68, 46]            # 64 x 48 pixels, 3:2
+    assert all(s["processed_size_wh"] == [64, 48] for s in sizes.values())   # an explicit --size
+    assert set(sizes) == {(640, 480), (320, 240), (451, 300)}
     assert sizes[(451, 300)]["intrinsics"]["fx"] == CAMERA.resized(451, 300).fx
     assert "camera intrinsics scaled to each image's size" == report["run"]["intrinsics_rule"]
     for image in report["images"]:
