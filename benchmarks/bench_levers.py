@@ -24,7 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
 
-BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small.yaml")
+BASELINE = os.path.join(lr.ROOT, "configs", "train", "cpu_small_2026-12-15.yaml")
 BUDGET_STEPS = 800
 TRAIN = ("train640", 100, 1000, ())                         # folder, scenes, seed, datagen overrides
 HELD_OUT = {"default": ("held640", 20, 2000, ()),
@@ -42,7 +42,7 @@ class Lever:
 
 
 LEVERS = {
-    "baseline": Lever("today's cpu_small recipe: ResNet18 from scratch, metric depth"),
+    "baseline": Lever("the 2026-12-15 cpu_small recipe: ResNet18 from scratch, metric depth"),
     "mnv2_imagenet": Lever("MobileNetV2 encoder from the packaged ImageNet weights", MNV2),
     "mnv2_canonical": Lever("+ canonical depth (log z f_c / f)", MNV2 + CANONICAL),
     "mnv2_canonical_zoom": Lever("+ zoom augmentation 1-1.6x (longer focal lengths)",
