@@ -247,9 +247,7 @@ def interrupt_render(out, after_start_s, workers=1, scenes=2):
 @pytest.mark.parametrize("after_start_s, workers", [(0.0, 1), (1.5, 1), (4.0, 1), (3.0, 2)])
 def test_ctrl_c_at_any_moment_of_a_render_is_one_line_and_130(tmp_path, after_start_s, workers):
     out = tmp_path / "data"
-    proc, stderr = interrupt_render(out, after_start_s, workers)
-    if proc.returncode == 0:
-        pytest.skip("the render finished before the interrupt")
+    proc, stderr = interrupt_render(out, after_start_s, workers, scenes=200)   # far from done at 4 s
     assert_interrupted(proc, stderr)
     assert not [n for n in os.listdir(out) if n.startswith(".tmp-")]
     for name in (n for n in os.listdir(out) if n.isdigit()):   # what is there is whole
