@@ -255,13 +255,13 @@ def test_ctrl_c_at_any_moment_of_a_render_is_one_line_and_130(tmp_path, after_st
 
 
 def test_ctrl_c_during_imports_that_swallow_it_is_not_lost():
-    with pytest.raises(KeyboardInterrupt):
-        with interrupts_deferred():
-            os.kill(os.getpid(), signal.SIGINT)
-            try:                                    # a library catching BaseException (trimesh)
-                time.sleep(0.2)
-            except BaseException:
-                pass
+    # the precondition of a command's process: Python's own SIGINT handler (an earlier in-process
+    # test may have left another in this pytest process)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _deferred_interrupt_is_raised_after_the_block()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     code = ("import os, signal, time\nfrom datagen.interrupts import interrupts_deferred\n"
             "with interrupts_deferred(exit_at_once=True):\n"
             "    os.kill(os.getpid(), signal.SIGINT)\n"
@@ -270,6 +270,16 @@ def test_ctrl_c_during_imports_that_swallow_it_is_not_lost():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert_interrupted(proc, proc.stderr)
     assert "went on" not in proc.stdout
+
+
+def _deferred_interrupt_is_raised_after_the_block():
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            try:                                    # a library catching BaseException (trimesh)
+                time.sleep(0.2)
+            except BaseException:
+                pass
 
 
 def test_ctrl_c_after_a_render_is_complete_leaves_no_noise(tmp_path):
