@@ -89,29 +89,27 @@ def read_weights_file(path, expected_sha256=None):
         raise DataError(path, f"unreadable weights file ({type(err).__name__})") from None
 
 
+def _resolve(source, backbone):
+    """(path, expected sha256 or None) of a weights source: "imagenet" or a path."""
+    return packaged_weights(backbone) if source == "imagenet" else (source, None)
+
+
 def load_backbone_file(encoder, source):
     """Load `source` ("imagenet": the packaged ImageNet file of the encoder's architecture; or a
     path) into `encoder` -> {"file": its base name, "sha256": hex}."""
-    expected = None
-    if source == "imagenet":
-        source, expected = packaged_weights(encoder.name)
-    sd, sha = read_weights_file(source, expected)
-    load_torchvision_weights(encoder, sd, source)
-    return {"file": os.path.basename(source), "sha256": sha}
-
-
-def load_torchvision_file(encoder, path):
-    """Read a torchvision weights file (e.g. resnet18-f37072fd.pth) into `encoder`."""
-    return load_backbone_file(encoder, path)
+    path, expected = _resolve(source, encoder.name)
+    sd, sha = read_weights_file(path, expected)
+    load_torchvision_weights(encoder, sd, path)
+    return {"file": os.path.basename(path), "sha256": sha}
 
 
 def imagenet_classifier(backbone="mobilenet_v2", source="imagenet"):
-    """The encoder with its ImageNet head, loaded from `source` -> eval-mode module mapping
-    (B, 3, H, W) ImageNet-normalised images to (B, 1000) logits."""
+    """The encoder with its ImageNet head, loaded from `source` (read once) -> eval-mode module
+    mapping (B, 3, H, W) ImageNet-normalised images to (B, 1000) logits."""
     encoder = build_encoder(backbone)
-    info = load_backbone_file(encoder, source)
-    path = packaged_weights(backbone)[0] if source == "imagenet" else source
-    sd, _ = read_weights_file(path, info["sha256"])
+    path, expected = _resolve(source, backbone)
+    sd, _ = read_weights_file(path, expected)
+    load_torchvision_weights(encoder, sd, path)
     prefix = encoder.head_prefix
     weight = sd.get(f"{prefix}1.weight", sd.get(f"{prefix}weight"))
     bias = sd.get(f"{prefix}1.bias", sd.get(f"{prefix}bias"))
