@@ -8,7 +8,9 @@ Loading rebuilds the model and refuses a checkpoint of another class table or wi
 weights.
 """
 
+import hashlib
 import io
+import os
 
 import torch
 
@@ -89,3 +91,23 @@ def load_checkpoint(path, device="cpu"):
         raise DataError(path, f"checkpoint holds non-finite weights ({bad[0]}): a diverged run; "
                               "use an earlier checkpoint")
     return model.to(device).eval(), ckpt
+
+
+def init_from_checkpoint(model, path):
+    """Start `model` from the weights of the checkpoint at `path`, which must have been made with
+    the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start"} (the
+    checkpoint's own record of its encoder's start, or None)."""
+    source, ckpt = load_checkpoint(path)
+    mine = {k: v for k, v in model.config.items()}
+    theirs = model_kwargs(ckpt["model_config"])
+    differ = sorted(k for k in mine if mine[k] != theirs.get(k))
+    if differ:
+        key = differ[0]
+        raise DataError(path, f"made with another model config (model.{key}: {theirs.get(key)!r} "
+                              f"there, {mine[key]!r} here)")
+    model.load_state_dict(source.state_dict())
+    with open(path, "rb") as f:
+        sha = hashlib.sha256(f.read()).hexdigest()
+    extra = ckpt.get("extra") or {}
+    return {"file": os.path.basename(path), "sha256": sha, "step": extra.get("step"),
+            "backbone_start": extra.get("backbone_start")}

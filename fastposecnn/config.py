@@ -11,6 +11,7 @@ keyword defaults from here.
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.limits import check_image_size, check_memory_estimate
+from nocs.errors import DataError
 from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, optional, positive,
                          resolve_config, text)
 
@@ -73,6 +74,8 @@ TRAIN = {
     "model": dict(MODEL),
     "backbone_weights": None,          # encoder start: null (random), imagenet (the packaged
                                        # file, mobilenet_v2) or a torchvision state dict (.pth)
+    "init_weights": None,              # a FastPoseCNN checkpoint (.pt) of the same model config
+                                       # whose weights start the run (fine-tuning); null = none
     "optim": {
         "batch_size": 2,
         "lr": 1.0e-4,                  # RAdam
@@ -141,7 +144,7 @@ TRAIN_RULES = {
     "data.max_train_views": optional(positive(integer=True)),
     "data.max_val_views": optional(positive(integer=True)),
     **{f"model.{k}": v for k, v in MODEL_RULES.items()},
-    "backbone_weights": optional(text()),
+    "backbone_weights": optional(text()), "init_weights": optional(text()),
     "optim.batch_size": positive(integer=True), "optim.lr": positive(),
     "optim.weight_decay": number(0), "optim.grad_clip_norm": positive(),
     "optim.lr_schedule": one_of("plateau", "cosine"), "optim.warmup_steps": number(0, integer=True),
@@ -199,6 +202,9 @@ def train_config(path=None, overrides=()):
     for key in ("size", "crop"):
         if cfg["data"][key]:
             check_image_size(f"data.{key}", *cfg["data"][key])
+    if cfg["init_weights"] and cfg["backbone_weights"]:
+        raise DataError("init_weights", "set with backbone_weights: the checkpoint's weights would "
+                                        "replace the encoder's start (give one of the two)")
     return cfg
 
 

@@ -63,7 +63,7 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
         lock = lock_run_folder(out, COMMAND)
     else:
         inputs = [p for p in (cfg["data"]["train"], cfg["data"]["val"], cfg["backbone_weights"],
-                              config_path) if p]
+                              cfg["init_weights"], config_path) if p]
         try:
             lock = claim_output_folder(out, force, inputs, COMMAND, LEGACY_RUN_FILES)
         except DataError as err:

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from nocs.errors import DataError
-from fastposecnn.checkpoint import non_finite_parameters
+from fastposecnn.checkpoint import init_from_checkpoint, non_finite_parameters
 from fastposecnn.config import check_train_memory, loss_kwargs, model_kwargs
 from fastposecnn.data.collate import batch_to, collate
 from fastposecnn.data.dataset import NocsViews
@@ -63,7 +63,12 @@ class Trainer:
         self.train_set, self.val_set = datasets(cfg)
         check_train_memory(cfg, (self.train_set.intrinsics.width, self.train_set.intrinsics.height))
         self.skipped = dict(self.train_set.skipped + (self.val_set.skipped if self.val_set else []))
-        self.model = build_model(model_kwargs(cfg), cfg["backbone_weights"]).to(self.device)
+        self.model = build_model(model_kwargs(cfg), cfg["backbone_weights"])
+        self.init_from = None
+        if cfg["init_weights"]:
+            self.init_from = init_from_checkpoint(self.model, cfg["init_weights"])
+            self.model.backbone_start = self.init_from["backbone_start"]
+        self.model.to(self.device)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),
                                               cfg["optim"]["batch_size"], self.world)

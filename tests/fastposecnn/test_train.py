@@ -2,6 +2,7 @@
 bad views are reported or skipped, the CLI writes its outputs."""
 
 import csv
+import hashlib
 import os
 
 import numpy as np
@@ -10,6 +11,7 @@ import torch
 
 from fastposecnn.config import train_config
 from nocs.errors import DataError
+from fastposecnn.checkpoint import load_checkpoint
 from fastposecnn.cli import train_main
 from fastposecnn.testing.toy_views import write_toy_dataset
 from fastposecnn.training import train
@@ -186,3 +188,27 @@ def test_overrides_may_come_before_and_after_flags(toy, tmp_path, capsys):
         train_main([f"data.train={toy / 'train'}", "--resume", f"output_dir={tmp_path / 'none'}"])
     err = capsys.readouterr().err
     assert ex.value.code == 2 and "nothing to resume" in err and "none" in err
+
+
+def test_init_weights_starts_from_a_checkpoint_and_records_it(toy, tmp_path):
+    """init_weights=CKPT: the run's first weights are the checkpoint's (zero steps keep them
+    exactly), the checkpoint is recorded with its sha256; another model config is refused."""
+    first = tmp_path / "first"
+    train(_cfg(toy, first, "schedule.stage1_steps=0", "schedule.stage2_steps=3", "data.val=null"))
+    source = first / "checkpoints" / "last.pt"
+    second = tmp_path / "second"
+    train(_cfg(toy, second, "schedule.stage1_steps=0", "schedule.stage2_steps=1", "data.val=null",
+               "optim.lr=1e-12", "optim.warmup_steps=0", f"init_weights={source}"))
+    start, _ = load_checkpoint(source)
+    after, ckpt = load_checkpoint(second / "checkpoints" / "last.pt")
+    for (name, a), b in zip(start.state_dict().items(), after.state_dict().values()):
+        if a.is_floating_point() and "running" not in name and "num_batches" not in name:
+            assert torch.allclose(a, b, atol=1e-6), name
+    init = ckpt["extra"]["init_from"]
+    assert init["file"] == "last.pt" and init["step"] == 3
+    assert init["sha256"] == hashlib.sha256(source.read_bytes()).hexdigest()
+    with pytest.raises(DataError, match="another model config .model.pyramid_channels"):
+        train(_cfg(toy, tmp_path / "third", "schedule.stage2_steps=1", "data.val=null",
+                   "model.pyramid_channels=8", f"init_weights={source}"))
+    with pytest.raises(DataError, match="init_weights"):
+        _cfg(toy, tmp_path / "fourth", f"init_weights={source}", "backbone_weights=imagenet")
