@@ -15,7 +15,8 @@ from nocs.atomic import check_output_folder
 from nocs.cameras import parse_size
 from nocs.errors import DataError, exit_on_data_error
 from nocs.limits import check_image_size
-from fastposecnn.config import INFER_BYTES_PER_PX, check_network_memory, decode_config, train_config
+from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_min_score,
+                                decode_config, train_config)
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
@@ -132,20 +133,20 @@ def check_device(parser, text):
 
 
 def make_source(args, device):
-    """(raw-output source, run info, training size (W, H) or None) of this run: the oracle, or
-    the checkpoint's network (BatchNorm folded, channels_last)."""
+    """(raw-output source, run info, training size (W, H) or None, checkpoint dict or None) of
+    this run: the oracle, or the checkpoint's network (BatchNorm folded, channels_last)."""
     from fastposecnn.checkpoint import load_checkpoint
     from fastposecnn.inference import network_source
     from fastposecnn.model.fuse import prepare_for_inference
 
     if args.oracle:
         from fastposecnn.inference.oracle import oracle_source
-        return oracle_source(device), {"source": "oracle"}, None
+        return oracle_source(device), {"source": "oracle"}, None, None
     path = args.checkpoint or SHIPPED_CHECKPOINT
     model, ckpt = load_checkpoint(path, device)
     size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network"}
-    return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size
+    return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size, ckpt
 
 
 def processing_size(requested, trained):
@@ -183,7 +184,8 @@ def infer_main(argv=None):
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
-    source, info, trained_size = make_source(args, device)
+    source, info, trained_size, ckpt = make_source(args, device)
+    decode_kwargs = checkpoint_min_score(decode_kwargs, ckpt)
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),

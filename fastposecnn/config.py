@@ -34,7 +34,8 @@ DECODE = {
     "num_hypotheses": 128,             # voting hypotheses (pixel pairs) per instance
     "num_voters": 256,                 # pixels per instance that score the hypotheses
     "cos_threshold": 0.99,             # inlier: cos(angle(d_p, h - p)) >= this
-    "min_score": 0.0,                  # detections below this mean class probability are dropped
+    "min_score": None,                 # detections below this mean class probability are dropped;
+                                       # null = the checkpoint's extra.min_score, else 0
     "seed": 0,                         # voting's random generator (per decode call)
     "masks": True,                     # return (M, H, W) instance masks
 }
@@ -128,7 +129,7 @@ MODEL_RULES = {
 }
 DECODE_RULES = {
     "min_area": number(1, integer=True), "num_hypotheses": positive(integer=True),
-    "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": _FRACTION,
+    "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": optional(_FRACTION),
     "seed": number(0, integer=True),
 }
 TRAIN_RULES = {
@@ -206,6 +207,15 @@ def train_config(path=None, overrides=()):
         raise DataError("init_weights", "set with backbone_weights: the checkpoint's weights would "
                                         "replace the encoder's start (give one of the two)")
     return cfg
+
+
+def checkpoint_min_score(decode_kwargs, checkpoint):
+    """decode_kwargs with min_score resolved: as set, else the checkpoint's extra.min_score (the
+    threshold chosen for it when it was shipped), else 0."""
+    if decode_kwargs.get("min_score") is not None:
+        return dict(decode_kwargs)
+    chosen = ((checkpoint or {}).get("extra") or {}).get("min_score")
+    return {**decode_kwargs, "min_score": float(chosen) if chosen is not None else 0.0}
 
 
 def decode_config(path=None, overrides=()):

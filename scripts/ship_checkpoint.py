@@ -3,6 +3,7 @@ fastposecnn/weights/fastposecnn_cpu.pt (what fpc-infer uses without --checkpoint
 log and curves under benchmarks/shipped/ (RESULTS.md's "Shipped checkpoint" section reads them).
 
     python scripts/ship_checkpoint.py RUN_DIR [--checkpoint best.pt] [--recipe configs/train/shipped_cpu.yaml]
+        [--min-score T]
 """
 
 import argparse
@@ -27,6 +28,8 @@ def main(argv=None):
     p.add_argument("run", help="fpc-train output_dir")
     p.add_argument("--checkpoint", default="best.pt", help="file in RUN/checkpoints")
     p.add_argument("--recipe", default="configs/train/shipped_cpu.yaml", help="recorded in the checkpoint")
+    p.add_argument("--min-score", type=float, default=None,
+                   help="fpc-infer's default score threshold for it (benchmarks/bench_photos.py)")
     p.add_argument("--out", default=SHIPPED_CHECKPOINT)
     args = p.parse_args(argv)
     model, ckpt = load_checkpoint(os.path.join(args.run, "checkpoints", args.checkpoint))
@@ -35,6 +38,8 @@ def main(argv=None):
                   f"checkpoints/{args.checkpoint}",
                   "shipped_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "precision": "float16 weights (loaded as float32)"})
+    if args.min_score is not None:
+        extra["min_score"] = args.min_score
     save_checkpoint(args.out, model, extra, half=True)
     size = os.path.getsize(args.out)
     if size > MAX_BYTES:

@@ -58,7 +58,7 @@ def make_generator(device, seed):
 def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score):
     """Per-instance tensors of the batch -> list of Detections, one per image."""
     B = instances.labels.shape[0]
-    keep = agg["scores"] >= min_score
+    keep = agg["scores"] >= (min_score or 0.0)
     out = []
     for b in range(B):
         sel = torch.nonzero((instances.batch_index == b) & keep).squeeze(1)
@@ -78,7 +78,7 @@ STAGES = ("class compression", "mask breaking", "hough voting", "aggregation", "
 
 def decode(outputs, K, *, min_area=DECODE["min_area"], num_hypotheses=DECODE["num_hypotheses"],
            num_voters=DECODE["num_voters"], cos_threshold=DECODE["cos_threshold"],
-           min_score=DECODE["min_score"], seed=DECODE["seed"], masks=DECODE["masks"], generator=None,
+           min_score=None, seed=DECODE["seed"], masks=DECODE["masks"], generator=None,
            on_stage=None):
     """Raw network outputs -> list[Detections], one per image.
 

@@ -201,3 +201,25 @@ def test_dataset_intrinsics_come_from_its_manifest(ckpt, tmp_path):
                  "--force"]) == 0
     cfg = json.loads((out / "infer_config.json").read_text())
     assert cfg["intrinsics"]["fx"] == 300.0 and cfg["intrinsics"]["fy"] == 301.0
+
+
+def test_the_checkpoint_carries_its_default_score_threshold(dataset, tmp_path):
+    """Without --set min_score, fpc-infer drops detections below the checkpoint's extra.min_score
+    (0 where it has none) and records the threshold it used; --set min_score overrides it."""
+    torch.manual_seed(0)
+    model = FastPoseCNN(**TINY)
+    plain, strict = tmp_path / "plain.pt", tmp_path / "strict.pt"
+    save_checkpoint(plain, model)
+    save_checkpoint(strict, model, {"min_score": 1.0})
+
+    def detections(ckpt, *extra):
+        out = tmp_path / f"out_{ckpt.stem}_{len(extra)}"
+        assert main(["--checkpoint", str(ckpt), "--dataset", dataset, "--out", str(out), "--no-overlays",
+                     "--set", "min_area=4", *extra]) == 0
+        report = json.loads((out / "detections.json").read_text())
+        return sum(len(im["detections"]) for im in report["images"]), report["run"]["decode"]["min_score"]
+
+    n, used = detections(plain)
+    assert n > 0 and used == 0.0
+    assert detections(strict) == (0, 1.0)
+    assert detections(strict, "min_score=0.0") == (n, 0.0)
