@@ -7,7 +7,8 @@ A capture is the folder holding the frames (REAL275's `scene_<n>`): the views of
 drawn from one capture. Depth is a uint16 PNG (or CAMERA's 3-channel form) in units of
 `depth_unit_mm` millimetres, 0 = hole. The intrinsics of the folder come from
 nocs.dataset_io.dataset_intrinsics (explicit text, the manifest, `intrinsics.txt`, the layout rule)
-at the frames' size; frames are resized to the render size with them (depth: nearest).
+at the frames' size; frames are resized to the render size with them (depth: nearest, pixel
+centres aligned as nocs.cameras.Intrinsics.resized has them: cv2.INTER_NEAREST_EXACT).
 """
 
 import os
@@ -122,7 +123,8 @@ class RGBDFrameSource:
             shrink = self.width < self.native_size[0]
             rgb = cv2.resize(rgb, (self.width, self.height),
                              interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-            depth = cv2.resize(depth, (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+            # INTER_NEAREST would take source pixel floor(u / s): half an output pixel up-left
+            depth = cv2.resize(depth, (self.width, self.height), interpolation=cv2.INTER_NEAREST_EXACT)
         return rgb, depth
 
     def analyse(self, index):
