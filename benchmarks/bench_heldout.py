@@ -109,8 +109,11 @@ def main(argv=None):
     p.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_heldout"))
     p.add_argument("--no-write", action="store_true")
+    p.add_argument("--render-only", action="store_true", help="make the renders, score nothing")
     args = p.parse_args(argv)
-    folders = {(c, s): render_condition(c, s, args.scenes, args.out) for c in args.conditions for s in args.seeds}
+    folders = {(c, s): render_condition(c, s, args.scenes, args.out) for s in args.seeds for c in args.conditions}
+    if args.render_only:
+        return 0
     parts = []
     for ckpt in args.checkpoint:
         runs = os.path.join(args.out, "infer_" + file_digest(ckpt))
