@@ -27,7 +27,7 @@ from fastposecnn.data import NocsViews, collate
 from fastposecnn.inference.oracle import oracle_outputs
 from nocs import categories
 from nocs.results_io import result_record
-from fastposecnn.config import DECODE
+from fastposecnn.config import DECODE, DECODE_FALLBACK
 from fastposecnn.postprocess import decode
 from fastposecnn.training.validate import gt_from_instances
 
@@ -118,7 +118,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", type=int, default=10)
     p.add_argument("--size", default="640x480")
-    p.add_argument("--min-area", type=int, default=DECODE["min_area"])
+    p.add_argument("--min-area", type=int, default=DECODE_FALLBACK["min_area"])
     p.add_argument("--seed", type=int, default=12345)
     p.add_argument("--dataset", help="score this NOCS-layout folder instead of fresh renders")
     args = p.parse_args(argv)

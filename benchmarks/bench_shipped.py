@@ -48,20 +48,28 @@ def main(argv=None):
 
     def aims(table):
         m = table.loc["mean"]
-        return "met" if m["3D25"] >= 60 and m["3D50"] >= 30 and m["10°10cm"] >= 30 else "not met"
+        met = m["3D25"] >= 75 and m["3D50"] >= 45 and m["5°5cm"] >= 10 and m["10°10cm"] >= 45
+        return "met" if met else "not met"
 
     weights_mb = os.path.getsize(SHIPPED_CHECKPOINT) / 2**20
+    start = extra.get("backbone_start")
+    init = extra.get("init_from")
+    began = (f"started from `{init['file']}` (its step {init['step']}, sha256 {init['sha256'][:12]}…)"
+             if init else "")
+    encoder = (f"encoder from `{start['file']}`" if start else "no pretrained encoder")
     body = (
         f"`{os.path.relpath(SHIPPED_CHECKPOINT, lr.ROOT)}` ({weights_mb:.1f} MB, float16 weights), trained by "
-        f"this project with `{extra.get('recipe')}` ({size[0]}x{size[1]}, {extra.get('step')} steps of batch "
-        f"{cfg['optim']['batch_size']}, no pretrained encoder; shipped from `{extra.get('shipped_from')}`). "
+        f"this project with `{extra.get('recipe')}` ({size[0]}x{size[1]}, {cfg['model']['backbone']}, "
+        f"{cfg['model'].get('depth', 'metric')} depth, {extra.get('step')} steps of batch "
+        f"{cfg['optim']['batch_size']}, {', '.join(x for x in (began, encoder) if x)}; default score "
+        f"threshold {extra.get('min_score', 0.0)}; shipped from `{extra.get('shipped_from')}`). "
         f"Scored on {10 * args.scenes} views of {args.scenes} freshly rendered scenes (seed {args.seed}, never "
         "used in training or checkpoint selection), reference 3D IoU, pose-only AP, mean over classes, %.\n\n"
         f"As a user runs it (`fpc-infer --dataset` with no other flag on 640x480 renders: resized to "
         f"{size[0]}x{size[1]}, results at 640x480):\n\n{lr.table_md(user, METRICS)}\n\n"
         f"The same scenes rendered at {size[0]}x{size[1]} (the training data's size), decoded with "
         f"min_area {cfg['val']['min_instance_area']}:\n\n{lr.table_md(own, METRICS)}\n\n"
-        f"Aim (3D25 >= 60, 3D50 >= 30, 10°10cm >= 30): {aims(own)} at the checkpoint's own size, "
+        f"Aim (issue 16: 3D25 >= 75, 3D50 >= 45, 5°5cm >= 10, 10°10cm >= 45): {aims(own)} at the checkpoint's own size, "
         f"{aims(user)} through the 640x480 path.\n\n"
         "Training curve (validation on the first 100 views of another held-out render, in-process; "
         "log and curves in `benchmarks/shipped/`):\n\n" + "\n".join(lr.curve_lines(SHIPPED_LOG)))

@@ -15,7 +15,7 @@ from nocs.atomic import check_output_folder
 from nocs.cameras import parse_size
 from nocs.errors import DataError, exit_on_data_error
 from nocs.limits import check_image_size
-from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_min_score,
+from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_decode,
                                 decode_config, train_config)
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
@@ -185,7 +185,7 @@ def infer_main(argv=None):
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size, ckpt = make_source(args, device)
-    decode_kwargs = checkpoint_min_score(decode_kwargs, ckpt)
+    decode_kwargs = checkpoint_decode(decode_kwargs, ckpt)
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),

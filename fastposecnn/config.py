@@ -30,7 +30,9 @@ MODEL = {
 MODEL_BEFORE = {"depth": "metric", "canonical_focal_px": MODEL["canonical_focal_px"]}
 
 DECODE = {
-    "min_area": 64,                    # pixels; smaller components are dropped
+    "min_area": None,                  # pixels at the processed size; smaller components are
+                                       # dropped; null = the checkpoint's val.min_instance_area
+                                       # (what it was validated with), else 64
     "num_hypotheses": 128,             # voting hypotheses (pixel pairs) per instance
     "num_voters": 256,                 # pixels per instance that score the hypotheses
     "cos_threshold": 0.99,             # inlier: cos(angle(d_p, h - p)) >= this
@@ -39,6 +41,8 @@ DECODE = {
     "seed": 0,                         # voting's random generator (per decode call)
     "masks": True,                     # return (M, H, W) instance masks
 }
+
+DECODE_FALLBACK = {"min_area": 64, "min_score": 0.0}   # where neither the user nor the checkpoint says
 
 LOSS_WEIGHTS = {"mask_ce": 1.0, "mask_focal": 1.0, "quaternion": 0.1, "xy_voted": 0.01,
                 "xy_dense": 0.1, "log_z": 0.1, "sizes_m": 0.1}
@@ -128,7 +132,7 @@ MODEL_RULES = {
     "depth": one_of("metric", "canonical"), "canonical_focal_px": positive(),
 }
 DECODE_RULES = {
-    "min_area": number(1, integer=True), "num_hypotheses": positive(integer=True),
+    "min_area": optional(number(1, integer=True)), "num_hypotheses": positive(integer=True),
     "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": optional(_FRACTION),
     "seed": number(0, integer=True),
 }
@@ -209,13 +213,19 @@ def train_config(path=None, overrides=()):
     return cfg
 
 
-def checkpoint_min_score(decode_kwargs, checkpoint):
-    """decode_kwargs with min_score resolved: as set, else the checkpoint's extra.min_score (the
-    threshold chosen for it when it was shipped), else 0."""
-    if decode_kwargs.get("min_score") is not None:
-        return dict(decode_kwargs)
-    chosen = ((checkpoint or {}).get("extra") or {}).get("min_score")
-    return {**decode_kwargs, "min_score": float(chosen) if chosen is not None else 0.0}
+def checkpoint_decode(decode_kwargs, checkpoint):
+    """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
+    min_score from extra.min_score (the threshold it was shipped with), min_area from its
+    training config's val.min_instance_area (what it was validated and selected with), else
+    DECODE_FALLBACK."""
+    extra = (checkpoint or {}).get("extra") or {}
+    chosen = {"min_score": extra.get("min_score"),
+              "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area")}
+    out = dict(decode_kwargs)
+    for key, fallback in DECODE_FALLBACK.items():
+        if out.get(key) is None:
+            out[key] = type(fallback)(chosen[key]) if chosen[key] is not None else fallback
+    return out
 
 
 def decode_config(path=None, overrides=()):

@@ -4,7 +4,7 @@ from dataclasses import dataclass, fields
 
 import torch
 
-from fastposecnn.config import DECODE
+from fastposecnn.config import DECODE, DECODE_FALLBACK
 from fastposecnn.postprocess.aggregate import aggregate
 from fastposecnn.postprocess.components import break_masks
 from fastposecnn.postprocess.compress import class_compression
@@ -58,7 +58,7 @@ def make_generator(device, seed):
 def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score):
     """Per-instance tensors of the batch -> list of Detections, one per image."""
     B = instances.labels.shape[0]
-    keep = agg["scores"] >= (min_score or 0.0)
+    keep = agg["scores"] >= min_score
     out = []
     for b in range(B):
         sel = torch.nonzero((instances.batch_index == b) & keep).squeeze(1)
@@ -76,20 +76,22 @@ def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score)
 STAGES = ("class compression", "mask breaking", "hough voting", "aggregation", "RT calculation")
 
 
-def decode(outputs, K, *, min_area=DECODE["min_area"], num_hypotheses=DECODE["num_hypotheses"],
+def decode(outputs, K, *, min_area=DECODE_FALLBACK["min_area"], num_hypotheses=DECODE["num_hypotheses"],
            num_voters=DECODE["num_voters"], cos_threshold=DECODE["cos_threshold"],
-           min_score=None, seed=DECODE["seed"], masks=DECODE["masks"], generator=None,
+           min_score=DECODE_FALLBACK["min_score"], seed=DECODE["seed"], masks=DECODE["masks"], generator=None,
            on_stage=None):
     """Raw network outputs -> list[Detections], one per image.
 
     outputs: the model's dict (full resolution, or stride form, see fastposecnn.model.outputs);
     K (B, 3, 3) intrinsics of the images at the outputs' resolution (tensor or array). Keyword
-    settings: fastposecnn.config.DECODE (generator: a torch.Generator for voting; None = a new
-    one seeded with `seed`). Stages (STAGES): class_compression -> break_masks ->
+    settings: fastposecnn.config.DECODE (min_area, min_score None: DECODE_FALLBACK's; generator:
+    a torch.Generator for voting; None = a new one seeded with `seed`). Stages (STAGES): class_compression -> break_masks ->
     vote_centroids -> aggregate -> recover_pose; on_stage(name), when given, is called as each
     stage ends (benchmarks time them).
     """
     done = on_stage or (lambda name: None)
+    min_area = DECODE_FALLBACK["min_area"] if min_area is None else min_area
+    min_score = DECODE_FALLBACK["min_score"] if min_score is None else min_score
     mask = outputs["mask"]
     device = mask.device
     K = torch.as_tensor(K, device=device, dtype=torch.float32)

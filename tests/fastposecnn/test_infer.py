@@ -223,3 +223,20 @@ def test_the_checkpoint_carries_its_default_score_threshold(dataset, tmp_path):
     assert n > 0 and used == 0.0
     assert detections(strict) == (0, 1.0)
     assert detections(strict, "min_score=0.0") == (n, 0.0)
+
+
+def test_the_default_min_area_is_the_one_the_checkpoint_was_validated_with(dataset, tmp_path):
+    """Without --set min_area, fpc-infer decodes with the checkpoint's val.min_instance_area
+    (64 px where its config has none) and records it; --set min_area overrides."""
+    torch.manual_seed(0)
+    model = FastPoseCNN(**TINY)
+    plain, validated = tmp_path / "plain.pt", tmp_path / "validated.pt"
+    save_checkpoint(plain, model)
+    save_checkpoint(validated, model, {"train_config": {"val": {"min_instance_area": 7}}})
+    used = []
+    for ckpt, extra in ((plain, []), (validated, []), (validated, ["--set", "min_area=9"])):
+        out = tmp_path / f"out_{ckpt.stem}_{len(extra)}"
+        assert main(["--checkpoint", str(ckpt), "--dataset", dataset, "--out", str(out), "--no-overlays",
+                     *extra]) == 0
+        used.append(json.loads((out / "detections.json").read_text())["run"]["decode"]["min_area"])
+    assert used == [64, 7, 9]
