@@ -1,6 +1,7 @@
 """`datagen render | preview | verify`: thin wrappers over datagen.run, .preview and .verify."""
 
 import argparse
+import copy
 import os
 import signal
 import sys
@@ -9,6 +10,7 @@ from datagen.config import DEFAULTS, RULES
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
+from nocs import categories
 from nocs.atomic import check_output_folder
 from nocs.cameras import parse_size
 from nocs.config import resolve_config
@@ -110,6 +112,9 @@ def build_parser():
     r.add_argument("--background-depth-unit-mm", type=_non_negative_float, metavar="MM",
                    help="millimetres per unit of the frames' depth PNGs (default 1)")
     r.add_argument("--meshes", help="folder of category meshes (default: procedural)")
+    r.add_argument("--categories", metavar="FILE",
+                   help="category table (YAML: categories: [{name: box, symmetry: 2}, ...]); "
+                        "default: the six NOCS categories")
     r.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: render the I-th of N blocks")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("overrides", nargs="*", help="config overrides key=value, e.g. scene.objects=[2,4]")
@@ -136,9 +141,24 @@ def build_parser():
     return p
 
 
-def render_config(args):
+def render_table(args):
+    """The category table of a `render` command line: --categories FILE, else the NOCS six."""
+    if not args.categories:
+        return categories.NOCS
+    table = categories.load_table(args.categories)
+    from datagen.meshes.procedural import check_generators
+    check_generators(table, args.categories)
+    return table
+
+
+def render_config(args, table=categories.NOCS):
     """The resolved, checked datagen config of a `render` command line (its flags are
-    overrides like any key=value, checked by the same rules)."""
+    overrides like any key=value, checked by the same rules); scene.classes defaults to every
+    class of the category table."""
+    defaults = DEFAULTS
+    if table != categories.NOCS:
+        defaults = copy.deepcopy(DEFAULTS)
+        defaults["scene"]["classes"] = list(table.ids)
     flags = []
     if args.seed is not None:
         flags.append(f"seed={args.seed}")
@@ -155,7 +175,8 @@ def render_config(args):
     if args.meshes:
         flags.append(f"meshes.dir={os.path.abspath(args.meshes)}")
     from datagen.worker import check_render_config
-    return check_render_config(resolve_config(DEFAULTS, args.config, list(args.overrides) + flags, RULES))
+    return check_render_config(resolve_config(defaults, args.config, list(args.overrides) + flags, RULES),
+                               table)
 
 
 def parse_arguments(argv=None):
@@ -192,16 +213,17 @@ def run_command(args, finished=lambda: None):
     if args.command == "render":
         with interrupts_deferred(exit_at_once=True):   # trimesh's imports would swallow a Ctrl-C
             from datagen.run import render_dataset
-        cfg = render_config(args)
+        table = render_table(args)
+        cfg = render_config(args, table)
         check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
-                                                          args.config) if p],
+                                                          args.config, args.categories) if p],
                             reuse=True)   # resumable: a folder with finished scenes is used
         if cfg["meshes"]["dir"]:
             from datagen.worker import mesh_source_of
-            for line in mesh_source_of(cfg).describe():
+            for line in mesh_source_of(cfg, table).describe():
                 print(f"datagen: {line}", flush=True)
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
-                                 progress=not args.quiet, log=print)
+                                 progress=not args.quiet, log=print, table=table)
         finished()
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "
               f"{summary['skipped']} already there, in {args.out}")

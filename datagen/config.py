@@ -114,7 +114,7 @@ RULES = {
                         f"an integer 1..{MAX_VIEWS_PER_SCENE} (view files are named <view:04d>_*)"),
     "scene.objects": list_of(number(1, integer=True), length=2, ordered=True),
     "scene.distractors": _COUNT_RANGE,
-    "scene.classes": list_of(one_of(*(c.id for c in categories.CATEGORIES)), min_length=1),
+    "scene.classes": list_of(number(1, categories.MAX_CATEGORIES, integer=True), min_length=1),
     "scene.gap_m": number(0), "scene.placement_tries": _TRIES,
     "scene.table_size_m": _RANGE_M,
     "lighting.shading": one_of("baked", "pbr"),

@@ -49,14 +49,15 @@ def nocs_map(depth_m, instance, objects, poses, K, boxes=None, foreground=None):
     return out
 
 
-def handle_visible(obj, passes, min_handle_pixels, box=None):
-    """1 if the camera sees at least `min_handle_pixels` of a mug's 'handle' part, else 0.
+def handle_visible(obj, passes, min_handle_pixels, box=None, table=categories.NOCS):
+    """1 if the camera sees at least `min_handle_pixels` of the 'handle' part of an object of a
+    category with the handle rule (the mug's, nocs.categories), else 0.
 
-    Non-mugs get 1 (as in REAL275's labels); so does a mug whose model has no part named
+    Other categories get 1 (as in REAL275's labels); so does a model without a part named
     'handle' (a user's single-part mesh), since its handle cannot be told apart.
     box: the object's (rows, cols) slices in the instance image, to count inside it only.
     """
-    if obj.class_id != categories.by_name("mug").id:
+    if not table.by_id(obj.class_id).handle:
         return 1
     if not any(name == "handle" for name, _ in obj.parts):
         return 1
@@ -65,13 +66,14 @@ def handle_visible(obj, passes, min_handle_pixels, box=None):
     return int(count >= min_handle_pixels)
 
 
-def view_labels(passes, objects, cam2world, K, min_handle_pixels, scene_objects=None):
+def view_labels(passes, objects, cam2world, K, min_handle_pixels, scene_objects=None,
+                table=categories.NOCS):
     """Labels of one view. Returns dict with 'coord' (H, W, 3), 'coord_foreground' (H, W) bool (the
     pixels with coordinates), 'mask' (H, W) uint8 (255 = none), 'meta' (list of MetaLine) and
     'label' (the `_label.pkl` dict).
 
     objects: the SceneObjects drawn in this view; scene_objects: every instance of the scene
-    (default: `objects`). The meta lines hold every instance of the scene, in id order, visible or
+    (default: `objects`); table: the category table of the class ids. The meta lines hold every instance of the scene, in id order, visible or
     not (NOCS's loader looks sizes up by inst_id - 1 in line order); the mask and the label hold
     the visible ones; distractors (class 0) appear in the mask and the meta lines only. The label
     carries SPD's `poses` (s R, t) and `size` (= sizes) beside this project's keys.
@@ -88,7 +90,7 @@ def view_labels(passes, objects, cam2world, K, min_handle_pixels, scene_objects=
     meta = [MetaLine(o.inst_id, o.class_id, f"{o.synset}/{o.model_id}")
             for o in sorted(scene_objects, key=lambda o: o.inst_id)]
     labelled = [o for o in visible if o.class_id > 0]
-    handles = [handle_visible(o, passes, min_handle_pixels, boxes[o.inst_id]) for o in labelled]
+    handles = [handle_visible(o, passes, min_handle_pixels, boxes[o.inst_id], table) for o in labelled]
     n = len(labelled)
     bboxes = [(r.start, c.start, r.stop, c.stop) for r, c in (boxes[o.inst_id] for o in labelled)]
     sizes = np.array([o.extents for o in labelled], np.float32).reshape(n, 3)
@@ -106,7 +108,6 @@ def view_labels(passes, objects, cam2world, K, min_handle_pixels, scene_objects=
                           np.float32).reshape(n, 4, 4),
         "handle_visibility": np.array(handles, np.int64),
         "symmetry_axes": np.tile(categories.SYMMETRY_AXIS, (n, 1)).astype(np.float32),
-        "symmetry_orders": np.array([categories.symmetry_order(o.class_id, bool(h))
-                                     for o, h in zip(labelled, handles)], np.int64),
+        "symmetry_orders": table.symmetry_orders([o.class_id for o in labelled], handles),
     }
     return {"coord": coord, "coord_foreground": foreground, "mask": mask, "meta": meta, "label": label}

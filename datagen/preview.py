@@ -12,25 +12,22 @@ from datagen.limits import MAX_PREVIEW_VIEWS  # noqa: E402
 from datagen.verify import check_output_not_an_input  # noqa: E402
 from nocs import categories  # noqa: E402
 from nocs.atomic import atomic_path  # noqa: E402
-from nocs.dataset_io import (BACKGROUND_MASK_VALUE, find_views, folder_intrinsics,  # noqa: E402
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, dataset_table, find_views, folder_intrinsics,  # noqa: E402
                              read_color, read_coord, read_depth, read_mask)
 from nocs.draw import draw_pose  # noqa: E402
 from nocs.errors import DataError  # noqa: E402
 from nocs.label_io import load_label  # noqa: E402
 from nocs.pose import make_RT  # noqa: E402
 
-_CLASS_COLORS = {1: (230, 25, 75), 2: (60, 180, 75), 3: (255, 225, 25), 4: (0, 130, 200),
-                 5: (245, 130, 48), 6: (145, 30, 180)}
-
-
-def annotated_color(prefix, K):
-    """(H, W, 3) uint8: the view's colour image with each labelled instance's 3D box and axes."""
+def annotated_color(prefix, K, table=categories.NOCS):
+    """(H, W, 3) uint8: the view's colour image with each labelled instance's 3D box and axes, in
+    its class colour (table.color_rgb)."""
     img = read_color(prefix + "_color.png")
-    label = load_label(prefix + "_label.pkl")
+    label = load_label(prefix + "_label.pkl", table)
     for i, cid in enumerate(label["class_ids"]):
         extents = label["sizes"][i] if "sizes" in label else np.full(3, 1 / np.sqrt(3))
         RT = make_RT(float(label["scales"][i]), label["rotations"][i], label["translations"][i])
-        img = draw_pose(img, K, RT, extents, _CLASS_COLORS[cid])
+        img = draw_pose(img, K, RT, extents, table.color_rgb(cid))
     return img, label
 
 
@@ -49,15 +46,16 @@ def write_preview(root, out=None, n_views=6, seed=0):
     rng = np.random.default_rng(seed)
     picked = sorted(rng.choice(len(prefixes), size=min(n_views, len(prefixes)), replace=False))
     K = folder_intrinsics(root).K
+    table = dataset_table(root)
     fig, axes = plt.subplots(len(picked), 4, figsize=(16, 3.1 * len(picked)), squeeze=False)
     for row, index in zip(axes, picked):
         prefix = prefixes[index]
-        img, label = annotated_color(prefix, K)
+        img, label = annotated_color(prefix, K, table)
         mask = read_mask(prefix + "_mask.png").astype(float)
         mask[mask == BACKGROUND_MASK_VALUE] = np.nan
         depth = read_depth(prefix + "_depth.png").astype(float) / 1000.0
         depth[depth == 0] = np.nan
-        names = ", ".join(categories.by_id(c).name + ("" if h else " (no handle)")
+        names = ", ".join(table.by_id(c).name + ("" if h else " (no handle)")
                           for c, h in zip(label["class_ids"], label["handle_visibility"]))
         row[0].imshow(img)
         row[0].set_title(f"{os.path.relpath(prefix, root)}: {names}", fontsize=7, loc="left")

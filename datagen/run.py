@@ -29,7 +29,7 @@ def shard_indices(n_scenes, shard, n_shards):
     return list(range(shard * per, min(n_scenes, (shard + 1) * per)))
 
 
-def manifest_of(cfg, n_scenes, out="."):
+def manifest_of(cfg, n_scenes, out=".", table=categories.NOCS):
     """The dataset manifest: resolved config, seed, intrinsics, categories, version (no run
     details such as workers or shards, so every way of making the same data writes the same)."""
     return {
@@ -43,8 +43,7 @@ def manifest_of(cfg, n_scenes, out="."):
         "depth_unit": "mm",
         "obj_models": (f"obj_models/{obj_models_subset(cfg, out)}" if cfg["output"]["obj_models"]
                        else None),
-        "categories": [{"id": c.id, "name": c.name, "synset": c.synset, "symmetry": c.symmetry,
-                        "heading": c.heading} for c in categories.CATEGORIES],
+        "categories": table.manifest_entries(),
         "config": cfg,
     }
 
@@ -55,7 +54,7 @@ def has_scenes(out):
                for name in os.listdir(out))
 
 
-def write_or_check_manifest(out, cfg, n_scenes):
+def write_or_check_manifest(out, cfg, n_scenes, table=categories.NOCS):
     """Create the manifest, or check that an existing one was made with the same settings.
 
     The check applies once the folder holds a finished scene: a manifest left by a run that
@@ -64,7 +63,7 @@ def write_or_check_manifest(out, cfg, n_scenes):
     count.
     """
     path = os.path.join(out, MANIFEST_NAME)
-    new = manifest_of(cfg, n_scenes, out)  # may raise (e.g. unreadable frames): before any write
+    new = manifest_of(cfg, n_scenes, out, table)  # may raise (e.g. unreadable frames): before any write
     os.makedirs(out, exist_ok=True)
     if os.path.exists(path) and has_scenes(out):
         try:
@@ -83,7 +82,7 @@ def write_or_check_manifest(out, cfg, n_scenes):
 _WORKER = None
 
 
-def _init_worker(cfg, out, workers):
+def _init_worker(cfg, out, workers, table):
     global _WORKER
     # Mesa's llvmpipe rasterises with one thread per core in every process, and OpenCV runs its
     # own pool: share the cores between the workers instead of oversubscribing them (unless the
@@ -91,7 +90,7 @@ def _init_worker(cfg, out, workers):
     share = max(1, (os.cpu_count() or 1) // workers)
     os.environ.setdefault("LP_NUM_THREADS", str(share))
     cv2.setNumThreads(share)
-    _WORKER = SceneWorker(cfg, out)
+    _WORKER = SceneWorker(cfg, out, table)
 
 
 def _render_one(index):
@@ -113,24 +112,24 @@ def set_damaged_aside(out, index):
         os.remove(path)
 
 
-def _pool_without_sigint(ctx, n_proc, cfg, out):
+def _pool_without_sigint(ctx, n_proc, cfg, out, table):
     """A spawn Pool whose workers ignore SIGINT (its disposition at their start, which they keep):
     Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers). A
     Ctrl-C while the pool starts stays pending (blocked) and is raised once it has started."""
     old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        return ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc))
+        return ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc, table))
     finally:
         signal.signal(signal.SIGINT, old_handler)
         signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def _render_pending(cfg, out, pending, workers, bar):
+def _render_pending(cfg, out, pending, workers, bar, table):
     """Render the scenes `pending` (one process, or a pool of `workers`) -> views made."""
     made = 0
     if workers <= 1 or len(pending) <= 1:
-        worker = SceneWorker(cfg, out)
+        worker = SceneWorker(cfg, out, table)
         try:
             for i in pending:
                 n = worker.render_scene(i)
@@ -141,7 +140,7 @@ def _render_pending(cfg, out, pending, workers, bar):
         return made
     ctx = mp.get_context("spawn")
     n_proc = min(workers, len(pending))
-    with _pool_without_sigint(ctx, n_proc, cfg, out) as pool:
+    with _pool_without_sigint(ctx, n_proc, cfg, out, table) as pool:
         try:
             for n in pool.imap_unordered(_render_one, pending):
                 made += n
@@ -154,7 +153,8 @@ def _render_pending(cfg, out, pending, workers, bar):
     return made
 
 
-def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True, log=None):
+def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True, log=None,
+                   table=categories.NOCS):
     """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones
     and rendering again (byte-identical) finished ones whose files do not match their done-record.
 
@@ -162,17 +162,18 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     "repaired": [(scene index, why)]}. Output is byte-identical whatever `workers` and the
     sharding. ValueError / ConfigError / DataError for settings that cannot make a dataset (no
     scene, no view, more than memory or disk can hold), before anything is written. log: called
-    with one line per scene found damaged (e.g. print).
+    with one line per scene found damaged (e.g. print). table: the category table of the classes
+    (nocs.categories; the manifest records it).
     """
     if int(workers) < 1:
         raise ValueError(f"workers {workers}: must be at least 1")
     check_scene_count(n_scenes)
-    check_render_config(cfg)
+    check_render_config(cfg, table)
     indices = shard_indices(n_scenes, shard, n_shards)
     views = int(cfg["scene"]["views"])
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
     check_render_budget(cfg, out, n_new, min(workers, max(1, n_new)))
-    write_or_check_manifest(out, cfg, n_scenes)
+    write_or_check_manifest(out, cfg, n_scenes, table)
     remove_stale_temporaries(out, indices)
     finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
     repaired = [(i, why) for i in finished if (why := scene_damage(out, i, views))]
@@ -184,6 +185,6 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(pending)) * views, unit="view",
                desc=f"render {out}", disable=not progress, smoothing=0.1)
     with bar:                                    # closed (its last line drawn) before any error
-        made = _render_pending(cfg, out, pending, workers, bar)
+        made = _render_pending(cfg, out, pending, workers, bar, table)
     return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made,
             "repaired": repaired}

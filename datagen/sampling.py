@@ -133,7 +133,7 @@ def sample_candidates(rng, cfg, mesh_source, scale_sampler):
     for _ in range(n_obj):
         cid = int(rng.choice(available))
         mesh = mesh_source.sample(cid, rng)
-        synset = categories.by_id(cid).synset
+        synset = mesh_source.table.by_id(cid).synset
         model_id = mesh.model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
         scale_m = scale_sampler(cid, rng)  # drawn always: a known size does not shift later draws
         candidates.append((cid, synset, model_id, mesh.parts, np.asarray(mesh.extents, float),

@@ -16,6 +16,7 @@ folder's (nocs.dataset_io.dataset_intrinsics) unless given. A folder none of who
 labels an object fails too.
 """
 
+import collections
 import json
 import os
 from dataclasses import dataclass, field
@@ -26,8 +27,9 @@ from tqdm import tqdm
 from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
 from datagen.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.atomic import check_not_overlapping
-from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, find_views,
-                             folder_intrinsics, read_color, read_coord, read_depth, read_mask,
+from nocs.categories import NOCS
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, dataset_table,
+                             find_views, folder_intrinsics, read_color, read_coord, read_depth, read_mask,
                              read_meta, view_prefix)
 from nocs.errors import DataError
 from nocs.label_io import load_label
@@ -54,6 +56,8 @@ class VerifyReport:
     failures: dict = field(default_factory=lambda: {c: 0 for c in CHECKS})
     examples: list = field(default_factory=list)
     nocs_errors: list = field(default_factory=list)
+    table: object = NOCS         # the folder's category table (nocs.dataset_io.dataset_table)
+    per_class: collections.Counter = field(default_factory=collections.Counter)  # name -> instances
 
     @property
     def ok(self):
@@ -71,6 +75,9 @@ class VerifyReport:
                  f"{self.depth_tolerance_mm:g} mm, {100 * self.pass_fraction:g} % of pixels"]
         if self.views and not self.instances:
             lines.append(f"  no labelled object in any of the {self.views} views checked")
+        if self.per_class:
+            lines.append("  instances per class: " + ", ".join(
+                f"{name} {self.per_class[name]}" for name in self.table.names if self.per_class[name]))
         lines += [f"  {c:12s} {self.failures[c]} failing views" for c in CHECKS]
         if self.nocs_errors:
             e = np.concatenate(self.nocs_errors)
@@ -119,19 +126,21 @@ def verify_view(prefix, K, report, expected=OPTIONAL_SUFFIXES):
         size = (color.shape[1], color.shape[0])
         mask = read_mask(prefix + "_mask.png", size)
         meta = {m.inst_id: m for m in read_meta(prefix + "_meta.txt")}
-        label = load_label(prefix + "_label.pkl")
+        label = load_label(prefix + "_label.pkl", report.table)
         coord = read_coord(prefix + "_coord.png", size) if os.path.exists(prefix + "_coord.png") else None
         depth = read_depth(prefix + "_depth.png", size) if os.path.exists(prefix + "_depth.png") else None
     except DataError as err:
         report.fail("files", view, str(err))
         return
     report.instances += len(label["instance_ids"])
+    report.per_class.update(report.table.by_id(c).name for c in label["class_ids"])
     ids = set(np.unique(mask).tolist()) - {BACKGROUND_MASK_VALUE}
     if ids - set(meta):
         report.fail("mask_ids", view, f"mask ids {sorted(ids - set(meta))} have no meta line")
     for inst, cid in zip(label["instance_ids"], label["class_ids"]):
         if inst not in meta or meta[inst].class_id != cid:
-            report.fail("label_ids", view, f"label instance {inst} (class {cid}) has no matching meta line")
+            report.fail("label_ids", view, f"label instance {inst} (class {cid}, "
+                                           f"{report.table.by_id(cid).name}) has no matching meta line")
     for inst, (y1, x1, y2, x2) in zip(label["instance_ids"], np.asarray(label["bboxes"])):
         ys, xs = np.nonzero(mask == inst)
         if not ys.size:
@@ -231,7 +240,7 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     report = VerifyReport(root=os.fspath(root), depth_tolerance_mm=float(tolerance),
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
                           intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "
-                                      f"({source})"))
+                                      f"({source})"), table=dataset_table(root))
     present = set(all_prefixes)
     for prefix in promised or ():
         if prefix not in present:

@@ -24,6 +24,7 @@ from datagen.sampling import sample_scene
 from datagen.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
 from datagen.writer import view_files, write_scene
 from nocs.cameras import parse_intrinsics
+from nocs.categories import NOCS
 from nocs.errors import ConfigError
 
 BACKGROUND_KINDS = ("auto", "images", "rgbd")
@@ -77,12 +78,14 @@ def intrinsics_of(cfg):
         "camera.intrinsics")
 
 
-def mesh_source_of(cfg):
-    """The embedded procedural meshes, or the user's mesh folder when meshes.dir is set."""
+def mesh_source_of(cfg, table=NOCS):
+    """The embedded procedural meshes, or the user's mesh folder when meshes.dir is set, of the
+    categories of `table`."""
     if cfg["meshes"]["dir"]:
         m = cfg["meshes"]
-        return FolderMeshSource(m["dir"], on_error=m["on_error"], up_axis=m["up_axis"], units=m["units"])
-    return ProceduralMeshSource()
+        return FolderMeshSource(m["dir"], on_error=m["on_error"], up_axis=m["up_axis"], units=m["units"],
+                                table=table)
+    return ProceduralMeshSource(table)
 
 
 def obj_models_subset(cfg, out):
@@ -107,12 +110,13 @@ class StageClock:
 
 
 class SceneWorker:
-    """Renders and writes whole scenes of one run into `out`."""
+    """Renders and writes whole scenes of one run into `out` (categories of `table`)."""
 
-    def __init__(self, cfg, out):
-        self.cfg, self.out = cfg, out
+    def __init__(self, cfg, out, table=NOCS):
+        self.cfg, self.out, self.table = cfg, out, table
         self.kind = background_kind(cfg)
-        self.meshes = mesh_source_of(cfg)
+        self.meshes = mesh_source_of(cfg, table)
+        self.scale_sampler = functools.partial(sample_metric_scale_m, table=table)
         if self.kind == "rgbd":
             self.frames = rgbd_source_of(cfg)
             self.intrinsics = self.frames.intrinsics
@@ -144,9 +148,9 @@ class SceneWorker:
     def sample(self, index):
         """The Scene (or MixedRealityScene) of index `index` (plain data, no GL)."""
         if self.kind == "rgbd":
-            return sample_mixed_reality_scene(index, self.cfg, self.meshes, sample_metric_scale_m,
+            return sample_mixed_reality_scene(index, self.cfg, self.meshes, self.scale_sampler,
                                               self.frames)
-        return sample_scene(index, self.cfg, self.meshes, sample_metric_scale_m, self.backgrounds,
+        return sample_scene(index, self.cfg, self.meshes, self.scale_sampler, self.backgrounds,
                             self.intrinsics.K)
 
     def _stamps(self, objects, strength):
@@ -203,7 +207,7 @@ class SceneWorker:
         views = self._views_on_frames if self.kind == "rgbd" else self._views_on_table
         for rgb, passes, objects, cam2world in views(scene):
             t = self.clock.stamp
-            labels = view_labels(passes, objects, cam2world, K, min_handle, scene.objects)
+            labels = view_labels(passes, objects, cam2world, K, min_handle, scene.objects, self.table)
             self.clock.add("labels", t)
             yield rgb, passes, labels
 
@@ -266,9 +270,19 @@ def check_clip_planes(cfg, kind):
         raise ConfigError(f"camera.znear_m {znear:g} and camera.zfar_m {zfar:g}: {problem}")
 
 
-def check_render_config(cfg):
+def check_render_config(cfg, table=NOCS):
     """Raise ConfigError for settings that cannot make a dataset together (before any file); each
-    value on its own is checked by datagen.config.RULES when the config is resolved."""
+    value on its own is checked by datagen.config.RULES when the config is resolved. `table`: the
+    category table (scene.classes are its ids; each class has a generator or a mesh folder)."""
+    unknown = [c for c in cfg["scene"]["classes"] if c not in table.ids]
+    if unknown:
+        raise ConfigError(f"scene.classes = {cfg['scene']['classes']}: expected ids of the category "
+                          f"table (1..{table.num_classes}: {', '.join(table.names)})")
+    if not cfg["meshes"]["dir"]:
+        missing = [table.by_id(c).name for c in cfg["scene"]["classes"] if table.by_id(c).generator is None]
+        if missing:
+            raise ConfigError(f"categories {', '.join(missing)}: no procedural generator; give their "
+                              "meshes with --meshes DIR (DIR/<name>/<file>) or a generator in the table")
     kind = background_kind(cfg)
     check_clip_planes(cfg, kind)
     most = cfg["scene"]["objects"][1] + cfg["scene"]["distractors"][1]

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from nocs import categories
 from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
-from nocs.errors import DataError
+from nocs.errors import ConfigError, DataError
 from nocs.input_files import read_bytes, read_text
 from nocs.png import encode_png
 
@@ -77,6 +78,23 @@ def read_manifest_intrinsics(root):
                           int(k["width"]), int(k["height"]))
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DataError(path, f"unreadable manifest intrinsics ({type(err).__name__}: {err})") from None
+
+
+def dataset_table(root):
+    """The category table of a dataset folder: its manifest's `categories` (this project's
+    renders), else the NOCS six (CAMERA, REAL275 and folders without a manifest)."""
+    path = os.path.join(os.fspath(root), MANIFEST_NAME)
+    if not os.path.isfile(path):
+        return categories.NOCS
+    try:
+        with open(path) as f:
+            entries = json.load(f).get("categories")
+    except (OSError, ValueError, AttributeError) as err:
+        raise DataError(path, f"unreadable manifest ({type(err).__name__}: {err})") from None
+    try:
+        return categories.carried_table(entries, path)
+    except ConfigError as err:
+        raise DataError(path, f"bad category table ({err})") from None
 
 
 def read_intrinsics_file(path, width=640, height=480):

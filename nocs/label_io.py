@@ -52,11 +52,12 @@ def from_spd_keys(label, path):
     return out
 
 
-def validate_label(label, path):
+def validate_label(label, path, table=categories.NOCS):
     """Check keys, lengths, shapes, finiteness and class ids; return a normalised copy.
 
     Missing optional keys are filled: sizes from nothing cannot be derived, so they stay absent;
-    handle_visibility defaults to ones; symmetry from the category table.
+    handle_visibility defaults to ones; symmetry from the category table `table` (class ids
+    are its ids, 1..K).
     """
     if not isinstance(label, dict):
         raise DataError(path, f"label must be a dict, got {type(label).__name__}")
@@ -70,11 +71,11 @@ def validate_label(label, path):
     out["instance_ids"] = [int(i) for i in out["instance_ids"]]
     out["model_list"] = [str(m) for m in out["model_list"]]
     for cid in out["class_ids"]:
-        if not 1 <= cid <= categories.NUM_CLASSES:
-            raise DataError(path, f"unknown class id {cid}")
+        if not 1 <= cid <= table.num_classes:
+            raise DataError(path, f"unknown class id {cid} (the category table has 1..{table.num_classes})")
     out.setdefault("handle_visibility", np.ones(n, dtype=np.int64))
     if "symmetry_orders" not in out:
-        out["symmetry_orders"] = np.array([categories.symmetry_order(c, bool(h)) for c, h in
+        out["symmetry_orders"] = np.array([table.by_id(c).symmetry_order(bool(h)) for c, h in
                                            zip(out["class_ids"], out["handle_visibility"])])
         out["symmetry_axes"] = np.tile(categories.SYMMETRY_AXIS, (n, 1)).astype(np.float32)
     for key in ("instance_ids", "model_list"):
@@ -94,10 +95,10 @@ def validate_label(label, path):
     return out
 
 
-def load_label(path):
+def load_label(path, table=categories.NOCS):
     """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate a
-    `_label.pkl` -> dict (see module docstring)."""
-    return validate_label(read_pickle(path), path)
+    `_label.pkl` of a dataset with category table `table` -> dict (see module docstring)."""
+    return validate_label(read_pickle(path), path, table)
 
 
 def encode_label(label):

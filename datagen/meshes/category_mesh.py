@@ -7,14 +7,13 @@ from typing import Protocol
 import numpy as np
 import trimesh
 
-from nocs.categories import by_id
 
 
 @dataclass(frozen=True, eq=False)
 class CategoryMesh:
     """One object model in the NOCS frame (tight box centred at the origin, diagonal 1, +y up).
 
-    class_id: 1..6 (nocs.categories). model_name: unique per model, no whitespace.
+    class_id: an id of the category table (nocs.categories). model_name: unique per model, no whitespace.
     parts: tuple of (part_name, trimesh.Trimesh) in the NOCS frame; the mug's handle is "handle".
     extents: (3,) tight box extents of all parts together, NOCS units, norm 1.
     diagonal_m: the model's true box diagonal in metres when its file's unit is known, else None
@@ -46,20 +45,18 @@ class CategoryMesh:
                 return mesh
         raise KeyError(f"{self.model_name} has no part {name!r} (parts: {', '.join(self.part_names)})")
 
-    @property
-    def category_name(self):
-        """Category name of class_id ('bottle', ...)."""
-        return by_id(self.class_id).name
-
 
 class MeshSource(Protocol):
-    """Anything that hands out category meshes: procedural generators or a user's mesh folder."""
+    """Anything that hands out category meshes: procedural generators or a user's mesh folder.
+    `table`: the category table (nocs.categories.CategoryTable) its class ids belong to."""
+
+    table: object
 
     def sample(self, class_id: int, rng: np.random.Generator) -> CategoryMesh:
         """A model of class `class_id`, chosen (or made) with `rng`."""
 
     def class_ids(self) -> list:
-        """Class ids (1..6) this source can sample, ascending."""
+        """Class ids of the table this source can sample, ascending."""
 
 
 def tight_bounds(meshes):

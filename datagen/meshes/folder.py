@@ -13,8 +13,11 @@ datagen.meshes.looks). Up axis and units (datagen.meshes.orientation): `up_axis`
 `up_axis`, `units`), else the source's defaults (config `meshes.up_axis`, `meshes.units`); the
 synset layout is +y up and normalised (auto keeps it so). A z-up mesh is turned y-up; then the
 mesh is centred and scaled (tight box diagonal 1) and becomes one part named "model", its true
-size (when the unit is known) in CategoryMesh.diagonal_m. `describe()` gives one line per mesh
-folder saying what was assumed.
+size (when the unit is known) in CategoryMesh.diagonal_m. In a category with the handle rule
+(nocs.categories), a GLB/glTF file whose meshes or nodes named `handle...` hold the handle gives
+two parts, "model" and "handle" (the handle's pixels decide its visibility, as for procedural
+mugs). `describe()` gives one line per mesh folder saying what was assumed. The categories and
+their folder names (name and synset) are those of the source's category table (default: NOCS).
 """
 
 import collections
@@ -30,34 +33,36 @@ from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_pa
 from datagen.meshes.looks import attach_look
 from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
                                         turn_y_up)
-from nocs.categories import CATEGORIES, by_id
+from nocs.categories import NOCS
 from nocs.dataset_io import walk_folders
 from nocs.errors import DataError
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 SETTINGS_FILE = "meshes.yaml"          # per-folder up_axis / units
 _SETTINGS = {"up_axis": UP_AXES, "units": UNITS}
-_BY_FOLDER = {c.name: c for c in CATEGORIES} | {c.synset: c for c in CATEGORIES}
+HANDLE_FORMATS = (".glb", ".gltf")   # formats whose named meshes mark a handle part
 LOOKED_AT_PER_FOLDER = 8               # meshes describe() loads per folder to report on
 
 
-def _category_of(rel_path):
+def _category_of(rel_path, table=NOCS):
     """(category, model_name, mesh folder) of a path relative to the root, or None when no
-    category applies; the mesh folder is the one naming the category (or the file's folder)."""
+    category of `table` applies; the mesh folder is the one naming the category (or the file's
+    folder)."""
     folders = rel_path.split(os.sep)[:-1]
     stem, _ = os.path.splitext(os.path.basename(rel_path))
+    by_folder = {c.name: c for c in table.categories} | {c.synset: c for c in table.categories}
     for depth in range(len(folders) - 1, -1, -1):
-        category = _BY_FOLDER.get(folders[depth])
+        category = by_folder.get(folders[depth])
         if category is not None:
             rest = folders[depth + 1:] + ([] if stem == "model" and depth < len(folders) - 1 else [stem])
             return category, "/".join([folders[depth]] + rest), os.sep.join(folders[:depth + 1])
-    for category in CATEGORIES:
+    for category in table.categories:
         if stem.startswith(category.name + "_"):
             return category, stem, os.sep.join(folders)
     return None
 
 
-def index_mesh_folder(root):
+def index_mesh_folder(root, table=NOCS):
     """{class_id: [(path, model_name, mesh folder), ...]} of the mesh files under root, sorted by
     path (mesh folder relative to root, see _category_of).
 
@@ -73,7 +78,7 @@ def index_mesh_folder(root):
                 continue
             path = os.path.join(folder, name)
             rel = os.path.relpath(path, root)
-            found = _category_of(rel)
+            found = _category_of(rel, table)
             if found is not None:
                 entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0], found[2]))
     names = [e[2] for e in entries]
@@ -102,9 +107,33 @@ def read_folder_settings(path):
     return settings
 
 
-def in_release_frame(model_name, class_id):
+def in_release_frame(model_name, class_id, table=NOCS):
     """True for a model of the NOCS / ShapeNet synset layout (its file stores z negated)."""
-    return model_name.split("/", 1)[0] == by_id(class_id).synset
+    category = table.by_id(class_id)
+    return category.synset != category.name and model_name.split("/", 1)[0] == category.synset
+
+
+def handle_split(path, mesh):
+    """(body, handle) Trimeshes of a GLB/glTF file whose meshes or nodes named 'handle...' hold a
+    handle, in the frame of `mesh` (read_checked_mesh's, which holds both), or None when the
+    file has no such part. The split is by face count: the file's scene, dumped in its order,
+    gives the faces of `mesh` in the same order."""
+    if not path.lower().endswith(HANDLE_FORMATS):
+        return None
+    try:
+        scene = trimesh.load(path, force="scene", process=False)
+    except Exception:  # read_checked_mesh read it: a failure here only means no parts
+        return None
+    flags = []
+    for node in scene.graph.nodes_geometry:
+        geometry = scene.graph[node][1]
+        n = len(scene.geometry[geometry].faces)
+        flags.append(np.full(n, node.lower().startswith("handle") or geometry.lower().startswith("handle")))
+    flags = np.concatenate(flags) if flags else np.zeros(0, bool)
+    if len(flags) != len(mesh.faces) or not flags.any() or flags.all():
+        return None
+    body, handle = (mesh.submesh([np.nonzero(sel)[0]], append=True) for sel in (~flags, flags))
+    return body, handle
 
 
 def read_checked_mesh(path, flip_z=False):
@@ -156,19 +185,20 @@ class FolderMeshSource:
     redrawn while the file is broken, so results do not depend on what was loaded before.
     """
 
-    def __init__(self, root, on_error="skip", cache_size=64, up_axis="auto", units="auto"):
+    def __init__(self, root, on_error="skip", cache_size=64, up_axis="auto", units="auto", table=NOCS):
         if on_error not in ("skip", "raise"):
             raise ValueError(f"on_error must be 'skip' or 'raise', got {on_error!r}")
         if up_axis not in UP_AXES or units not in UNITS:
             raise ValueError(f"up_axis {up_axis!r} / units {units!r}: expected one of "
                              f"{', '.join(UP_AXES)} / {', '.join(UNITS)}")
         self.defaults = {"up_axis": up_axis, "units": units}
+        self.table = table
         self.root = os.fspath(root)
         if not os.path.isdir(self.root):
             raise DataError(self.root, "mesh folder not found")
         self.on_error = on_error
         self.cache_size = int(cache_size)
-        self._index = index_mesh_folder(self.root)
+        self._index = index_mesh_folder(self.root, table)
         if not self._index:
             raise DataError(self.root, "no mesh files (" + " ".join(MESH_EXTENSIONS)
                             + ") under a category or synset folder")
@@ -212,7 +242,7 @@ class FolderMeshSource:
         if path in self._cache:
             self._cache.move_to_end(path)
             return self._cache[path]
-        release = in_release_frame(model_name, class_id)
+        release = in_release_frame(model_name, class_id, self.table)
         settings = self.settings_of(path)  # a bad meshes.yaml is an error, not a broken mesh
         try:
             mesh = read_checked_mesh(path, release)
@@ -228,9 +258,13 @@ class FolderMeshSource:
             up = decide_up_axis(mesh, settings["up_axis"])
         v = np.asarray(turn_y_up(mesh, up.value).vertices)
         diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
-        unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release)
-        parts, extents = normalise_parts([("model", mesh)])
-        attach_look(parts[0][1])
+        unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release,
+                            table=self.table)
+        split = handle_split(path, mesh) if self.table.by_id(class_id).handle else None
+        pieces = [("model", mesh)] if split is None else [("model", split[0]), ("handle", split[1])]
+        parts, extents = normalise_parts(pieces)    # `mesh` was turned y-up in place above
+        for _, part in parts:
+            attach_look(part)
         diagonal_m = None if unit.value is None else diagonal * unit.value
         self._decisions[path] = (up, unit, diagonal_m)
         item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,

@@ -22,8 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.meshes.scale import METRIC_DIAGONAL_RANGE_M
-from nocs.categories import by_id
+from nocs.categories import NOCS
 from datagen.config import UNITS, UNITS_M, UP_AXES
 
 ROUND, NOT_ROUND, BASE_MIN, BASE_RATIO = 0.9, 0.85, 0.02, 4.0
@@ -92,16 +91,17 @@ def decide_up_axis(mesh, setting):
     return Decision("y", "auto: neither round nor a flat base tells y from z, took y", True)
 
 
-def decide_units(diagonal, class_id, setting, normalised_layout=False):
+def decide_units(diagonal, class_id, setting, normalised_layout=False, table=NOCS):
     """Decision(metres per file unit, or None = sample a size, why, guessed) for a model whose
     box diagonal is `diagonal` file units."""
     if setting != "auto":
         return Decision(UNITS_M[setting], f"{setting} (set)")
     if normalised_layout or abs(diagonal - 1.0) < 1e-3:
         return Decision(None, "normalised (auto: unit diagonal), size sampled")
-    low, high = METRIC_DIAGONAL_RANGE_M[by_id(class_id).name]
+    category = table.by_id(class_id)
+    low, high = category.diagonal_range_m
     for unit, metres in UNITS_M.items():
         if low / 2 <= diagonal * metres <= 2 * high:
-            return Decision(metres, f"{unit} (auto: a plausible {by_id(class_id).name} size in {unit})")
-    return Decision(None, f"unknown (auto: no plausible {by_id(class_id).name} size in m, cm or mm), "
+            return Decision(metres, f"{unit} (auto: a plausible {category.name} size in {unit})")
+    return Decision(None, f"unknown (auto: no plausible {category.name} size in m, cm or mm), "
                           "size sampled", True)

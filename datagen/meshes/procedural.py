@@ -9,9 +9,11 @@ from datagen.meshes.can import can_parts
 from datagen.meshes.category_mesh import CategoryMesh, normalise_parts
 from datagen.meshes.laptop import laptop_parts
 from datagen.meshes.mug import mug_parts
-from nocs.categories import by_id, by_name
+from nocs.categories import NOCS
+from nocs.errors import ConfigError
 
-# category name -> function(rng) -> list of (part_name, Trimesh) in the NOCS orientation, any size
+# generator name (a category table's `generator`) -> function(rng) -> list of (part_name,
+# Trimesh) in the NOCS orientation, any size
 GENERATORS = {
     "bottle": bottle_parts,
     "bowl": bowl_parts,
@@ -22,25 +24,35 @@ GENERATORS = {
 }
 
 
-def procedural_mesh(class_id, seed):
-    """The procedural model of class_id 1..6 made from an integer seed (same seed, same model).
+def check_generators(table, origin):
+    """ConfigError naming `origin` and the entry when a category names an unknown generator."""
+    for i, c in enumerate(table.categories):
+        if c.generator is not None and c.generator not in GENERATORS:
+            raise ConfigError(f"{origin}: categories[{i}].generator = {c.generator!r}: expected one "
+                              f"of {', '.join(GENERATORS)} (or null: meshes from --meshes only)")
 
-    Its model_name is 'procedural/<category>/<seed as 16 hex digits>'.
+
+def procedural_mesh(class_id, seed, table=NOCS):
+    """The procedural model of class_id (its table entry's generator) made from an integer seed
+    (same seed, same model). Its model_name is 'procedural/<category>/<seed as 16 hex digits>'.
     """
-    name = by_id(class_id).name
+    category = table.by_id(class_id)
     seed = int(seed)
-    parts, extents = normalise_parts(GENERATORS[name](np.random.default_rng(seed)))
-    return CategoryMesh(class_id=by_name(name).id, model_name=f"procedural/{name}/{seed:016x}",
+    parts, extents = normalise_parts(GENERATORS[category.generator](np.random.default_rng(seed)))
+    return CategoryMesh(class_id=category.id, model_name=f"procedural/{category.name}/{seed:016x}",
                         parts=parts, extents=extents)
 
 
 class ProceduralMeshSource:
     """MeshSource generating a fresh model per call: one 64-bit seed drawn from the caller's rng."""
 
+    def __init__(self, table=NOCS):
+        self.table = table
+
     def sample(self, class_id, rng):
         """A new model of class_id; consumes one integer draw of `rng`."""
-        return procedural_mesh(class_id, rng.integers(0, 2 ** 63, dtype=np.int64))
+        return procedural_mesh(class_id, rng.integers(0, 2 ** 63, dtype=np.int64), self.table)
 
     def class_ids(self):
-        """All six object classes."""
-        return sorted(by_name(name).id for name in GENERATORS)
+        """The classes of the table with a generator (the NOCS six: all)."""
+        return [c.id for c in self.table.categories if c.generator in GENERATORS]

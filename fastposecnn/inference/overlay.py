@@ -6,11 +6,6 @@ import numpy as np
 from nocs import categories
 from nocs.draw import draw_pose
 
-# One RGB colour per class id 1..6 (index 0 unused).
-CLASS_COLORS = ((0, 0, 0), (255, 200, 0), (0, 200, 255), (255, 0, 255), (0, 255, 120),
-                (255, 120, 0), (160, 120, 255))
-
-
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -34,10 +29,11 @@ def place_label(size_wh, box, taken, image_wh):
     return (x, starts[0], x + w, starts[0] + h)          # no free place: above the box
 
 
-def draw_detections(image_rgb, K, detections):
+def draw_detections(image_rgb, K, detections, table=categories.NOCS):
     """(H, W, 3) uint8 RGB, (3, 3) K of that image, detections dict of numpy arrays (class_ids,
     scores, RTs, extents, bboxes) -> new image with each pose box, its axes and a label (class
-    and score on a dark plate, placed so that labels do not cover each other)."""
+    and score on a dark plate, placed so that labels do not cover each other); names and colours
+    from the category table `table` (nocs.categories)."""
     img = np.ascontiguousarray(image_rgb.copy())
     H, W = img.shape[:2]
     font = max(0.3, 0.45 * max(H, W) / 640)
@@ -47,9 +43,9 @@ def draw_detections(image_rgb, K, detections):
     labels, taken = [], []
     for cid, score, RT, ext, box in zip(detections["class_ids"], detections["scores"],
                                         detections["RTs"], detections["extents"], detections["bboxes"]):
-        color = CLASS_COLORS[int(cid) % len(CLASS_COLORS)]
+        color = table.color_rgb(cid)
         img = draw_pose(img, K, RT, ext, color, thick)
-        text = f"{categories.CLASS_NAMES[int(cid)]} {float(score):.2f}"
+        text = f"{table.class_names[int(cid)]} {float(score):.2f}"
         (tw, th), base = cv2.getTextSize(text, FONT, font, text_thick)
         rect = place_label((tw + 2 * pad, th + base + 2 * pad), box, taken, (W, H))
         taken.append(rect)
