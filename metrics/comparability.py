@@ -11,6 +11,7 @@ A "side" is anything with settings: an evaluation run (its evaluation.json) or a
 from dataclasses import dataclass
 
 from metrics.evaluate import HEADLINES
+from nocs.categories import NOCS
 
 STATUSES = ("yes", "approx", "unknown", "no")
 MARKERS = {"yes": "", "approx": "≈", "unknown": "?", "no": "†"}
@@ -19,23 +20,27 @@ LEGEND = {
     "unknown": "the source does not state the IoU variant or pose mode this metric depends on",
     "no": "not comparable: another metric definition, 3D IoU variant, pose mode or class set",
 }
-ALL_CLASSES = (1, 2, 3, 4, 5, 6)
+ALL_CLASSES = NOCS.names        # the class set of every published number
 
 
 @dataclass(frozen=True)
 class Settings:
     """What a number's evaluation used: metric_kind 'ap' | 'fraction'; iou_variant and pose_mode
-    as in metrics.published (with 'unknown'); classes: the class ids its mean is over."""
+    as in metrics.published (with 'unknown'); classes: the class names its mean is over."""
     metric_kind: str
     iou_variant: str
     pose_mode: str
     classes: tuple = ALL_CLASSES
+    own_table: bool = False     # evaluated with a category table of its own (not the NOCS six)
 
 
 def run_settings(record):
-    """An evaluation.json record -> Settings."""
+    """An evaluation.json record -> Settings (class names: its `class_names`, else the NOCS
+    names of its class ids)."""
+    names = record.get("class_names") or NOCS.names
+    ids = record.get("classes", range(1, len(names) + 1))
     return Settings("ap", record.get("iou_variant", "unknown"), record.get("pose_mode", "unknown"),
-                    tuple(record.get("classes", ALL_CLASSES)))
+                    tuple(names[int(i) - 1] for i in ids), "categories" in record)
 
 
 def entry_settings(entry):
@@ -47,6 +52,8 @@ def comparability(run, other, metric, class_name="mean"):
     """run, other: Settings; metric: a HEADLINES name -> (status, reason)."""
     if other.metric_kind != "ap" or run.metric_kind != "ap":
         return "no", "a correct / total fraction over matched pairs, not score-ranked AP"
+    if run.own_table != other.own_table or (run.own_table and set(run.classes) != set(other.classes)):
+        return "no", (f"another class set ({', '.join(run.classes)} vs {', '.join(other.classes)})")
     if class_name == "mean" and set(run.classes) != set(other.classes):
         return "no", f"mean over {len(run.classes)} vs {len(other.classes)} classes"
     if HEADLINES[metric][0] == "iou":

@@ -15,7 +15,7 @@ import pandas as pd
 
 from nocs.errors import DataError
 from metrics import compare_plots, compare_report
-from metrics.comparability import comparability, entry_settings, run_settings
+from metrics.comparability import ALL_CLASSES, comparability, entry_settings, run_settings
 from metrics.evaluate import HEADLINES
 from metrics.published import DATASETS, PUBLISHED_PATH, load_published, select
 from nocs.atomic import publish_folder
@@ -54,6 +54,7 @@ class Comparison:
     not_recorded: list
     values: pd.DataFrame
     differences: pd.DataFrame
+    notes: list = field(default_factory=list)   # lines on what was left out and why
 
     def sections(self):
         """[(dataset, [published sides of it])] in DATASETS order; one ('', []) if none selected."""
@@ -150,8 +151,19 @@ def build_comparison(run_folders, dataset="all", modality=None, methods=None, pa
     published = sorted((entry_side(e) for e in entries),
                        key=lambda s: (DATASETS.index(s.dataset), order[s.group]))
     datasets = list(DATASETS) if dataset == "all" else [dataset]
+    notes = []
+    own = [r for r in runs if r.settings.own_table]
+    if own and published:
+        said = "; ".join(f"{r.label}: {', '.join(r.settings.classes)}" for r in own)
+        if len(own) == len(runs):
+            notes.append(f"published rows left out: they are over the six NOCS categories "
+                         f"({', '.join(ALL_CLASSES)}), the runs over their own ({said})")
+            published = []
+        else:
+            notes.append(f"published rows are over the six NOCS categories: marked not comparable (†) "
+                         f"for the runs with their own categories ({said})")
     return Comparison(runs, published, datasets, table.not_recorded,
-                      values_table(runs, published), differences_table(runs, published))
+                      values_table(runs, published), differences_table(runs, published), notes)
 
 
 def compare(run_folders, dataset="all", out_dir=None, force=False, modality=None, methods=None,

@@ -200,6 +200,8 @@ def markdown(comp):
     refs = ref_numbers(comp)
     lines = [f"# {TITLE}", "", "Runs:", ""] + [f"- {t}" for t in run_lines(comp)] + [""]
     lines += ["Legend:", ""] + [f"- {t}" for t in legend_lines()] + [""]
+    if comp.notes:
+        lines += ["Class sets:", ""] + [f"- {t}" for t in comp.notes] + [""]
     for level, title, kind, payload in _sections(comp, refs):
         lines.append(f"{'#' * level} {title}")
         lines.append("")
@@ -220,6 +222,8 @@ def html(comp, folder, plots):
     refs = ref_numbers(comp)
     parts = ["<h2>Runs</h2>", hp.bullet_list([hp.esc(t) for t in run_lines(comp)]),
              "<h2>Legend</h2>", hp.bullet_list([hp.esc(t) for t in legend_lines()])]
+    if comp.notes:
+        parts += ["<h2>Class sets</h2>", hp.bullet_list([hp.esc(t) for t in comp.notes])]
     for level, title, kind, payload in _sections(comp, refs):
         parts.append(f"<h{level}>{hp.esc(title)}</h{level}>")
         if kind == "table":

@@ -1,9 +1,13 @@
 """The evaluation API: result dicts (or pickle paths) -> EvaluationResult (AP arrays + summary).
 
 The steps 1-9 of metrics/README.md ("Evaluation semantics"), vectorised over all images, pairs
-and thresholds. Layout of the arrays is the reference's: row 0 background (zeros), rows 1..6 the
-classes by id, the last row the mean over the six classes (np.mean, so a NaN class row makes the mean NaN, as in the
-reference). Pose thresholds get 360 degrees and 100 cm appended.
+and thresholds. Layout of the arrays is the reference's: row 0 background (zeros), rows 1..K the
+classes by id (K = 6 for the NOCS six), the last row the mean over the classes (np.mean, so a NaN
+class row makes the mean NaN, as in the reference). Pose thresholds get 360 degrees and 100 cm
+appended. The classes and their symmetries are those of the category table the results carry
+(nocs.results_io.result_table; absent = the NOCS six, whose semantics are the reference's):
+continuous about y, N-fold about y (best 3D IoU over the N turns of the prediction, smallest
+rotation error over the N symmetries of the GT), the handle rule where declared.
 
 Value conventions kept from the reference: a class with no GT gives AP 0 if it has no
 predictions either and NaN if it has some (recall 0/0); classes left out with `classes=` are NaN
@@ -21,7 +25,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from nocs import categories
-from nocs.results_io import load_result, validate_result
+from nocs.results_io import load_result, result_table, validate_result
 from nocs.errors import DataError
 from metrics import ap as ap_mod
 from metrics.iou3d import VARIANTS, iou_3d
@@ -34,7 +38,7 @@ DEFAULT_DEGREE_THRESHOLDS = list(range(0, 61, 1))
 DEFAULT_SHIFT_THRESHOLDS = list(np.linspace(0, 1, 31) * 15)
 DEFAULT_IOU_POSE_THRESHOLD = 0.1
 APPENDED_DEGREES, APPENDED_CM = 360, 100
-N_ROWS = categories.NUM_CLASSES + 2
+N_ROWS = categories.NUM_CLASSES + 2    # the NOCS six's; a table of K classes has K + 2 rows
 
 # Headline metrics: name -> ("iou", threshold) or ("pose", degrees, cm). None stands for the
 # appended 360 degrees / 100 cm: "10°" is rotation-only AP (any translation up to 100 cm) and
@@ -53,8 +57,9 @@ HEADLINES = {
 class EvaluationResult:
     """AP arrays in the reference layout and what produced them.
 
-    iou_aps: (8, T) AP per class row and IoU threshold; pose_aps: (8, nd + 1, ns + 1) per degree
-    and cm threshold (360 and 100 appended). counts: per class n_gt, n_pred, n_gt_pose.
+    iou_aps: (K + 2, T) AP per class row and IoU threshold; pose_aps: (K + 2, nd + 1, ns + 1) per
+    degree and cm threshold (360 and 100 appended). counts: per class n_gt, n_pred, n_gt_pose.
+    table: the category table of the results (K classes; the NOCS six: K = 6).
     """
     iou_thresholds: np.ndarray
     degree_thresholds: list
@@ -68,6 +73,7 @@ class EvaluationResult:
     n_images: int
     counts: pd.DataFrame
     skipped: list = field(default_factory=list)
+    table: categories.CategoryTable = categories.NOCS
 
     def headline(self, name, row=-1):
         """AP (fraction) of a headline metric at a class row (class id, or -1 = mean); NaN if the
@@ -95,7 +101,7 @@ class EvaluationResult:
         """DataFrame of the headline metrics in percent: index = class names + 'mean'."""
         names = self.available_headlines()
         rows = list(self.classes) + [-1]
-        index = [categories.CLASS_NAMES[c] for c in self.classes] + ["mean"]
+        index = [self.table.class_names[c] for c in self.classes] + ["mean"]
         data = [[100 * self.headline(n, r) for n in names] for r in rows]
         return pd.DataFrame(data, index=pd.Index(index, name="class"), columns=names)
 
@@ -147,7 +153,20 @@ def _load_all(results, skip_bad, progress):
     return out, skipped
 
 
-def _flatten(results, classes):
+def common_table(results):
+    """The one category table of validated result dicts; DataError when they carry two."""
+    tables = {}
+    for r in results:
+        tables.setdefault(result_table(r), r.get("image_path", r.get("image_id", "?")))
+    if len(tables) > 1:
+        (a, where_a), (b, where_b) = list(tables.items())[:2]
+        raise DataError("<results>", f"results of two category tables ({', '.join(a.names)} in "
+                                     f"{where_a}; {', '.join(b.names)} in {where_b}): evaluate each "
+                                     "table's results apart")
+    return next(iter(tables), categories.NOCS)
+
+
+def _flatten(results, classes, n_rows=N_ROWS):
     """Concatenate all instances: dict of per-GT and per-prediction arrays, classes filtered."""
     def cat(key, shape, dtype=np.float64):
         parts = [r[key] for r in results]
@@ -165,26 +184,26 @@ def _flatten(results, classes):
     keep_g, keep_p = np.isin(gt["cls"], classes), np.isin(pr["cls"], classes)
     gt = {k: v[keep_g] for k, v in gt.items()}
     pr = {k: v[keep_p] for k, v in pr.items()}
-    # Group key = image * 8 + class; predictions in descending score order inside each group
+    # Group key = image * n_rows + class; predictions in descending score order inside each group
     # (ties: the later one first), GTs in their original order.
-    gt["key"] = gt["img"] * 8 + gt["cls"]
-    pr["key"] = pr["img"] * 8 + pr["cls"]
+    gt["key"] = gt["img"] * n_rows + gt["cls"]
+    pr["key"] = pr["img"] * n_rows + pr["cls"]
     p_order = np.lexsort((-np.arange(len(pr["key"])), -pr["score"], pr["key"]))
     g_order = np.argsort(gt["key"], kind="stable")
     return {k: v[g_order] for k, v in gt.items()}, {k: v[p_order] for k, v in pr.items()}
 
 
-def _symmetric(cls, hv):
-    """(n,) class ids and handle visibility -> (n,) bool symmetric about y (evaluation rule)."""
-    cont = np.array([False] + [c.symmetry == categories.SYMMETRY_CONTINUOUS for c in categories.CATEGORIES])
-    handle = np.array([False] + [c.symmetry == categories.SYMMETRY_HANDLE for c in categories.CATEGORIES])
-    return cont[cls] | (handle[cls] & (hv == 0))
+def _symmetry(cls, hv, table):
+    """(n,) class ids and handle visibility -> ((n,) bool continuous about y, (n,) int folds about
+    y: 1 none, N N-fold), by the table's symmetry and handle rule (evaluation rule)."""
+    orders = table.symmetry_orders(cls, hv)
+    return orders == 0, np.maximum(orders, 1)
 
 
-def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
-    """tp(rows) -> (n, T) TP flags of predictions (global order) -> (8, T) AP rows incl. mean."""
-    aps = np.zeros((N_ROWS, n_thr))
-    for c in range(1, categories.NUM_CLASSES + 1):
+def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr, n_rows=N_ROWS):
+    """tp(rows) -> (n, T) TP flags of predictions (global order) -> (K + 2, T) AP rows incl. mean."""
+    aps = np.zeros((n_rows, n_thr))
+    for c in range(1, n_rows - 1):
         if c not in classes:
             aps[c] = np.nan
             continue
@@ -205,7 +224,7 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     degree_thresholds (nd,) and shift_thresholds (ns,) in degrees / cm, without the appended
     360 / 100; iou_variant "reference" | "per-axis"; pose_mode "pose-only" (pose matching among
     detections matched at 3D IoU > iou_pose_threshold) | "with-detection" (no pre-filter);
-    classes: ids or names (default all six); skip_bad: leave out bad files (listed in .skipped)
+    classes: ids or names (default all of the results' category table); skip_bad: leave out bad files (listed in .skipped)
     instead of raising DataError; progress: a tqdm bar while reading. An empty input raises
     DataError.
     """
@@ -213,7 +232,6 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
         raise ValueError(f"unknown 3D IoU variant {iou_variant!r} (known: {', '.join(VARIANTS)})")
     if pose_mode not in POSE_MODES:
         raise ValueError(f"unknown pose mode {pose_mode!r} (known: {', '.join(POSE_MODES)})")
-    classes = resolve_classes(classes)
     if isinstance(results, (str, os.PathLike)):
         results = collect_result_files([results])
     results = list(results)
@@ -222,22 +240,25 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     loaded, skipped = _load_all(results, skip_bad, progress)
     if not loaded:
         raise DataError("<results>", f"no usable result files ({len(skipped)} bad)")
+    table = common_table(loaded)
+    classes = resolve_classes(classes, table)
+    n_rows = table.num_classes + 2
     iou_thr = np.asarray(iou_thresholds, dtype=np.float64)
     deg_list = list(degree_thresholds) + [APPENDED_DEGREES]
     cm_list = list(shift_thresholds) + [APPENDED_CM]
-    gt, pr = _flatten(loaded, classes)
-    n_gt = np.bincount(gt["cls"], minlength=N_ROWS)
+    gt, pr = _flatten(loaded, classes, n_rows)
+    n_gt = np.bincount(gt["cls"], minlength=n_rows)
 
     # 3D IoU of all (prediction, GT) pairs of one image and class; matched at every threshold
     # plus the pose pre-filter threshold (last column).
     groups = pair_groups(pr["key"], gt["key"])
-    sym = _symmetric(gt["cls"][groups.pair_gt], gt["hv"][groups.pair_gt])
+    sym, folds = _symmetry(gt["cls"][groups.pair_gt], gt["hv"][groups.pair_gt], table)
     iou = iou_3d(pr["RT"][groups.pair_pred], pr["scale"][groups.pair_pred],
-                 gt["RT"][groups.pair_gt], gt["scale"][groups.pair_gt], sym, iou_variant)
+                 gt["RT"][groups.pair_gt], gt["scale"][groups.pair_gt], sym, iou_variant, folds)
     iou = iou.astype(np.float32).astype(np.float64)
     m3 = match_3d_groups(groups, iou, np.r_[iou_thr, iou_pose_threshold])
     iou_aps = _class_aps(lambda rows: m3.pred_tp(rows)[:, :-1], pr["cls"], pr["score"], n_gt,
-                         classes, len(iou_thr))
+                         classes, len(iou_thr), n_rows)
 
     # Pose matching, among the detections matched at iou_pose_threshold ("pose only").
     if pose_mode == "pose-only":
@@ -249,32 +270,33 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
     gp = {k: v[keep_g] for k, v in gt.items()}
     pp = {k: v[keep_p] for k, v in pr.items()}
     pgroups = pair_groups(pp["key"], gp["key"])
-    psym = _symmetric(gp["cls"][pgroups.pair_gt], gp["hv"][pgroups.pair_gt])
-    deg, cm = pose_errors(pp["RT"][pgroups.pair_pred], gp["RT"][pgroups.pair_gt], psym)
+    psym, pfolds = _symmetry(gp["cls"][pgroups.pair_gt], gp["hv"][pgroups.pair_gt], table)
+    deg, cm = pose_errors(pp["RT"][pgroups.pair_pred], gp["RT"][pgroups.pair_gt], psym, pfolds)
     mp = match_pose_groups(pgroups, deg, cm, deg_list, cm_list)
-    n_gt_pose = np.bincount(gp["cls"], minlength=N_ROWS)
+    n_gt_pose = np.bincount(gp["cls"], minlength=n_rows)
     nd, ns = len(deg_list), len(cm_list)
     pose_aps = _class_aps(lambda rows: mp.pred_tp(rows).reshape(len(rows), nd * ns), pp["cls"],
-                          pp["score"], n_gt_pose, classes, nd * ns).reshape(N_ROWS, nd, ns)
+                          pp["score"], n_gt_pose, classes, nd * ns, n_rows).reshape(n_rows, nd, ns)
 
     sel = list(classes)
     counts = pd.DataFrame(
-        {"n_gt": n_gt[sel], "n_pred": np.bincount(pr["cls"], minlength=N_ROWS)[sel],
-         "n_gt_pose": n_gt_pose[sel], "n_pred_pose": np.bincount(pp["cls"], minlength=N_ROWS)[sel]},
-        index=pd.Index([categories.CLASS_NAMES[c] for c in classes], name="class"))
+        {"n_gt": n_gt[sel], "n_pred": np.bincount(pr["cls"], minlength=n_rows)[sel],
+         "n_gt_pose": n_gt_pose[sel], "n_pred_pose": np.bincount(pp["cls"], minlength=n_rows)[sel]},
+        index=pd.Index([table.class_names[c] for c in classes], name="class"))
     return EvaluationResult(iou_thr, deg_list, cm_list, iou_aps, pose_aps, iou_variant, pose_mode,
-                            float(iou_pose_threshold), classes, len(loaded), counts, skipped)
+                            float(iou_pose_threshold), classes, len(loaded), counts, skipped, table)
 
 
-def resolve_classes(classes):
-    """None (all), or ids / names -> sorted tuple of class ids; ValueError for unknown ones."""
+def resolve_classes(classes, table=categories.NOCS):
+    """None (all), or ids / names of `table` -> sorted tuple of class ids; ValueError for unknown
+    ones."""
     if classes is None:
-        return tuple(c.id for c in categories.CATEGORIES)
+        return table.ids
     ids = set()
     for c in classes:
         try:
-            ids.add(categories.by_id(c).id if isinstance(c, (int, np.integer)) or str(c).isdigit()
-                    else categories.by_name(str(c)).id)
+            ids.add(table.by_id(c).id if isinstance(c, (int, np.integer)) or str(c).isdigit()
+                    else table.by_name(str(c)).id)
         except KeyError as err:
             raise ValueError(str(err).strip("'\"")) from None
     if not ids:

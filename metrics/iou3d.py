@@ -64,11 +64,23 @@ def iou_from_bounds(lo1, hi1, lo2, hi2):
         return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
-def iou_3d(RT_pred, scales_pred, RT_gt, scales_gt, symmetric, variant="reference"):
+def _best_over_turns(RT_pred, scales_pred, lo_g, hi_g, turns, variant):
+    """(S,) best IoU over the prediction turned by each of `turns` (n, 3, 3) about its y axis."""
+    rot = np.tile(np.eye(4), (len(turns), 1, 1))
+    rot[:, :3, :3] = turns
+    RT_rot = RT_pred[:, None] @ rot[None]                                       # (S, n, 4, 4)
+    lo_p, hi_p = box_bounds(box_corners_camera(RT_rot, scales_pred[:, None, :]), variant)
+    ious = iou_from_bounds(lo_p, hi_p, lo_g[:, None], hi_g[:, None])            # (S, n)
+    return np.maximum(ious.max(axis=1), 0.0)
+
+
+def iou_3d(RT_pred, scales_pred, RT_gt, scales_gt, symmetric, variant="reference", folds=None):
     """3D IoU of N (prediction, GT) pairs.
 
     RT_pred, RT_gt: (N, 4, 4); scales_pred, scales_gt: (N, 3) NOCS-unit extents; symmetric: (N,)
-    bool (by class, the mug handle rule applied by the caller). Returns (N,) float64 in [0, 1].
+    bool (by class, the mug handle rule applied by the caller): the best IoU over the prediction
+    turned about its y axis by 2 pi i / 20; folds: (N,) int >= 1 or None, N-fold symmetry where
+    not `symmetric`: the best over the N turns 2 pi k / N (1 = none). Returns (N,) float64 in [0, 1].
     """
     RT_pred = np.asarray(RT_pred, dtype=np.float64).reshape(-1, 4, 4)
     RT_gt = np.asarray(RT_gt, dtype=np.float64).reshape(-1, 4, 4)
@@ -77,17 +89,20 @@ def iou_3d(RT_pred, scales_pred, RT_gt, scales_gt, symmetric, variant="reference
     symmetric = np.asarray(symmetric, dtype=bool).reshape(-1)
     lo_g, hi_g = box_bounds(box_corners_camera(RT_gt, scales_gt), variant)
     out = np.empty(len(RT_pred))
-    plain = ~symmetric
+    folds = np.ones(len(RT_pred), np.int64) if folds is None else np.asarray(folds, np.int64).reshape(-1)
+    plain = ~symmetric & (folds < 2)
+    for n in np.unique(folds[~symmetric & (folds >= 2)]):
+        rows = np.nonzero(~symmetric & (folds == n))[0]
+        for a in range(0, len(rows), _CHUNK_PAIRS):       # bounded temporaries
+            i = rows[a:a + _CHUNK_PAIRS]
+            out[i] = _best_over_turns(RT_pred[i], scales_pred[i], lo_g[i], hi_g[i],
+                                      symmetry_rotations(int(n)), variant)
     if plain.any():
         lo_p, hi_p = box_bounds(box_corners_camera(RT_pred[plain], scales_pred[plain]), variant)
         out[plain] = iou_from_bounds(lo_p, hi_p, lo_g[plain], hi_g[plain])
-    rot = np.tile(np.eye(4), (N_SYMMETRY_ROTATIONS, 1, 1))
-    rot[:, :3, :3] = symmetry_rotations()
     sym_idx = np.nonzero(symmetric)[0]
     for a in range(0, len(sym_idx), _CHUNK_PAIRS):          # bounded temporaries
         i = sym_idx[a:a + _CHUNK_PAIRS]
-        RT_rot = RT_pred[i][:, None] @ rot[None]                            # (S, 20, 4, 4)
-        lo_p, hi_p = box_bounds(box_corners_camera(RT_rot, scales_pred[i][:, None, :]), variant)
-        ious = iou_from_bounds(lo_p, hi_p, lo_g[i][:, None], hi_g[i][:, None])   # (S, 20)
-        out[i] = np.maximum(ious.max(axis=1), 0.0)
+        out[i] = _best_over_turns(RT_pred[i], scales_pred[i], lo_g[i], hi_g[i], symmetry_rotations(),
+                                  variant)
     return out

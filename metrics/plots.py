@@ -6,12 +6,11 @@ Figures are built with matplotlib's object API (no pyplot state) and saved as PN
 import numpy as np
 from matplotlib.figure import Figure
 
-from nocs import categories
 
 
 def _rows(result):
     """[(label, row index)] for the evaluated classes and the mean."""
-    return [(categories.CLASS_NAMES[c], c) for c in result.classes] + [("mean", -1)]
+    return [(result.table.class_names[c], c) for c in result.classes] + [("mean", -1)]
 
 
 def _curves(path, x, ys, xlabel, title):

@@ -11,6 +11,7 @@ import pickle
 
 import numpy as np
 
+from nocs import categories
 from nocs.atomic import publish_folder
 from metrics import plots, report_html
 
@@ -102,7 +103,9 @@ def report_markdown(result, files):
 def run_record(result):
     """JSON-able description of a run (settings and headline table), read by `compare`."""
     summary = result.summary()
-    return {
+    entries = categories.table_entries(result.table)   # absent: the NOCS six
+    carried = {} if entries is None else {"class_names": list(result.table.names), "categories": entries}
+    return {**carried,
         "n_images": result.n_images, "n_skipped": len(result.skipped),
         "iou_variant": result.iou_variant, "pose_mode": result.pose_mode,
         "iou_pose_threshold": result.iou_pose_threshold,

@@ -3,7 +3,8 @@
 Keys: image_id, image_path, gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], gt_RTs (N, 4, 4)
 [[sR, t], [0 0 0 1]] (t in metres), gt_scales (N, 3) NOCS-unit extents, gt_handle_visibility (N,)
 (missing = ones), pred_class_ids (M,), pred_bboxes (M, 4), pred_RTs (M, 4, 4), pred_scores (M,),
-pred_scales (M, 3).
+pred_scales (M, 3). This project adds `categories` where the class ids are not the NOCS six: the
+category table's entries (nocs.categories.table_entries; absent = the NOCS six).
 """
 
 import pickle
@@ -12,7 +13,7 @@ import numpy as np
 
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
-from nocs.errors import DataError
+from nocs.errors import ConfigError, DataError
 from nocs.safe_pickle import read_pickle
 from nocs.pose import make_RT
 
@@ -23,6 +24,7 @@ _ARRAYS = {
     "pred_scores": ("pred", ()), "pred_scales": ("pred", (3,)),
 }
 REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
+TABLE_KEY = "categories"
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
@@ -30,7 +32,8 @@ def validate_result(result, path):
     """Check one result dict; return a copy with numpy arrays of the canonical dtypes.
 
     Raises DataError('<path>: <problem>') for a missing key, mismatched lengths, a non-finite
-    value, an RT whose last row is not [0 0 0 1], a non-positive scale or an unknown class id.
+    value, an RT whose last row is not [0 0 0 1], a non-positive scale, a bad category table or a
+    class id not in it.
     """
     if not isinstance(result, dict):
         raise DataError(path, f"result must be a dict, got {type(result).__name__}")
@@ -38,6 +41,7 @@ def validate_result(result, path):
     if missing:
         raise DataError(path, f"missing key(s) {', '.join(missing)}")
     out = dict(result)
+    table = result_table(result, path)
     n_gt = len(np.atleast_1d(result["gt_class_ids"]))
     if "gt_handle_visibility" not in out:
         out["gt_handle_visibility"] = np.ones(n_gt, dtype=np.int64)
@@ -60,12 +64,21 @@ def validate_result(result, path):
         if (out[f"{side}_scales"] <= 0).any():
             raise DataError(path, f"{side}_scales: zero or negative extent")
         ids = out[f"{side}_class_ids"]
-        bad = ids[(ids != np.round(ids)) | (ids < 1) | (ids > categories.NUM_CLASSES)]
+        bad = ids[(ids != np.round(ids)) | (ids < 1) | (ids > table.num_classes)]
         if bad.size:
             raise DataError(path, f"{side}_class_ids: unknown class id {bad[0]:g}")
         out[f"{side}_class_ids"] = ids.astype(np.int64)
     out["gt_handle_visibility"] = out["gt_handle_visibility"].astype(np.int64)
     return out
+
+
+def result_table(result, path="<result>"):
+    """The category table a result dict carries (nocs.categories; absent = the NOCS six);
+    DataError naming `path` when its entries are bad."""
+    try:
+        return categories.carried_table(result.get(TABLE_KEY), path)
+    except ConfigError as err:
+        raise DataError(path, f"bad category table ({err})") from None
 
 
 def load_result(path):
@@ -116,15 +129,18 @@ def no_gt_fields():
                      np.zeros((0, 3)), np.zeros((0, 3)))
 
 
-def result_record(image_id, image_path, gt, pred):
+def result_record(image_id, image_path, gt, pred, table=categories.NOCS):
     """One NOCS result dict (the format above) -> the record `fpc-metrics eval` scores.
 
     gt: gt_* fields (gt_fields, gt_fields_from_label or no_gt_fields); pred: per detection
     arrays class_ids (M,), bboxes (M, 4) [y1 x1 y2 x2], RTs (M, 4, 4) [[sR, t], [0 0 0 1]],
-    scores (M,), extents (M, 3) NOCS units.
+    scores (M,), extents (M, 3) NOCS units; table: the category table of the class ids (carried
+    under TABLE_KEY unless it is the NOCS six).
     """
     m = len(np.atleast_1d(pred["class_ids"]))
-    return {"image_id": image_id, "image_path": image_path, **gt,
+    entries = categories.table_entries(table)
+    carried = {} if entries is None else {TABLE_KEY: entries}
+    return {**carried, "image_id": image_id, "image_path": image_path, **gt,
             "pred_class_ids": np.asarray(pred["class_ids"], dtype=np.int64).reshape(m),
             "pred_bboxes": np.asarray(pred["bboxes"], dtype=np.float64).reshape(m, 4),
             "pred_RTs": np.asarray(pred["RTs"], dtype=np.float64).reshape(m, 4, 4),
