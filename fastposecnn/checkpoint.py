@@ -1,11 +1,12 @@
 """Checkpoints that describe the model that made them: config + class table + weights.
 
 A checkpoint is a torch-saved dict: format, version, model_config (FastPoseCNN config),
-class_names (the category table it was trained with, background first), state_dict, and an
+class_names (of the category table it was trained with, background first), `categories` (that
+table's entries, nocs.categories.table_entries; absent = the NOCS six), state_dict, and an
 optional `extra` dict (training state: epoch, metrics, optimiser...). Floating weights may be
 stored in half precision (`save_checkpoint(..., half=True)`, for shipping); they load as float32.
-Loading rebuilds the model and refuses a checkpoint of another class table or with non-finite
-weights.
+Loading rebuilds the model and refuses a checkpoint whose class names, table and class count
+disagree, or with non-finite weights.
 """
 
 import io
@@ -14,7 +15,7 @@ import torch
 
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
-from nocs.errors import DataError
+from nocs.errors import ConfigError, DataError
 from fastposecnn.config import model_kwargs
 from fastposecnn.model.fastposecnn import FastPoseCNN
 
@@ -28,28 +29,33 @@ def non_finite_parameters(model):
             if t.is_floating_point() and not bool(torch.isfinite(t).all())]
 
 
-def checkpoint_dict(model, extra=None, half=False):
-    """Model (+ extra) -> the checkpoint dict (tensors moved to the CPU; float weights as
-    float16 when half)."""
+def checkpoint_dict(model, extra=None, half=False, table=categories.NOCS):
+    """Model (+ extra) of category table `table` -> the checkpoint dict (tensors moved to the
+    CPU; float weights as float16 when half)."""
     def stored(t):
         t = t.detach().cpu()
         return t.half() if half and t.is_floating_point() else t
 
+    entries = categories.table_entries(table)
+    carried = {} if entries is None else {"categories": entries}
     return {"format": FORMAT, "version": VERSION, "model_config": dict(model.config),
-            "class_names": list(categories.CLASS_NAMES),
+            "class_names": list(table.class_names), **carried,
             "state_dict": {k: stored(v) for k, v in model.state_dict().items()},
             "extra": extra or {}}
 
 
-def save_checkpoint(path, model, extra=None, half=False):
+def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
     """Write `model` (a FastPoseCNN) and `extra` (picklable by torch's weights-only loader:
-    dicts, lists, numbers, strings, tensors) atomically to `path`. Refuses (ValueError) a model
-    with non-finite weights."""
+    dicts, lists, numbers, strings, tensors) atomically to `path`, with its category table.
+    Refuses (ValueError) a model with non-finite weights or of another class count."""
     bad = non_finite_parameters(model)
     if bad:
         raise ValueError(f"{path}: not saved, non-finite values in {bad[0]}")
+    if model.num_classes != table.num_classes + 1:
+        raise ValueError(f"{path}: not saved, a model of {model.num_classes - 1} classes with a "
+                         f"table of {table.num_classes}")
     buf = io.BytesIO()
-    torch.save(checkpoint_dict(model, extra, half), buf)
+    torch.save(checkpoint_dict(model, extra, half, table), buf)
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -67,11 +73,20 @@ def read_checkpoint(path):
         raise DataError(path, f"not a {FORMAT} file")
     if ckpt.get("version") != VERSION:
         raise DataError(path, f"checkpoint version {ckpt.get('version')}, this build reads {VERSION}")
+    table = checkpoint_table(ckpt, path)
     names = tuple(ckpt.get("class_names", ()))
-    if names != tuple(categories.CLASS_NAMES):
+    if names != table.class_names:
         raise DataError(path, f"checkpoint made for classes {', '.join(map(str, names))}; "
-                              f"this build has {', '.join(categories.CLASS_NAMES)}")
+                              f"its category table has {', '.join(table.class_names)}")
     return ckpt
+
+
+def checkpoint_table(ckpt, path="<checkpoint>"):
+    """The category table of a checkpoint dict (its `categories`; absent: the NOCS six)."""
+    try:
+        return categories.carried_table(ckpt.get("categories"), path)
+    except ConfigError as err:
+        raise DataError(path, f"bad category table ({err})") from None
 
 
 def load_checkpoint(path, device="cpu"):

@@ -132,20 +132,28 @@ def check_device(parser, text):
 
 
 def make_source(args, device):
-    """(raw-output source, run info, training size (W, H) or None) of this run: the oracle, or
-    the checkpoint's network (BatchNorm folded, channels_last)."""
-    from fastposecnn.checkpoint import load_checkpoint
+    """(raw-output source, run info, training size (W, H) or None, category table) of this run:
+    the oracle (the --dataset's table), or the checkpoint's network (BatchNorm folded,
+    channels_last; the checkpoint's table, which a --dataset must share)."""
+    from fastposecnn.checkpoint import checkpoint_table, load_checkpoint
+    from nocs.dataset_io import dataset_table
     from fastposecnn.inference import network_source
     from fastposecnn.model.fuse import prepare_for_inference
 
     if args.oracle:
         from fastposecnn.inference.oracle import oracle_source
-        return oracle_source(device), {"source": "oracle"}, None
+        table = dataset_table(args.dataset)
+        return oracle_source(device, table), {"source": "oracle"}, None, table
     path = args.checkpoint or SHIPPED_CHECKPOINT
     model, ckpt = load_checkpoint(path, device)
+    table = checkpoint_table(ckpt, path)
+    if args.dataset is not None and dataset_table(args.dataset) != table:
+        raise DataError(args.dataset, f"a dataset of other categories "
+                                      f"({', '.join(dataset_table(args.dataset).names)}) than the "
+                                      f"checkpoint's ({', '.join(table.names)}, {path})")
     size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network"}
-    return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size
+    return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size, table
 
 
 def processing_size(requested, trained):
@@ -183,7 +191,7 @@ def infer_main(argv=None):
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
-    source, info, trained_size = make_source(args, device)
+    source, info, trained_size, table = make_source(args, device)
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),
@@ -192,7 +200,7 @@ def infer_main(argv=None):
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,
-                           inputs=inputs)
+                           inputs=inputs, table=table)
     n = sum(len(im["detections"]) for im in report["images"])
     sizes = ", ".join("{}x{}".format(*s["processed_size_wh"]) for s in report["run"]["sizes"])
     print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at {sizes} -> {args.out}")

@@ -16,7 +16,8 @@ from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, opt
 
 MODEL = {
     "backbone": "resnet18",            # resnet18 | resnet34 | mobilenet_v2 (torchvision names)
-    "num_classes": categories.NUM_CLASSES_WITH_BG,  # C, background included
+    "num_classes": categories.NUM_CLASSES_WITH_BG,  # C, background included (fpc-train: from the
+                                       # training set's category table, its K classes + 1)
     "pyramid_channels": 64,            # FPN lateral width (the paper: 256)
     "segmentation_channels": 32,       # decoder output width (the paper: 128)
     "separable": True,                 # depthwise-separable 3x3 convs in the decoders
@@ -118,7 +119,7 @@ _PAIR = list_of(number(0), length=2, ordered=True)
 
 MODEL_RULES = {
     "backbone": one_of("resnet18", "resnet34", "mobilenet_v2"),
-    "num_classes": one_of(categories.NUM_CLASSES_WITH_BG),
+    "num_classes": number(2, categories.MAX_CATEGORIES + 1, integer=True),
     "pyramid_channels": positive(integer=True), "segmentation_channels": positive(integer=True),
     "dropout": number(0, 1, lo_open=False), "pad_multiple": positive(integer=True),
     "depth": one_of("metric", "canonical"), "canonical_focal_px": positive(),

@@ -13,7 +13,7 @@ from datetime import datetime, timezone
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-from fastposecnn.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
+from fastposecnn.checkpoint import checkpoint_table, load_checkpoint, save_checkpoint  # noqa: E402
 from fastposecnn.cli import SHIPPED_CHECKPOINT  # noqa: E402
 from nocs.errors import exit_on_data_error  # noqa: E402
 
@@ -35,7 +35,7 @@ def main(argv=None):
                   f"checkpoints/{args.checkpoint}",
                   "shipped_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "precision": "float16 weights (loaded as float32)"})
-    save_checkpoint(args.out, model, extra, half=True)
+    save_checkpoint(args.out, model, extra, half=True, table=checkpoint_table(ckpt))
     size = os.path.getsize(args.out)
     if size > MAX_BYTES:
         raise SystemExit(f"error: {args.out}: {size / 2**20:.1f} MB, over the 25 MB the repository takes")

@@ -73,6 +73,7 @@ class NocsViews(torch.utils.data.Dataset):
                             + (f"; {len(self.skipped)} skipped, first: {self.skipped[0][0]}: "
                                f"{self.skipped[0][1]}" if self.skipped else ""))
         self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, self._stored_size())
+        self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
 
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""
@@ -103,7 +104,7 @@ class NocsViews(torch.utils.data.Dataset):
         prefix = self.prefixes[index]
         rgb = dataset_io.read_color(prefix + "_color.png")
         mask = dataset_io.read_mask(prefix + "_mask.png", (rgb.shape[1], rgb.shape[0]))
-        label = load_view_label(prefix, mask)
+        label = load_view_label(prefix, mask, self.table)
         intr = self.intrinsics
         if (rgb.shape[1], rgb.shape[0]) != (intr.width, intr.height):
             raise DataError(prefix + "_color.png", f"image is {rgb.shape[1]}x{rgb.shape[0]}, the dataset's "

@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from nocs import dataset_io, label_io
+from nocs import categories, dataset_io, label_io
 from nocs.errors import DataError
 
 LABEL_HINT = ("per-view label pickles are needed: <view>_label.pkl beside <view>_color.png and "
@@ -32,12 +32,13 @@ def sizes_from_coord(coord, mask, instance_ids):
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
-def load_view_label(prefix, mask):
-    """The validated label of a view, with `sizes`; DataError naming the file if it cannot be."""
+def load_view_label(prefix, mask, table=categories.NOCS):
+    """The validated label of a view of a dataset with category table `table`, with `sizes`;
+    DataError naming the file if it cannot be."""
     path = prefix + "_label.pkl"
     if not os.path.isfile(path):
         raise DataError(path, "file not found; " + LABEL_HINT)
-    label = label_io.load_label(path)
+    label = label_io.load_label(path, table)
     if "sizes" not in label:
         coord_path = prefix + "_coord.png"
         if not os.path.isfile(coord_path):

@@ -205,12 +205,12 @@ def decode_batch(source, batch, geometries, decode_kwargs, generator):
     return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
 
 
-def detections_json(item, det, intr):
-    """JSON-ready dict of one image's detections."""
+def detections_json(item, det, intr, table=categories.NOCS):
+    """JSON-ready dict of one image's detections (class names from `table`)."""
     dets = []
     for i in range(len(det["class_ids"])):
         cid = int(det["class_ids"][i])
-        dets.append({"class_id": cid, "class_name": categories.CLASS_NAMES[cid],
+        dets.append({"class_id": cid, "class_name": table.class_names[cid],
                      "score": round(float(det["scores"][i]), 5),
                      "RT": np.round(det["RTs"][i], 6).tolist(),
                      "extents": np.round(det["extents"][i], 6).tolist(),
@@ -228,32 +228,32 @@ def _write(folder, rel, data):
         f.write(data)
 
 
-def write_item(folder, item, color, det, geometry, with_gt, overlays):
-    """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt) and
-    overlay PNG under `folder` -> its detections.json entry."""
+def write_item(folder, item, color, det, geometry, with_gt, overlays, table=categories.NOCS):
+    """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt; the
+    category table `table` carried) and overlay PNG under `folder` -> its detections.json entry."""
     gt = no_gt_fields()
     if with_gt:
         label_path = item.prefix + "_label.pkl"
-        gt = gt_fields_from_label(load_label(label_path), label_path)
+        gt = gt_fields_from_label(load_label(label_path, table), label_path)
     save_result(os.path.join(folder, item.name + ".pkl"),
-                result_record(item.image_id, item.path, gt, det))
+                result_record(item.image_id, item.path, gt, det, table))
     intr = geometry.input_intrinsics
     if overlays:
-        image = draw_detections(color, intr.K, det)
+        image = draw_detections(color, intr.K, det, table)
         _write(folder, os.path.join("overlays", item.name[len("results_"):] + ".png"), encode_color(image))
-    return detections_json(item, det, intr)
+    return detections_json(item, det, intr, table)
 
 
 def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
                   with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None,
-                  timings=None):
+                  timings=None, table=categories.NOCS):
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
     resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule).
     out_dir follows nocs.atomic's folder policy (force replaces an earlier fpc-infer run as a
     whole; `inputs` may not overlap it); nothing appears there unless the whole run succeeds.
     Returns the JSON dict. timings: a dict that gets the seconds spent per stage ("read",
-    "infer", "write") added."""
+    "infer", "write") added. table: the category table of the class ids (the checkpoint's)."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
     timings = {} if timings is None else timings
 
@@ -278,7 +278,8 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                     dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
                 with timed("write"):
                     for item, color, det, geometry in zip(chunk, colors, dets, geoms):
-                        report["images"].append(write_item(tmp, item, color, det, geometry, with_gt, overlays))
+                        report["images"].append(write_item(tmp, item, color, det, geometry, with_gt,
+                                                           overlays, table))
                         sizes[geometry] = sizes.get(geometry, 0) + 1
                 bar.update(len(chunk))
         first = next(iter(sizes))

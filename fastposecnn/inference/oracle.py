@@ -38,24 +38,25 @@ def oracle_outputs(targets, logit=ORACLE_LOGIT, num_classes=categories.NUM_CLASS
     return out
 
 
-def oracle_targets_for_views(prefixes, sizes_wh, Ks):
+def oracle_targets_for_views(prefixes, sizes_wh, Ks, table=categories.NOCS):
     """Targets of views read from disk at the sizes the images are processed at.
 
     prefixes: view prefixes (`<dir>/<view>`); sizes_wh: (W, H) per view (the image size given to
-    decode); Ks: (3, 3) intrinsics per view at that size -> batched dict for `oracle_outputs`.
+    decode); Ks: (3, 3) intrinsics per view at that size; table: the dataset's category table
+    -> batched dict for `oracle_outputs`.
     DataError (naming the file) when a mask or label is missing or bad.
     """
     fields = {name: [] for name in ("class_map",) + POSE_FIELDS}
     for prefix, size, K in zip(prefixes, sizes_wh, Ks):
         mask = read_mask(prefix + "_mask.png")
-        label = load_view_label(prefix, mask)
+        label = load_view_label(prefix, mask, table)
         t = build_targets(resize_mask(mask, tuple(size)), label, np.asarray(K, np.float64))
         for key in fields:
             fields[key].append(torch.from_numpy(t[key]))
     return {k: torch.stack(v) for k, v in fields.items()}
 
 
-def oracle_source(device="cpu"):
+def oracle_source(device="cpu", table=categories.NOCS):
     """A raw-output source for fastposecnn.inference.infer.run_inference (`source(batch) ->
     outputs`) that ignores the images and returns the oracle outputs of the batch's views
     (batch["prefixes"], batch["sizes_wh"], batch["K"]); needs dataset input (view prefixes)."""
@@ -66,7 +67,7 @@ def oracle_source(device="cpu"):
         missing = [p for p in zip(prefixes, batch["paths"]) if p[0] is None]
         if missing:
             raise DataError(missing[0][1], "the oracle needs dataset views (--dataset) with masks and labels")
-        targets = oracle_targets_for_views(prefixes, batch["sizes_wh"], batch["K"])
-        return {k: v.to(dev) for k, v in oracle_outputs(targets).items()}
+        targets = oracle_targets_for_views(prefixes, batch["sizes_wh"], batch["K"], table)
+        return {k: v.to(dev) for k, v in oracle_outputs(targets, num_classes=table.num_classes + 1).items()}
 
     return source

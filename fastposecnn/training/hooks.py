@@ -134,9 +134,9 @@ class CheckpointHook(Hook):
         save_state(os.path.join(trainer.ckpt_dir, "last_state.pt"), trainer.state_dict())
         extra = {"step": trainer.step, "train_config": trainer.cfg,
                  "backbone_start": trainer.model.backbone_start}
-        save_checkpoint(os.path.join(trainer.ckpt_dir, "last.pt"), trainer.model, extra)
+        save_checkpoint(os.path.join(trainer.ckpt_dir, "last.pt"), trainer.model, extra, table=trainer.table)
         if best:
-            save_checkpoint(os.path.join(trainer.ckpt_dir, "best.pt"), trainer.model, extra)
+            save_checkpoint(os.path.join(trainer.ckpt_dir, "best.pt"), trainer.model, extra, table=trainer.table)
 
 
 def standard_hooks(trainer, resume=False):

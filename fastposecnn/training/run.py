@@ -113,7 +113,7 @@ def train(cfg, resume=False, force=False, config_path=None):
     lock = None
     try:
         if trainer.main:
-            lock = prepare_output_dir(cfg, resume, force, config_path)
+            lock = prepare_output_dir(trainer.cfg, resume, force, config_path)  # num_classes resolved
         trainer.hooks = standard_hooks(trainer, resume)
         if trainer.main:
             write_run_files(trainer.cfg, trainer.out_dir, trainer.step if resume else None)

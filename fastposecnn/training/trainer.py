@@ -41,6 +41,10 @@ def datasets(cfg):
     if data["val"]:
         val = NocsViews(data["val"], size, data["intrinsics"], None, cfg["seed"], data["skip_bad"],
                         None, data["max_val_views"])
+        if val.table != train.table:
+            raise DataError(data["val"], f"validation set of other categories ({', '.join(val.table.names)}) "
+                                         f"than the training set's ({', '.join(train.table.names)}): "
+                                         "render both with the same --categories table")
     return train, val
 
 
@@ -61,9 +65,11 @@ class Trainer:
         torch.manual_seed(cfg["seed"])
         np.random.seed(cfg["seed"] % 2**32)
         self.train_set, self.val_set = datasets(cfg)
+        self.table = self.train_set.table        # class count and names: the training set's
+        self.cfg["model"]["num_classes"] = self.table.num_classes + 1
         check_train_memory(cfg, (self.train_set.intrinsics.width, self.train_set.intrinsics.height))
         self.skipped = dict(self.train_set.skipped + (self.val_set.skipped if self.val_set else []))
-        self.model = build_model(model_kwargs(cfg), cfg["backbone_weights"]).to(self.device)
+        self.model = build_model(model_kwargs(self.cfg), cfg["backbone_weights"]).to(self.device)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),
                                               cfg["optim"]["batch_size"], self.world)

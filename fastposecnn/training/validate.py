@@ -4,6 +4,7 @@ evaluation (metrics.evaluate) of the predictions -> headline mean APs in percent
 import numpy as np
 import torch
 
+from nocs import categories
 from nocs.results_io import gt_fields, result_record
 from fastposecnn.config import validation_decode_kwargs
 from fastposecnn.data.collate import batch_to, collate
@@ -36,12 +37,13 @@ def headline_metrics(results, names):
     return out
 
 
-def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad=None):
+def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad=None,
+            table=categories.NOCS):
     """Run the model over a loader of NocsViews batches -> (result records, mean loss terms or {}).
 
     decode_kwargs: keyword arguments of postprocess.decode; loss: a FastPoseLoss (or None);
     on_bad(batch) is called for every batch (it raises or counts the batch's unreadable views);
-    without it such views are left out silently.
+    without it such views are left out silently; table: the category table the records carry.
     """
     results, sums, count = [], {}, 0
     model.eval()
@@ -63,7 +65,7 @@ def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad
                 dets = decode(outputs, batch["K"], **decode_kwargs)
                 for det, inst, view in zip(dets, batch["instances"], batch["views"]):
                     results.append(result_record(view, view + "_color.png", gt_from_instances(inst),
-                                                 det.numpy()))
+                                                 det.numpy(), table))
     return results, {k: v / max(count, 1) for k, v in sums.items()}
 
 
@@ -74,7 +76,7 @@ def validate(trainer):
                                          shuffle=False, num_workers=int(cfg["data"]["workers"]),
                                          collate_fn=collate)
     results, terms = predict(trainer.model, loader, trainer.device, validation_decode_kwargs(cfg),
-                             trainer.loss, trainer.stage, trainer.check_bad)
+                             trainer.loss, trainer.stage, trainer.check_bad, trainer.table)
     row = dict(terms)
     if results:
         row.update(headline_metrics(results, cfg["val"]["metrics"]))
