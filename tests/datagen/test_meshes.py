@@ -6,7 +6,7 @@ import pytest
 from datagen.meshes import (METRIC_DIAGONAL_RANGE_M, ProceduralMeshSource, procedural_mesh,
                             sample_metric_scale_m)
 from datagen.meshes.laptop import OPENING_DEG, laptop_parts
-from nocs.categories import CATEGORIES, by_name
+from nocs.categories import CATEGORIES, by_id, by_name
 
 SEEDS = (0, 1, 2, 3)
 CLASS_IDS = [c.id for c in CATEGORIES]
@@ -31,7 +31,7 @@ def test_parts_watertight_outward_and_named(models, class_id):
     for seed in SEEDS:
         m = models[class_id, seed]
         assert m.class_id == class_id
-        assert m.model_name.startswith(f"procedural/{m.category_name}/")
+        assert m.model_name.startswith(f"procedural/{by_id(class_id).name}/")
         assert len(set(m.part_names)) == len(m.parts) >= 1
         for name, part in m.parts:
             assert part.is_watertight, (m.model_name, name)

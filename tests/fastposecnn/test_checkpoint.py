@@ -28,7 +28,7 @@ def test_checkpoint_of_another_class_table_is_refused(tmp_path):
     ckpt["class_names"] = ["BG", "bottle", "bowl", "camera", "can", "laptop", "mug", "teapot"]
     path = tmp_path / "other.pt"
     torch.save(ckpt, path)
-    with pytest.raises(DataError, match=r"other.pt: checkpoint made for classes BG, .*teapot; this build has"):
+    with pytest.raises(DataError, match=r"other.pt: checkpoint made for classes BG, .*teapot; its category table has BG, bottle"):
         load_checkpoint(path)
 
 
