@@ -9,7 +9,6 @@ import numpy as np
 from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
 from datagen.materials import object_materials, sample_table_material, table_texture
 from datagen.scene import Light, Scene, SceneObject
-from nocs import categories
 from nocs.pose import project, rotation_x, rotation_y
 
 
