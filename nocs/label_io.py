@@ -11,14 +11,17 @@ largest |coordinate| of the centred model = the NOCS-unit extents, so equal to s
 
 SPD-style labels (object-deformnet's `size` instead of `sizes`, `poses` beside or instead of
 scales / rotations / translations) are normalised on load: every reader sees `sizes` and the
-three pose keys.
+three pose keys. `load_view_label` is the one reader of a dataset view's label, for training and
+scoring alike: where a label has no `sizes` (SPD's training labels), they are estimated from the
+view's NOCS map `<view>_coord.png`.
 """
 
+import os
 import pickle
 
 import numpy as np
 
-from nocs import categories
+from nocs import categories, dataset_io
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
 from nocs.safe_pickle import read_pickle
@@ -98,6 +101,57 @@ def load_label(path):
     """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate a
     `_label.pkl` -> dict (see module docstring)."""
     return validate_label(read_pickle(path), path)
+
+
+LABEL_HINT = ("per-view label pickles are needed: <view>_label.pkl beside <view>_color.png and "
+              "<view>_mask.png, with class_ids, instance_ids, bboxes, scales, rotations, "
+              "translations, model_list (and sizes, or a <view>_coord.png to estimate them); "
+              "real CAMERA/REAL275 releases ship only _meta.txt, so make the labels first")
+
+
+def sizes_from_coord(coord, mask, instance_ids):
+    """Estimate NOCS extents (N, 3) from a NOCS map (H, W, 3) in [0, 1] and a mask (H, W).
+
+    Twice the largest |coordinate - 0.5| over each instance's pixels, per axis, rescaled to unit
+    diagonal (a lower bound of the true box when parts are hidden, exact when all faces show).
+    """
+    out = []
+    for inst in instance_ids:
+        pts = coord[mask == inst]
+        pts = pts[np.any(pts > 0, axis=1)]
+        if len(pts) == 0:
+            out.append(np.full(3, 1 / np.sqrt(3)))
+            continue
+        ext = 2 * np.abs(pts - 0.5).max(axis=0) + 1e-6
+        out.append(ext / np.linalg.norm(ext))
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
+
+
+def load_view_label(prefix, mask=None):
+    """The validated label `<prefix>_label.pkl` of a dataset view, always with `sizes`.
+
+    Where the label has none they are estimated (sizes_from_coord) from `<prefix>_coord.png` and
+    the view's mask (H, W) uint8: `mask` when given, else read from `<prefix>_mask.png`. When the
+    mask is at hand (given, or read for the estimate), an instance visible in it must have
+    t_z > 0. DataError naming the file when any of this cannot be done.
+    """
+    path = prefix + "_label.pkl"
+    if not os.path.isfile(path):
+        raise DataError(path, "file not found; " + LABEL_HINT)
+    label = load_label(path)
+    if "sizes" not in label:
+        coord_path = prefix + "_coord.png"
+        if not os.path.isfile(coord_path):
+            raise DataError(path, f"no 'sizes' and no {os.path.basename(coord_path)} to estimate them")
+        if mask is None:
+            mask = dataset_io.read_mask(prefix + "_mask.png")
+        label["sizes"] = sizes_from_coord(dataset_io.read_coord(coord_path, (mask.shape[1], mask.shape[0])),
+                                          mask, label["instance_ids"])
+    if mask is not None:
+        visible = [i for i, inst in enumerate(label["instance_ids"]) if np.any(mask == inst)]
+        if np.any(np.asarray(label["translations"])[visible, 2] <= 0):
+            raise DataError(path, "an instance visible in the mask has t_z <= 0")
+    return label
 
 
 def encode_label(label):

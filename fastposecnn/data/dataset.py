@@ -14,8 +14,8 @@ import torch
 from nocs import dataset_io
 from nocs.cameras import Intrinsics
 from nocs.errors import DataError
+from nocs.label_io import LABEL_HINT, load_view_label
 from fastposecnn.data import augment
-from fastposecnn.data.labels import LABEL_HINT, load_view_label
 from fastposecnn.data.targets import build_targets
 from fastposecnn.preprocess import resize_image, resize_mask
 

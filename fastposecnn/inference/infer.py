@@ -24,7 +24,7 @@ from nocs.atomic import publish_folder
 from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
 from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
-from nocs.label_io import load_label
+from nocs.label_io import load_view_label
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, make_generator
@@ -232,9 +232,8 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays):
     """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt) and
     overlay PNG under `folder` -> its detections.json entry."""
     gt = no_gt_fields()
-    if with_gt:
-        label_path = item.prefix + "_label.pkl"
-        gt = gt_fields_from_label(load_label(label_path), label_path)
+    if with_gt:   # the label reader training uses: sizes from the NOCS map where a label has none
+        gt = gt_fields_from_label(load_view_label(item.prefix), item.prefix + "_label.pkl")
     save_result(os.path.join(folder, item.name + ".pkl"),
                 result_record(item.image_id, item.path, gt, det))
     intr = geometry.input_intrinsics

@@ -13,7 +13,7 @@ import torch
 from nocs import categories
 from nocs.dataset_io import read_mask
 from nocs.errors import DataError
-from fastposecnn.data.labels import load_view_label
+from nocs.label_io import load_view_label
 from fastposecnn.data.targets import build_targets
 from fastposecnn.model.outputs import POSE_FIELDS, channels, class_block
 from fastposecnn.preprocess import resize_mask

@@ -12,7 +12,7 @@ from nocs.cameras import CAMERA
 from nocs.errors import DataError
 from fastposecnn.data import NocsViews, collate
 from fastposecnn.data.augment import photometric
-from fastposecnn.data.labels import sizes_from_coord
+from nocs.label_io import sizes_from_coord
 from fastposecnn.testing.toy_views import write_toy_dataset
 
 

@@ -1,5 +1,6 @@
 import json
 import os
+import pickle
 
 import cv2
 import numpy as np
@@ -7,8 +8,8 @@ import pytest
 import torch
 
 from nocs.cameras import CAMERA
-from nocs.dataset_io import encode_color, encode_mask, read_mask
-from nocs.label_io import load_label, save_label
+from nocs.dataset_io import encode_color, encode_coord, encode_mask, read_mask
+from nocs.label_io import load_label, load_view_label, save_label
 from nocs.pose import bbox_from_mask, rotation_y
 from nocs.results_io import load_result
 from fastposecnn.checkpoint import checkpoint_dict, save_checkpoint
@@ -78,6 +79,34 @@ def test_dataset_run_writes_results_with_gt_json_and_overlays(ckpt, dataset, tmp
     assert len(report["images"][0]["detections"]) == len(res["pred_class_ids"])
     overlay = cv2.imread(str(out / "overlays" / "00000_0000.png"))
     assert overlay.shape == (480, 640, 3)
+
+
+def test_an_spd_style_label_without_sizes_is_scored_with_the_training_estimate(ckpt, tmp_path):
+    """A label with SPD's `poses` and no `sizes`/`size` (as SPD's training labels are) is scored
+    by fpc-infer --dataset: gt_scales are the extents training estimates from the NOCS map."""
+    root = tmp_path / "spd"
+    prefix = str(root / "00000" / "0000")
+    _view(prefix, np.random.default_rng(1))
+    label = load_label(prefix + "_label.pkl")
+    mask = read_mask(prefix + "_mask.png")
+    coord = np.zeros(mask.shape + (3,), np.float32)
+    for inst, ext in zip(label["instance_ids"], label["sizes"]):
+        vs, us = np.nonzero(mask == inst)
+        t = np.linspace(0, 1, len(vs))[:, None]                       # corner to corner of the box
+        coord[vs, us] = 0.5 - ext / 2 + t * ext
+    with open(prefix + "_coord.png", "wb") as f:
+        f.write(encode_coord(coord))
+    poses = [np.vstack([np.hstack([s * R, t[:, None]]), [0, 0, 0, 1]])
+             for s, R, t in zip(label["scales"], label["rotations"], label["translations"])]
+    spd = {k: label[k] for k in ("class_ids", "instance_ids", "bboxes", "model_list", "handle_visibility")}
+    with open(prefix + "_label.pkl", "wb") as f:
+        f.write(pickle.dumps({**spd, "poses": np.stack(poses).astype(np.float32)}))
+    out = tmp_path / "out"
+    assert main(["--checkpoint", ckpt, "--dataset", str(root), "--out", str(out)]) == 0
+    res = load_result(out / "results_00000_0000.pkl")
+    np.testing.assert_allclose(res["gt_scales"], load_view_label(prefix, mask)["sizes"], atol=1e-6)
+    np.testing.assert_allclose(res["gt_scales"], label["sizes"], atol=0.01)
+    np.testing.assert_allclose(res["gt_RTs"], np.stack(poses), atol=1e-5)
 
 
 def test_a_replacement_source_flows_through_to_the_results(dataset, tmp_path):

@@ -86,3 +86,27 @@ def test_gt_fields_of_an_spd_label(tmp_path):
     np.testing.assert_allclose(gt["gt_scales"], size)
     np.testing.assert_allclose(gt["gt_RTs"], poses, atol=1e-6)
     assert gt["gt_handle_visibility"].tolist() == [1, 0]
+
+
+def test_the_view_label_reader_estimates_missing_sizes_reading_the_mask_itself(tmp_path):
+    """load_view_label without a mask reads `<view>_mask.png` for the estimate (as scoring calls
+    it) and gives what it gives with the mask passed in (as training calls it)."""
+    from nocs.dataset_io import encode_coord, encode_mask
+    from nocs.label_io import load_view_label
+    mask = np.full((8, 10), 255, np.uint8)
+    mask[2:6, 1:5] = 1
+    coord = np.zeros((8, 10, 3), np.float32)
+    coord[mask == 1] = np.linspace([0.3, 0.2, 0.4], [0.7, 0.8, 0.6], 16)
+    prefix = str(tmp_path / "0000")
+    (tmp_path / "0000_mask.png").write_bytes(encode_mask(mask))
+    (tmp_path / "0000_coord.png").write_bytes(encode_coord(coord))
+    label = {"class_ids": [1], "instance_ids": [1], "bboxes": np.array([[2, 1, 6, 5]]),
+             "model_list": ["a"], "poses": make_RT(0.2, np.eye(3), [0.0, 0.0, 0.7])[None]}
+    (tmp_path / "0000_label.pkl").write_bytes(pickle.dumps(label))
+    sizes = load_view_label(prefix)["sizes"]
+    np.testing.assert_allclose(sizes, load_view_label(prefix, mask)["sizes"])
+    expected = np.array([0.4, 0.6, 0.2]) / np.linalg.norm([0.4, 0.6, 0.2])
+    np.testing.assert_allclose(sizes[0], expected, atol=0.01)
+    (tmp_path / "0000_coord.png").unlink()
+    with pytest.raises(DataError, match="no 'sizes' and no 0000_coord.png"):
+        load_view_label(prefix)
