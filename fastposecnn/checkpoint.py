@@ -17,6 +17,7 @@ from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
 from fastposecnn.config import model_kwargs
 from fastposecnn.model.fastposecnn import FastPoseCNN
+from fastposecnn.torch_files import load_torch_file
 
 FORMAT = "fastposecnn-checkpoint"
 VERSION = 1
@@ -55,14 +56,7 @@ def save_checkpoint(path, model, extra=None, half=False):
 
 def read_checkpoint(path):
     """Read and check a checkpoint file -> its dict (DataError on anything wrong)."""
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise DataError(path, "checkpoint not found") from None
-    except IsADirectoryError:
-        raise DataError(path, "is a directory, not a checkpoint file") from None
-    except Exception as err:  # torch raises many types for a corrupt or foreign file
-        raise DataError(path, f"unreadable checkpoint ({type(err).__name__})") from None
+    ckpt = load_torch_file(path, "checkpoint file", missing="checkpoint not found")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise DataError(path, f"not a {FORMAT} file")
     if ckpt.get("version") != VERSION:

@@ -20,6 +20,7 @@ from nocs.errors import DataError
 from fastposecnn.model.mobilenet import MobileNetV2Encoder
 from fastposecnn.model.pretrained import packaged_weights
 from fastposecnn.model.resnet import ResNetEncoder
+from fastposecnn.torch_files import load_torch_file
 
 ENCODERS = {"resnet18": lambda: ResNetEncoder("resnet18"), "resnet34": lambda: ResNetEncoder("resnet34"),
             "mobilenet_v2": MobileNetV2Encoder}
@@ -83,10 +84,7 @@ def read_weights_file(path, expected_sha256=None):
         raise DataError(path, f"sha256 {sha[:16]}... is not the expected {expected_sha256[:16]}...")
     if named and not sha.startswith(named.group(1)):
         raise DataError(path, f"sha256 {sha[:16]}... does not match the {named.group(1)} in its name")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True), sha
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise DataError(path, f"unreadable weights file ({type(err).__name__})") from None
+    return load_torch_file(path, "weights file"), sha
 
 
 def _resolve(source, backbone):

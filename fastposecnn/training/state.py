@@ -13,6 +13,7 @@ import torch
 
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
+from fastposecnn.torch_files import load_torch_file
 
 
 def epoch_order(n, seed, epoch):
@@ -87,14 +88,8 @@ def load_state(path):
     """Read a state file written by save_state (torch's weights-only loader, admitting numpy's
     RNG state: a foreign file cannot run code) and check it is one; DataError if missing,
     unreadable or another kind of torch file."""
-    try:
-        with torch.serialization.safe_globals(_numpy_rng_globals()):
-            state = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise DataError(path, "file not found (nothing to resume)") from None
-    except Exception as err:  # a truncated or foreign file
-        msg = (str(err).strip().splitlines() or [""])[-1][:200]
-        raise DataError(path, f"unreadable training state ({type(err).__name__}: {msg})") from None
+    state = load_torch_file(path, "training state", missing="file not found (nothing to resume)",
+                            safe_globals=_numpy_rng_globals())
     missing = [k for k in STATE_KEYS if not isinstance(state, dict) or k not in state]
     if missing or not isinstance(state["config"], dict) or not isinstance(state["config"].get("model"), dict):
         what = f"missing {', '.join(missing[:4])}" if missing else "config without a model section"

@@ -42,6 +42,27 @@ def test_unreadable_or_missing_checkpoint(tmp_path, content, match):
         load_checkpoint(path)
 
 
+class _Payload:
+    def __reduce__(self):
+        return (print, ("ran",))
+
+
+def test_the_one_torch_file_reader_names_the_file_and_refuses_code(tmp_path, capsys):
+    """Checkpoints, training states and weights files are read by load_torch_file: a directory,
+    a pickle naming a callable and a missing file each give a DataError naming the path."""
+    from fastposecnn.torch_files import load_torch_file
+    (tmp_path / "d").mkdir()
+    with pytest.raises(DataError, match=r"d: is a directory, not a weights file$"):
+        load_torch_file(str(tmp_path / "d"), "weights file")
+    path = tmp_path / "evil.pt"
+    torch.save({"x": _Payload()}, path)
+    with pytest.raises(DataError, match=r"evil.pt: unreadable training state \(UnpicklingError: "):
+        load_torch_file(str(path), "training state")
+    assert "ran" not in capsys.readouterr().out
+    with pytest.raises(DataError, match=r"none.pt: nothing here$"):
+        load_torch_file(str(tmp_path / "none.pt"), "checkpoint", missing="nothing here")
+
+
 def test_foreign_torch_file_and_mismatched_weights(tmp_path):
     path = tmp_path / "sd.pt"
     torch.save({"weight": torch.zeros(3)}, path)
