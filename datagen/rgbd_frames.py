@@ -11,8 +11,6 @@ at the frames' size; frames are resized to the render size with them (depth: nea
 """
 
 import os
-import sys
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import cv2
@@ -22,6 +20,7 @@ from datagen.photo_lighting import estimate_photo_lighting
 from datagen.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
 from nocs.dataset_io import dataset_intrinsics, read_color, read_depth, walk_folders
 from nocs.errors import DataError
+from nocs.load_cache import LoadCache
 from nocs.pose import backproject_pixels
 
 COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
@@ -82,7 +81,7 @@ class RGBDFrameSource:
     """The frames of a folder at a fixed render size, analysed on first use and kept (LRU).
 
     A frame is unusable when it has no support plane (datagen.plane_fit); such a frame is reported
-    once per process on stderr, one line naming it, and never drawn again.
+    once (a nocs.errors.SkippedInput warning naming it: one line in a command) and never drawn again.
     """
 
     def __init__(self, root, width, height, cfg_rgbd, cache_size=24):
@@ -105,9 +104,7 @@ class RGBDFrameSource:
             else native.resized(self.width, self.height)
         captures = sorted({e.capture for e in self.entries})
         self.captures = [[i for i, e in enumerate(self.entries) if e.capture == c] for c in captures]
-        self._cache = OrderedDict()
-        self._cache_size = int(cache_size)
-        self._unusable = {}
+        self._cache = LoadCache(cache_size)   # index -> FrameAnalysis; .skipped: index -> problem
 
     def read(self, index):
         """(rgb (H, W, 3) uint8, depth_m (H, W) float32) of frame `index` at the render size."""
@@ -127,18 +124,16 @@ class RGBDFrameSource:
 
     def analyse(self, index):
         """FrameAnalysis of frame `index`, or None when it has no usable plane (reported once)."""
-        if index in self._unusable:
+        if index in self._cache.skipped:
             return None
         if index in self._cache:
-            self._cache.move_to_end(index)
-            return self._cache[index]
+            return self._cache.get(index)
         rgb, depth = self.read(index)
         K = self.intrinsics.K
         plane, region = frame_support_plane(depth, K, self.cfg)
         if plane is None:
-            self._unusable[index] = region
-            print(f"datagen: skipping RGB-D frame {self.entries[index].color_path}: {region}",
-                  file=sys.stderr)
+            self._cache.skip(index, region, f"skipping RGB-D frame {self.entries[index].color_path}: "
+                                            f"{region}")
             return None
         sparse = np.zeros_like(region)
         sparse[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX] = region[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX]
@@ -151,10 +146,7 @@ class RGBDFrameSource:
         analysis = FrameAnalysis(self.entries[index], rgb, depth, plane, region,
                                  np.flatnonzero(region), surface, cam2world,
                                  estimate_photo_lighting(rgb, sparse, points_world))
-        self._cache[index] = analysis
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return analysis
+        return self._cache.put(index, analysis)
 
     def pick_views(self, rng, n_views):
         """FrameAnalysis list for the `n_views` views of one scene: distinct frames of one capture

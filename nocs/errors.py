@@ -6,6 +6,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 
 class DataError(Exception):
@@ -22,6 +23,20 @@ class DataError(Exception):
 
 class ConfigError(ValueError):
     """A config that cannot be used: one line naming the key (and its source), value, expectation."""
+
+
+class SkippedInput(UserWarning):
+    """An input (a mesh, a background frame) left out because it cannot be used; the message
+    names it and the problem. Inside a command (exit_on_data_error) it prints as one line."""
+
+
+def _show_skipped_in_one_line(previous):
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, SkippedInput):
+            print(f"warning: {message}", file=file or sys.stderr)
+        else:
+            previous(message, category, filename, lineno, file, line)
+    return show
 
 
 class Terminated(KeyboardInterrupt):
@@ -99,13 +114,15 @@ def exit_on_data_error(main):
     DataError -> 'error: <path>: <problem>'; ConfigError -> 'error: <message>'; OSError (a full
     disk, a read-only folder, permission denied) -> 'error: <path>: <OS reason>'; Ctrl-C ->
     'interrupted' and exit 130, SIGTERM (run_console) -> 'terminated' and exit 143 (work already
-    written stays; rerun to resume where supported).
+    written stays; rerun to resume where supported). A SkippedInput warning prints as
+    'warning: <message>'.
     """
 
     @functools.wraps(main)
     def wrapper(*args, **kwargs):
         try:
-            with _sigterm_raises():
+            with _sigterm_raises(), warnings.catch_warnings():
+                warnings.showwarning = _show_skipped_in_one_line(warnings.showwarning)
                 return main(*args, **kwargs)
         except (DataError, ConfigError) as err:
             print(f"error: {err}", file=sys.stderr)

@@ -19,8 +19,6 @@ folder saying what was assumed.
 
 import collections
 import os
-import warnings
-from collections import OrderedDict
 
 import numpy as np
 import trimesh
@@ -33,6 +31,7 @@ from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, 
 from nocs.categories import CATEGORIES, by_id
 from nocs.dataset_io import walk_folders
 from nocs.errors import DataError
+from nocs.load_cache import LoadCache
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 SETTINGS_FILE = "meshes.yaml"          # per-folder up_axis / units
@@ -172,8 +171,7 @@ class FolderMeshSource:
         if not self._index:
             raise DataError(self.root, "no mesh files (" + " ".join(MESH_EXTENSIONS)
                             + ") under a category or synset folder")
-        self._cache = OrderedDict()
-        self._broken = {}  # path -> problem
+        self._cache = LoadCache(cache_size)   # path -> CategoryMesh; .skipped: path -> problem
         self._decisions = {}  # path -> (up Decision, units Decision, diagonal_m)
         self._folder_settings = {}  # folder -> {key: value} of its meshes.yaml, or {}
         for entries in self._index.values():  # every meshes.yaml checked before any rendering
@@ -207,11 +205,10 @@ class FolderMeshSource:
     def _load(self, class_id, entry):
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""
         path, model_name, _ = entry
-        if path in self._broken:
+        if path in self._cache.skipped:
             return None
         if path in self._cache:
-            self._cache.move_to_end(path)
-            return self._cache[path]
+            return self._cache.get(path)
         release = in_release_frame(model_name, class_id)
         settings = self.settings_of(path)  # a bad meshes.yaml is an error, not a broken mesh
         try:
@@ -219,8 +216,7 @@ class FolderMeshSource:
         except DataError as err:
             if self.on_error == "raise":
                 raise
-            self._broken[path] = err.problem
-            warnings.warn(f"skipping mesh {err}", stacklevel=3)
+            self._cache.skip(path, err.problem, f"skipping mesh {err}", stacklevel=4)
             return None
         if release and settings["up_axis"] == "auto":
             up = Decision("y", "NOCS obj_models layout")
@@ -235,10 +231,7 @@ class FolderMeshSource:
         self._decisions[path] = (up, unit, diagonal_m)
         item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,
                             diagonal_m=diagonal_m)
-        self._cache[path] = item
-        if len(self._cache) > self.cache_size:
-            self._cache.popitem(last=False)
-        return item
+        return self._cache.put(path, item)
 
     def sample(self, class_id, rng):
         """A model of class_id drawn uniformly with rng among its usable files.
@@ -249,7 +242,7 @@ class FolderMeshSource:
         if not entries:
             raise DataError(self.root, f"no mesh of class {class_id} in the folder")
         while True:
-            if all(entry[0] in self._broken for entry in entries):
+            if all(entry[0] in self._cache.skipped for entry in entries):
                 raise DataError(self.root, f"no usable mesh of class {class_id} "
                                 f"(all {len(entries)} files broken)")
             item = self._load(int(class_id), entries[int(rng.integers(len(entries)))])
@@ -261,7 +254,7 @@ class FolderMeshSource:
         for class_id, entries in self._index.items():
             for entry in entries:
                 self._load(class_id, entry)
-        return dict(self._broken)
+        return dict(self._cache.skipped)
 
     def describe(self):
         """One line per mesh folder: its file count and what was assumed (up axis, units), from
