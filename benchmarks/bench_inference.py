@@ -29,12 +29,13 @@ from benchmarks.results_md import update_section  # noqa: E402
 from nocs.cameras import CAMERA  # noqa: E402
 from nocs.dataset_io import find_views, read_color, read_mask  # noqa: E402
 from nocs.label_io import load_label  # noqa: E402
+from nocs.resize import resize_image, resize_nearest  # noqa: E402
 from fastposecnn.checkpoint import load_checkpoint  # noqa: E402
 from fastposecnn.config import DECODE  # noqa: E402
 from fastposecnn.model import FastPoseCNN, prepare_for_inference  # noqa: E402
 from fastposecnn.model.outputs import POSE_FIELDS  # noqa: E402
 from fastposecnn.postprocess.decode import STAGES as DECODE_STAGES, decode, make_generator  # noqa: E402
-from fastposecnn.preprocess import network_input, resize_image, resize_mask  # noqa: E402
+from fastposecnn.preprocess import network_input  # noqa: E402
 from fastposecnn.testing.synthetic_outputs import ellipse_scene, raw_outputs_from_instances  # noqa: E402
 
 STAGES = ("feature extractor",) + DECODE_STAGES
@@ -87,7 +88,7 @@ def load_inputs(args, rng):
         images, maps, cids = [], [], []
         for v in views:
             images.append(resize_image(read_color(v + "_color.png"), (W, H)))
-            m = resize_mask(read_mask(v + "_mask.png"), (W, H))
+            m = resize_nearest(read_mask(v + "_mask.png"), (W, H))
             label = load_label(v + "_label.pkl")
             imap = np.zeros((H, W), np.int64)
             for j, inst in enumerate(label["instance_ids"]):

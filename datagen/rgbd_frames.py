@@ -7,21 +7,21 @@ A capture is the folder holding the frames (REAL275's `scene_<n>`): the views of
 drawn from one capture. Depth is a uint16 PNG (or CAMERA's 3-channel form) in units of
 `depth_unit_mm` millimetres, 0 = hole. The intrinsics of the folder come from
 nocs.dataset_io.dataset_intrinsics (explicit text, the manifest, `intrinsics.txt`, the layout rule)
-at the frames' size; frames are resized to the render size with them (depth: nearest).
+at the frames' size; frames are resized to the render size with them (nocs.resize: depth nearest).
 """
 
 import os
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from datagen.photo_lighting import estimate_photo_lighting
 from datagen.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
-from nocs.dataset_io import dataset_intrinsics, read_color, read_depth, walk_folders
+from nocs.dataset_io import dataset_intrinsics, image_size, read_color, read_depth, walk_folders
 from nocs.errors import DataError
 from nocs.load_cache import LoadCache
 from nocs.pose import backproject_pixels
+from nocs.resize import resize_image, resize_nearest
 
 COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
 LIGHTING_STEP_PX = 3  # the plane frame's origin and the lighting estimate use every 3rd pixel
@@ -93,15 +93,9 @@ class RGBDFrameSource:
             raise DataError(self.root, "no RGB-D frames (<name>_color.png + <name>_depth.png, or "
                                        "color/ + depth/ folders)")
         self.width, self.height, self.cfg = int(width), int(height), cfg_rgbd
-        first = cv2.imread(self.entries[0].color_path, cv2.IMREAD_UNCHANGED)
-        if first is None:
-            raise DataError(self.entries[0].color_path, "unreadable image")
-        self.native_size = (first.shape[1], first.shape[0])
+        self.native_size = image_size(self.entries[0].color_path, strict=True)
         native = dataset_intrinsics(self.root, cfg_rgbd["intrinsics"], self.native_size)
-        if (native.width, native.height) != self.native_size:
-            native = native.resized(*self.native_size)
-        self.intrinsics = native if self.native_size == (self.width, self.height) \
-            else native.resized(self.width, self.height)
+        self.intrinsics = native.at_size(*self.native_size).at_size(self.width, self.height)
         captures = sorted({e.capture for e in self.entries})
         self.captures = [[i for i, e in enumerate(self.entries) if e.capture == c] for c in captures]
         self._cache = LoadCache(cache_size)   # index -> FrameAnalysis; .skipped: index -> problem
@@ -115,12 +109,8 @@ class RGBDFrameSource:
                                               f"first is {self.native_size[0]}x{self.native_size[1]}")
         depth = read_depth(entry.depth_path, self.native_size).astype(np.float32)
         depth *= np.float32(self.cfg["depth_unit_mm"] / 1000.0)
-        if (self.width, self.height) != self.native_size:
-            shrink = self.width < self.native_size[0]
-            rgb = cv2.resize(rgb, (self.width, self.height),
-                             interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-            depth = cv2.resize(depth, (self.width, self.height), interpolation=cv2.INTER_NEAREST)
-        return rgb, depth
+        size = (self.width, self.height)
+        return resize_image(rgb, size), resize_nearest(depth, size)
 
     def analyse(self, index):
         """FrameAnalysis of frame `index`, or None when it has no usable plane (reported once)."""

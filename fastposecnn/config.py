@@ -11,6 +11,7 @@ keyword defaults from here.
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.limits import check_image_size, check_memory_estimate
+from nocs.metric_names import HEADLINES
 from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, optional, positive,
                          resolve_config, text)
 
@@ -111,7 +112,6 @@ TRAIN = {
     },
 }
 
-_HEADLINES = ("3D25", "3D50", "3D75", "5°2cm", "5°5cm", "5°10cm", "10°2cm", "10°5cm", "10°10cm")
 _SIZE = optional(list_of(number(16, integer=True), length=2))
 _FRACTION = number(0, 1)
 _PAIR = list_of(number(0), length=2, ordered=True)
@@ -157,8 +157,8 @@ TRAIN_RULES = {
     "loss.focal_alpha": _FRACTION, "loss.focal_gamma": number(0), "loss.quaternion_eps": positive(),
     "loss.match_min_iou": _FRACTION, "loss.min_instance_area": number(1, integer=True),
     "val.min_instance_area": number(1, integer=True), "val.num_hypotheses": positive(integer=True),
-    "val.metrics": list_of(one_of(*_HEADLINES), min_length=1),
-    "val.best_metric": one_of("mean", *_HEADLINES),
+    "val.metrics": list_of(one_of(*HEADLINES), min_length=1),
+    "val.best_metric": one_of("mean", *HEADLINES),
 }
 
 

@@ -10,7 +10,7 @@ A "side" is anything with settings: an evaluation run (its evaluation.json) or a
 
 from dataclasses import dataclass
 
-from metrics.evaluate import HEADLINES
+from nocs.metric_names import HEADLINES
 
 STATUSES = ("yes", "approx", "unknown", "no")
 MARKERS = {"yes": "", "approx": "≈", "unknown": "?", "no": "†"}

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from nocs.errors import DataError
+from nocs.metric_names import HEADLINES
 from metrics import compare_plots, compare_report
 from metrics.comparability import comparability, entry_settings, run_settings
-from metrics.evaluate import HEADLINES
 from metrics.published import DATASETS, PUBLISHED_PATH, load_published, select
 from nocs.atomic import publish_folder
 from metrics.report_files import RUN_JSON

@@ -9,8 +9,8 @@ import math
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from nocs.metric_names import HEADLINES
 from metrics.comparability import comparability
-from metrics.evaluate import HEADLINES
 
 COLORS = {"run": "#d62728", "rgb": "#1f77b4", "rgbd": "#8c8c8c"}
 HATCH = {"yes": "", "approx": "", "unknown": "..", "no": "//"}

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from nocs import categories
 from nocs.config import load_yaml_file
 from nocs.errors import ConfigError, DataError
-from metrics.evaluate import HEADLINES
+from nocs.metric_names import HEADLINES
 
 PUBLISHED_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "published.yaml")
 DATASETS = ("CAMERA25", "REAL275")

@@ -56,6 +56,13 @@ class Intrinsics:
         return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
                           (self.cy + 0.5) * sy - 0.5, int(width), int(height))
 
+    def at_size(self, width, height):
+        """These intrinsics for images of width x height: `self` when they are already for that
+        size (no rounding), else resized."""
+        if (self.width, self.height) == (int(width), int(height)):
+            return self
+        return self.resized(width, height)
+
     def as_dict(self):
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
                 "width": self.width, "height": self.height}
@@ -83,7 +90,7 @@ def parse_intrinsics(text, width=640, height=480):
     key = text.strip().lower()
     if key in NAMED:
         base = NAMED[key]
-        return base if (base.width, base.height) == (width, height) else base.resized(width, height)
+        return base.at_size(width, height)
     try:
         fx, fy, cx, cy = (float(v) for v in key.split(","))
     except ValueError:

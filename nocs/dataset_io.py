@@ -139,7 +139,7 @@ def dataset_intrinsics(root, text=None, size=None, with_source=False):
     else:
         named = "real" if looks_like_real_layout(root) else "camera"
         base = REAL if named == "real" else CAMERA
-        found = base if (base.width, base.height) == (width, height) else base.resized(width, height)
+        found = base.at_size(width, height)
         source = f"{named} (REAL's scene_<n> layout)" if named == "real" else "camera (no manifest)"
     return (found, source) if with_source else found
 
@@ -163,11 +163,14 @@ def read_image(path, flags=cv2.IMREAD_UNCHANGED):
     return img
 
 
-def image_size(path):
-    """(W, H) of an image file, or None when it cannot be read."""
+def image_size(path, strict=False):
+    """(W, H) of an image file (the one way the project reads an image's size); when it cannot
+    be read: None, or with strict the DataError of read_image."""
     try:
         img = read_image(path)
     except DataError:
+        if strict:
+            raise
         return None
     return img.shape[1], img.shape[0]
 

@@ -1,6 +1,6 @@
 """One reader for every NOCS-layout folder (this project's renders, CAMERA, REAL275).
 
-A sample is the view resized (fastposecnn.preprocess) and, when training asks for it, randomly
+A sample is the view resized (nocs.resize) and, when training asks for it, randomly
 cropped and photometrically augmented, as uint8 RGB; the intrinsics at that size and crop; and
 the dense targets of fastposecnn.data.targets. Bad views never raise inside a loader worker:
 the sample is {"bad": (path, problem)} and the caller decides (raise, or skip and count).
@@ -15,9 +15,9 @@ from nocs import dataset_io
 from nocs.cameras import Intrinsics
 from nocs.errors import DataError
 from nocs.label_io import LABEL_HINT, load_view_label
+from nocs.resize import resize_image, resize_nearest
 from fastposecnn.data import augment
 from fastposecnn.data.targets import build_targets
-from fastposecnn.preprocess import resize_image, resize_mask
 
 
 def crop_view(rgb, mask, intr, crop_wh, rng):
@@ -111,8 +111,7 @@ class NocsViews(torch.utils.data.Dataset):
         size = self.size or (intr.width, intr.height)
         if scale != 1.0:
             size = (int(round(size[0] * scale)), int(round(size[1] * scale)))
-        if size != (intr.width, intr.height):
-            rgb, mask, intr = resize_image(rgb, size), resize_mask(mask, size), intr.resized(*size)
+        rgb, mask, intr = resize_image(rgb, size), resize_nearest(mask, size), intr.at_size(*size)
         return rgb, mask, label, intr
 
     def zoom_scale(self, rng):

@@ -25,10 +25,11 @@ from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
 from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
 from nocs.label_io import load_view_label
+from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, make_generator
-from fastposecnn.preprocess import network_input, resize_image
+from fastposecnn.preprocess import network_input
 
 
 COMMAND = "fpc-infer"
@@ -53,8 +54,7 @@ class Geometry:
     def processed_at(self, size_wh):
         """The same input, processed at size_wh = (W, H) (intrinsics rescaled)."""
         intr = self.input_intrinsics
-        same = size_wh is None or tuple(size_wh) == self.input_wh
-        return Geometry(intr, intr if same else intr.resized(*size_wh))
+        return Geometry(intr, intr if size_wh is None else intr.at_size(*size_wh))
 
 
 def fitted_size(trained_wh, input_wh, multiple=2):
@@ -108,13 +108,11 @@ class GeometryRule:
                 if self.explicit is None:
                     self.explicit = parse_intrinsics(text, w, h)
                 e = self.explicit
-                if (w, h) == (e.width, e.height):
-                    return e
                 if w * e.height != h * e.width:
                     raise DataError(path, f"image is {w}x{h}: --intrinsics {text} are for the first "
                                           f"image's {e.width}x{e.height}, another aspect ratio; run it "
                                           "separately or give a preset (camera | real)")
-                return e.resized(w, h)
+                return e.at_size(w, h)
             return parse_intrinsics(text or "camera", w, h)
         except ValueError as err:
             raise DataError("--intrinsics", str(err)) from None

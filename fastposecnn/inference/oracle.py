@@ -14,9 +14,9 @@ from nocs import categories
 from nocs.dataset_io import read_mask
 from nocs.errors import DataError
 from nocs.label_io import load_view_label
+from nocs.resize import resize_nearest
 from fastposecnn.data.targets import build_targets
 from fastposecnn.model.outputs import POSE_FIELDS, channels, class_block
-from fastposecnn.preprocess import resize_mask
 
 ORACLE_LOGIT = 20.0
 
@@ -49,7 +49,7 @@ def oracle_targets_for_views(prefixes, sizes_wh, Ks):
     for prefix, size, K in zip(prefixes, sizes_wh, Ks):
         mask = read_mask(prefix + "_mask.png")
         label = load_view_label(prefix, mask)
-        t = build_targets(resize_mask(mask, tuple(size)), label, np.asarray(K, np.float64))
+        t = build_targets(resize_nearest(mask, tuple(size)), label, np.asarray(K, np.float64))
         for key in fields:
             fields[key].append(torch.from_numpy(t[key]))
     return {k: torch.stack(v) for k, v in fields.items()}

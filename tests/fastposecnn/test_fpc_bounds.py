@@ -115,3 +115,17 @@ def test_force_while_another_run_trains_is_refused_and_sigterm_cleans_up(data, t
                        "terminated", 143)
     assert [n for n in os.listdir(out / "checkpoints") if n.startswith(".tmp-")] == []
     assert (out / "checkpoints" / "last_state.pt").exists()    # what --resume continues
+
+
+def test_the_validation_metrics_are_named_from_the_one_headline_table():
+    """val.metrics / val.best_metric take the names metrics.evaluate computes (nocs.metric_names),
+    rotation- and translation-only ones too, and refuse others naming the key."""
+    from nocs.errors import ConfigError
+    from nocs.metric_names import HEADLINES
+    from fastposecnn.config import train_config
+    from metrics.evaluate import HEADLINES as EVALUATED
+    assert EVALUATED is HEADLINES
+    cfg = train_config(None, ['val.metrics=["10°", "2cm", "3D50"]', "val.best_metric=10cm"])
+    assert cfg["val"]["metrics"] == ["10°", "2cm", "3D50"] and cfg["val"]["best_metric"] == "10cm"
+    with pytest.raises(ConfigError, match="val.metrics"):
+        train_config(None, ['val.metrics=["3D60"]'])

@@ -1,0 +1,28 @@
+"""The one resize rule of the project (training, inference and RGB-D backgrounds alike).
+
+Colour images: INTER_AREA when shrinking (the width decides), INTER_LINEAR when enlarging;
+per-pixel ids and measurements (masks, depth): nearest neighbour. An image already at the size
+is returned as it is (no copy). The intrinsics that go with a resized image:
+nocs.cameras.Intrinsics.at_size.
+"""
+
+import cv2
+
+
+def resize_image(rgb, size_wh):
+    """(H, W, C) uint8 -> (H', W', C) at size_wh = (W', H') (the same array when already there
+    or size_wh is None)."""
+    h, w = rgb.shape[:2]
+    if size_wh is None or tuple(size_wh) == (w, h):
+        return rgb
+    interp = cv2.INTER_AREA if size_wh[0] < w else cv2.INTER_LINEAR
+    return cv2.resize(rgb, tuple(int(v) for v in size_wh), interpolation=interp)
+
+
+def resize_nearest(values, size_wh):
+    """(H, W) array (instance ids, depth) -> (H', W') by nearest neighbour (the same array when
+    already there or size_wh is None)."""
+    h, w = values.shape[:2]
+    if size_wh is None or tuple(size_wh) == (w, h):
+        return values
+    return cv2.resize(values, tuple(int(v) for v in size_wh), interpolation=cv2.INTER_NEAREST)

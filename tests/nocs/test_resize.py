@@ -1,0 +1,38 @@
+import cv2
+import numpy as np
+import pytest
+
+from nocs.cameras import CAMERA, Intrinsics
+from nocs.dataset_io import image_size
+from nocs.errors import DataError
+from nocs.resize import resize_image, resize_nearest
+
+
+def test_the_resize_rule_area_when_shrinking_linear_when_enlarging_nearest_for_ids():
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    assert resize_image(rgb, (64, 48)) is rgb and resize_image(rgb, None) is rgb
+    np.testing.assert_array_equal(resize_image(rgb, (32, 24)),
+                                  cv2.resize(rgb, (32, 24), interpolation=cv2.INTER_AREA))
+    np.testing.assert_array_equal(resize_image(rgb, (96, 72)),
+                                  cv2.resize(rgb, (96, 72), interpolation=cv2.INTER_LINEAR))
+    ids = rng.choice(np.array([1, 7, 255], np.uint8), (48, 64))
+    assert set(np.unique(resize_nearest(ids, (20, 15)))) <= {1, 7, 255}
+    depth = rng.random((48, 64)).astype(np.float32)
+    assert set(resize_nearest(depth, (96, 72)).ravel()) <= set(depth.ravel())
+
+
+def test_intrinsics_at_a_size_are_the_same_object_there_and_rescaled_elsewhere():
+    odd = Intrinsics(500.1, 500.3, 0.1 + 0.2, 239.7, 640, 480)     # cx not exact after +0.5 -0.5
+    assert odd.at_size(640, 480) is odd
+    assert CAMERA.at_size(320, 240) == CAMERA.resized(320, 240)
+
+
+def test_image_size_none_or_strict(tmp_path):
+    path = tmp_path / "a.png"
+    cv2.imwrite(str(path), np.zeros((5, 7, 3), np.uint8))
+    assert image_size(str(path)) == (7, 5)
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    assert image_size(str(tmp_path / "bad.png")) is None
+    with pytest.raises(DataError, match="bad.png: unreadable image"):
+        image_size(str(tmp_path / "bad.png"), strict=True)
