@@ -293,28 +293,15 @@ def publish_folder(out_dir, build, force=False, inputs=(), command=None, legacy_
     """
     out_dir = _resolved(out_dir)
     check_output_folder(out_dir, force, inputs, command, legacy_files)
-    parent = make_parent(out_dir)
     remove_stale_temporaries(out_dir)
-    with locked_temporary_folder(parent, ".tmp-" + os.path.basename(out_dir) + "-") as tmp:
+
+    def still_replaceable():
+        check_output_folder(out_dir, force, inputs, command, legacy_files)
+
+    with _built_beside(out_dir, ".tmp-" + os.path.basename(out_dir) + "-", still_replaceable) as tmp:
         value = build(tmp)
         if command is not None:
             write_run_marker(tmp, command)
-        old = os.path.join(parent, ".old-" + os.path.basename(tmp)[len(".tmp-"):])
-        try:
-            if os.path.lexists(out_dir):
-                check_output_folder(out_dir, force, inputs, command, legacy_files)  # still replaceable
-                os.replace(out_dir, old)
-            try:
-                os.replace(tmp, out_dir)
-            except OSError:
-                if os.path.lexists(old):
-                    os.replace(old, out_dir)
-                raise
-        except OSError as err:
-            raise os_error(out_dir, err) from None
-        finally:
-            if os.path.lexists(old):
-                shutil.rmtree(old, ignore_errors=True)
     return value
 
 
@@ -333,16 +320,55 @@ def claim_output_folder(out_dir, force=False, inputs=(), command=None, legacy_fi
         parent = make_parent(out_dir)
         old = tempfile.mkdtemp(prefix=".del-" + os.path.basename(out_dir) + "-", dir=parent)
         os.rmdir(old)
-        try:
-            os.replace(out_dir, old)
-        except OSError as err:
-            raise os_error(out_dir, err) from None
-        shutil.rmtree(old, ignore_errors=True)
+        _swap_folder(out_dir, None, old)
     try:
         os.makedirs(out_dir, exist_ok=True)
     except OSError as err:
         raise os_error(out_dir, err) from None
     return lock_run_folder(out_dir, command)
+
+
+def _swap_folder(path, new, aside):
+    """The one swap of an output folder: put folder `new` (None: nothing) at `path`. An existing
+    `path` is first renamed to `aside` and deleted at the end; it is put back when `new` cannot
+    take its place. OSError -> DataError naming `path`."""
+    try:
+        if os.path.lexists(path):
+            os.replace(path, aside)
+        if new is not None:
+            try:
+                os.replace(new, path)
+            except OSError:
+                if os.path.lexists(aside):
+                    os.replace(aside, path)
+                raise
+    except OSError as err:
+        raise os_error(path, err) from None
+    finally:
+        if os.path.lexists(aside):
+            shutil.rmtree(aside, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _built_beside(path, prefix, replace=None):
+    """The one build-beside routine: yield a new locked temporary folder `<prefix><random>` beside
+    `path` (locked_temporary_folder: removed on failure); once the body succeeds it becomes
+    `path`. A `path` already there then is kept when replace is None (another process made the
+    same item first: the new folder is dropped), else replace() is called (it raises to refuse)
+    and the folder is swapped in (_swap_folder)."""
+    parent = make_parent(path)
+    with locked_temporary_folder(parent, prefix) as tmp:
+        yield tmp
+        if replace is None:
+            try:
+                os.rename(tmp, path)
+            except OSError as err:
+                if err.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not os.path.isdir(path):
+                    raise os_error(path, err) from None
+            return
+        if os.path.lexists(path):
+            replace()
+        _swap_folder(path, tmp, os.path.join(parent, ".old-" + os.path.basename(tmp)[len(".tmp-"):]))
 
 
 @contextlib.contextmanager
@@ -373,20 +399,15 @@ def atomic_directory(path, prefix=None):
 
     When `path` already exists at the end (another process made the same item first), the
     temporary folder is discarded and the existing one kept. On failure the temporary folder is
-    removed. `prefix` (default '.tmp-<name>-') starts the temporary folder's name.
+    removed. `prefix` (default '.tmp-<name>-') starts the temporary folder's name; OSError in
+    the body -> DataError naming `path`.
     """
     path = os.fspath(path).rstrip(os.sep)
-    parent = make_parent(path)
-    with locked_temporary_folder(parent, prefix or ".tmp-" + os.path.basename(path) + "-") as tmp:
-        try:
+    try:
+        with _built_beside(path, prefix or ".tmp-" + os.path.basename(path) + "-") as tmp:
             yield tmp
-            try:
-                os.rename(tmp, path)
-            except OSError as err:
-                if err.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not os.path.isdir(path):
-                    raise
-        except OSError as err:
-            raise os_error(path, err) from None
+    except OSError as err:
+        raise os_error(path, err) from None
 
 
 def is_abandoned(tmp_dir):

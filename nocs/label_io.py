@@ -136,12 +136,12 @@ def load_view_label(prefix, mask=None):
     t_z > 0. DataError naming the file when any of this cannot be done.
     """
     path = prefix + "_label.pkl"
-    if not os.path.isfile(path):
+    if not os.path.lexists(path):   # anything else there (a folder, a FIFO) is named by read_pickle
         raise DataError(path, "file not found; " + LABEL_HINT)
     label = load_label(path)
     if "sizes" not in label:
         coord_path = prefix + "_coord.png"
-        if not os.path.isfile(coord_path):
+        if not os.path.lexists(coord_path):
             raise DataError(path, f"no 'sizes' and no {os.path.basename(coord_path)} to estimate them")
         if mask is None:
             mask = dataset_io.read_mask(prefix + "_mask.png")
