@@ -10,68 +10,28 @@ from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs.atomic import check_output_folder
-from nocs.cameras import parse_size
+from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
 
 
-def _size(text):
-    try:
-        size = parse_size(text, minimum=16)
-        check_side_px(*size)
-        return size
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def _int_at_least(minimum):
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{value} must be at least {minimum}")
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1)
-
-
-def _scene_count(text):
-    value = _positive_int(text)
-    try:
-        check_scene_count(value)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    return value
-
-
-def _preview_views(text):
-    value = _positive_int(text)
+def _at_most_views(value):
     if value > MAX_PREVIEW_VIEWS:
-        raise argparse.ArgumentTypeError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
-    return value
+        raise ValueError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
 
 
-def _non_negative_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0")
-    return value
-
-
-def _depth_tolerance_mm(text):
-    value = _non_negative_float(text)
+def _at_most_tolerance_mm(value):
     if value > MAX_DEPTH_TOLERANCE_MM:
-        raise argparse.ArgumentTypeError(f"{text} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
-                                         "the NOCS check would accept poses off by an object's size)")
-    return value
+        raise ValueError(f"{value:g} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
+                         "the NOCS check would accept poses off by an object's size)")
+
+
+_positive_int = int_at_least(1)
+_size = checked(image_size(minimum=16), lambda size: check_side_px(*size))
+_scene_count = checked(_positive_int, check_scene_count)
+_preview_views = checked(_positive_int, _at_most_views)
+_non_negative_float = finite_float(minimum=0)
+_depth_tolerance_mm = checked(_non_negative_float, _at_most_tolerance_mm)
 
 
 def _png_path(text):
@@ -91,13 +51,13 @@ def _shard(text):
 
 
 def build_parser():
-    p = argparse.ArgumentParser(prog="datagen", description=__doc__)
+    p = ArgumentParser(prog="datagen", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a CAMERA-style dataset in the NOCS layout")
     r.add_argument("--scenes", type=_scene_count, required=True, help="number of scenes (of all shards)")
     r.add_argument("--out", required=True, help="output folder (a split, e.g. data/train)")
     r.add_argument("--config", help="YAML file overriding the defaults (configs/datagen/*.yaml)")
-    r.add_argument("--seed", type=int, help="run seed (each scene's seed derives from it)")
+    r.add_argument("--seed", type=int_at_least(0), help="run seed (each scene's seed derives from it)")
     r.add_argument("--workers", type=_positive_int, default=1, help="render processes")
     r.add_argument("--views-per-scene", type=_positive_int, help="camera views per scene (CAMERA: 10)")
     r.add_argument("--size", type=_size, help="image size WxH (default 640x480)")
@@ -118,7 +78,7 @@ def build_parser():
     pv.add_argument("--out", type=_png_path, help="PNG path (default <dataset>/preview.png)")
     pv.add_argument("--views", type=_preview_views, default=6,
                     help=f"views on the sheet (1..{MAX_PREVIEW_VIEWS})")
-    pv.add_argument("--seed", type=_int_at_least(0), default=0, help="which views are picked")
+    pv.add_argument("--seed", type=int_at_least(0), default=0, help="which views are picked")
     ve = sub.add_parser("verify", help="check labels against pixels over a NOCS-layout folder")
     ve.add_argument("dataset")
     ve.add_argument("--max-views", type=_positive_int, help="check at most this many views (>= 1)")

@@ -17,6 +17,7 @@ from datagen.limits import check_render_budget, check_scene_count
 from datagen.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
+from nocs.config import check_same_settings
 from nocs.dataset_io import MANIFEST_NAME
 from nocs.errors import DataError
 
@@ -72,10 +73,10 @@ def write_or_check_manifest(out, cfg, n_scenes):
                 old = json.load(f)
         except (OSError, json.JSONDecodeError) as err:
             raise DataError(path, f"unreadable manifest ({err})") from None
-        changed = sorted(k for k in new if k != "scenes" and old.get(k) != new[k])
-        if changed:
-            raise DataError(path, f"the folder holds data made with other settings ({', '.join(changed)} "
-                                  "differ): resume with the same arguments or choose another --out")
+        if not isinstance(old, dict):
+            raise DataError(path, "unreadable manifest (not a JSON object)")
+        check_same_settings(path, old, new, "the folder holds data made with other settings",
+                            "resume with the same arguments or choose another --out", ignore=("scenes",))
         new["scenes"] = max(int(old.get("scenes", 0)), int(n_scenes))
     atomic_write_bytes(path, (json.dumps(new, indent=1, sort_keys=True) + "\n").encode())
 

@@ -7,13 +7,12 @@
 
 import argparse
 import os
-import sys
 
 import torch
 
 from nocs.atomic import check_output_folder
-from nocs.cameras import parse_size
-from nocs.errors import DataError, exit_on_data_error
+from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least
+from nocs.errors import CommandFailed, DataError, UsageError, exit_on_data_error
 from nocs.limits import check_image_size
 from fastposecnn.config import INFER_BYTES_PER_PX, check_network_memory, decode_config, train_config
 
@@ -24,7 +23,7 @@ AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
 # ----------------------------------------------------------------------------- fpc-train
 
 def build_train_parser():
-    p = argparse.ArgumentParser(prog="fpc-train", description=(
+    p = ArgumentParser(prog="fpc-train", description=(
         "Train FastPoseCNN on NOCS-layout data (this project's renders, CAMERA, REAL275). "
         "Config: built-in defaults <- --config YAML <- key=value overrides (dotted keys, e.g. "
         "data.train=out/train optim.batch_size=4). Writes config.yaml, run.json, log.csv, "
@@ -59,8 +58,7 @@ def train_main(argv=None):
     except TrainingDiverged as err:
         last = os.path.join(cfg["output_dir"], "checkpoints", "last.pt")
         kept = f"; the last good checkpoint is {last}" if os.path.isfile(last) else ""
-        print(f"error: training diverged at {err}{kept} (lower optim.lr?)", file=sys.stderr)
-        return 3
+        raise CommandFailed(f"training diverged at {err}{kept} (lower optim.lr?)", code=3) from None
     if int(os.environ.get("RANK", "0")) != 0:  # under torchrun only rank 0 reports
         return 0
     print(f"trained {summary['steps']} steps -> {summary['output_dir']}/checkpoints/last.pt"
@@ -72,17 +70,31 @@ def train_main(argv=None):
 
 # ----------------------------------------------------------------------------- fpc-infer
 
-def _size_arg(text):
-    if text in ("checkpoint", "input"):
-        return text
+def _check_size(size):
+    if isinstance(size, tuple):
+        check_image_size("--size", *size)
+
+
+_size_arg = checked(image_size(words=("checkpoint", "input")), _check_size)
+
+
+def device_arg(text):
+    """Type of --device: torch.device of cpu | cuda | cuda:N, refused when not served here."""
     try:
-        return parse_size(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+        dev = torch.device(text)
+    except (RuntimeError, ValueError):
+        dev = None
+    if dev is None or dev.type not in ("cpu", "cuda"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected cpu, cuda or cuda:N")
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise argparse.ArgumentTypeError(f"{text}: no CUDA device is available here")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise argparse.ArgumentTypeError(f"{text}: only {torch.cuda.device_count()} CUDA device(s) here")
+    return dev
 
 
 def build_infer_parser():
-    p = argparse.ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
+    p = ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt); default: the shipped one, "
                                         + os.path.relpath(SHIPPED_CHECKPOINT))
@@ -99,8 +111,8 @@ def build_infer_parser():
                    help="camera | real (scaled to each image's size) | fx,fy,cx,cy of the first "
                         "image's size (default: a --dataset's manifest or intrinsics file, else "
                         "camera)")
-    p.add_argument("--device", default="cpu", help="cpu | cuda | cuda:N")
-    p.add_argument("--batch", type=int, default=1, help="images per forward pass")
+    p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
+    p.add_argument("--batch", type=int_at_least(1), default=1, help="images per forward pass")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
                    help="size the network sees: WxH (every input resized to it), 'checkpoint' "
                         "(default: the size it was trained at; an input of another aspect ratio "
@@ -108,27 +120,13 @@ def build_infer_parser():
     p.add_argument("--amp", choices=sorted(AMP), default="none",
                    help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: one per core)")
+    p.add_argument("--threads", type=int_at_least(1), default=None,
+                   help="torch CPU threads (default: one per core)")
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="decode settings (min_area, num_hypotheses, num_voters, cos_threshold, "
                         "min_score, seed)")
     return p
-
-
-def check_device(parser, text):
-    """torch.device of --device, or a one-line parser error: only cpu and cuda[:N] are served."""
-    try:
-        dev = torch.device(text)
-    except (RuntimeError, ValueError):
-        parser.error(f"--device {text!r}: expected cpu, cuda or cuda:N")
-    if dev.type not in ("cpu", "cuda"):
-        parser.error(f"--device {text!r}: expected cpu, cuda or cuda:N")
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        parser.error(f"--device {text}: no CUDA device is available here")
-    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        parser.error(f"--device {text}: only {torch.cuda.device_count()} CUDA device(s) here")
-    return dev
 
 
 def make_source(args, device):
@@ -163,17 +161,10 @@ def infer_main(argv=None):
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
     from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
 
-    parser = build_infer_parser()
-    args = parser.parse_args(argv)
-    if args.batch < 1:
-        parser.error("--batch must be at least 1")
+    args = build_infer_parser().parse_args(argv)
     if args.oracle and args.dataset is None:
-        parser.error("--oracle needs --dataset (it reads each view's mask and _label.pkl)")
-    if args.threads is not None and args.threads < 1:
-        parser.error("--threads must be at least 1")
-    device = check_device(parser, args.device)
-    if isinstance(args.size, tuple):
-        check_image_size("--size", *args.size)
+        raise UsageError("--oracle needs --dataset (it reads each view's mask and _label.pkl)")
+    device = args.device
     checkpoint = None if args.oracle else args.checkpoint or SHIPPED_CHECKPOINT
     # every file the run reads is an input the output folder may not hold (nor replace)
     inputs = ([args.dataset] if args.dataset else list(args.images)) + [

@@ -6,10 +6,12 @@ import sys
 
 import numpy as np
 
-from nocs.errors import exit_on_data_error
+from nocs.cli_args import ArgumentParser, finite_float
+from nocs.errors import UsageError, exit_on_data_error
 from metrics.compare import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
-                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate)
+                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate,
+                              resolve_classes)
 from metrics.iou3d import VARIANTS
 from metrics.published import DATASETS, MODALITIES
 from nocs.atomic import check_output_folder
@@ -46,7 +48,7 @@ def parse_thresholds(text, integers=False):
 
 
 def build_parser():
-    ap = argparse.ArgumentParser(prog="fpc-metrics", description="NOCS-compatible evaluation.")
+    ap = ArgumentParser(prog="fpc-metrics", description="NOCS-compatible evaluation.")
     sub = ap.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("eval", help="score result pickles; write AP pickles, summary, report, plots")
     ev.add_argument("results", nargs="+", help="folders of results_*.pkl and/or pickle files")
@@ -61,7 +63,7 @@ def build_parser():
                     help="rotation thresholds, degrees (default 0:60:1; 360 is appended)")
     ev.add_argument("--shifts", type=parse_thresholds, default=None,
                     help="translation thresholds, cm (default 0:15:0.5; 100 is appended)")
-    ev.add_argument("--iou-pose-threshold", type=float, default=DEFAULT_IOU_POSE_THRESHOLD,
+    ev.add_argument("--iou-pose-threshold", type=finite_float(0, 1), default=DEFAULT_IOU_POSE_THRESHOLD,
                     help="3D IoU of the pose-only pre-filter (default 0.1)")
     ev.add_argument("--classes", default=None, help="comma-separated class names or ids (default all)")
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -90,19 +92,20 @@ def run_eval(args):
     check_memory_estimate(f"--degrees x --shifts ({n_deg} x {n_cm} cells per class)",
                           POSE_BYTES_PER_CELL * n_deg * n_cm)
     files = collect_result_files(args.results)
-    classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
-    try:
-        result = evaluate(
-            files,
-            iou_thresholds=args.iou_thresholds if args.iou_thresholds is not None else DEFAULT_IOU_THRESHOLDS,
-            degree_thresholds=args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS,
-            shift_thresholds=args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS,
-            iou_variant=args.iou_variant, pose_mode=args.pose_mode,
-            iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
-            progress=True)
-    except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    classes = None
+    if args.classes:
+        try:
+            classes = resolve_classes([c.strip() for c in args.classes.split(",")])
+        except ValueError as err:
+            raise UsageError(f"argument --classes: {args.classes!r}: {err}") from None
+    result = evaluate(
+        files,
+        iou_thresholds=args.iou_thresholds if args.iou_thresholds is not None else DEFAULT_IOU_THRESHOLDS,
+        degree_thresholds=args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS,
+        shift_thresholds=args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS,
+        iou_variant=args.iou_variant, pose_mode=args.pose_mode,
+        iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
+        progress=True)
     for msg in result.skipped:
         print(f"warning: {msg} (skipped)", file=sys.stderr)
     for name in no_ground_truth(result):
@@ -132,10 +135,7 @@ def run_compare(args):
 @exit_on_data_error
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    code = run_eval(args) if args.command == "eval" else run_compare(args)
-    if code:
-        raise SystemExit(code)
-    return 0
+    return run_eval(args) if args.command == "eval" else run_compare(args)
 
 
 if __name__ == "__main__":

@@ -270,3 +270,44 @@ def resolve_config(defaults, path=None, overrides=(), rules=None):
         origins[key.strip()] = "command line"
     check_config(cfg, defaults, rules, origins)
     return cfg
+
+
+# ----------------------------------------------------------------------------- reruns
+
+def differing_keys(recorded, current, prefix=""):
+    """Sorted dotted keys whose values differ between two nested dicts (a key missing on one
+    side counts as None)."""
+    out = []
+    for k in sorted(set(recorded) | set(current), key=str):
+        a, b = recorded.get(k), current.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += differing_keys(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def _value_at(cfg, dotted):
+    for part in dotted.split("."):
+        cfg = cfg.get(part) if isinstance(cfg, dict) else None
+    return cfg
+
+
+def _short(value, limit=40):
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def check_same_settings(path, recorded, current, made, advice, ignore=()):
+    """The rerun-compatibility check of every resumable command (datagen render's manifest,
+    fpc-train's model config): DataError(path, '<made> (<key> <old> there, <new> here, ...):
+    <advice>') when the settings an output was made with (`recorded`) differ from this run's
+    (`current`), both nested dicts; keys in `ignore` (and below them) are left out."""
+    keys = [k for k in differing_keys(recorded, current)
+            if not any(k == i or k.startswith(i + ".") for i in ignore)]
+    if not keys:
+        return
+    detail = ", ".join(f"{k} {_short(_value_at(recorded, k))} there, {_short(_value_at(current, k))} here"
+                       for k in keys[:4])
+    more = f", and {len(keys) - 4} more" if len(keys) > 4 else ""
+    raise DataError(path, f"{made} ({detail}{more}): {advice}")

@@ -39,6 +39,19 @@ def _show_skipped_in_one_line(previous):
     return show
 
 
+class UsageError(ValueError):
+    """A command line that cannot be used (a bad or missing option, options that conflict): one
+    line naming the option and the problem (nocs.cli_args.ArgumentParser raises it)."""
+
+
+class CommandFailed(Exception):
+    """A command that ran but failed (e.g. training diverged): one line, exit `code`."""
+
+    def __init__(self, message, code):
+        super().__init__(message)
+        self.code = int(code)
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM in a command's main process (handled like Ctrl-C: clean-up runs, one line)."""
 
@@ -111,7 +124,8 @@ def run_console(load_main):
 def exit_on_data_error(main):
     """Decorate a CLI `main(argv)`: bad input and file-system faults end in one line and exit 2.
 
-    DataError -> 'error: <path>: <problem>'; ConfigError -> 'error: <message>'; OSError (a full
+    DataError -> 'error: <path>: <problem>'; ConfigError, UsageError (a bad command line) ->
+    'error: <message>'; CommandFailed -> 'error: <message>' and its exit code; OSError (a full
     disk, a read-only folder, permission denied) -> 'error: <path>: <OS reason>'; Ctrl-C ->
     'interrupted' and exit 130, SIGTERM (run_console) -> 'terminated' and exit 143 (work already
     written stays; rerun to resume where supported). A SkippedInput warning prints as
@@ -124,9 +138,12 @@ def exit_on_data_error(main):
             with _sigterm_raises(), warnings.catch_warnings():
                 warnings.showwarning = _show_skipped_in_one_line(warnings.showwarning)
                 return main(*args, **kwargs)
-        except (DataError, ConfigError) as err:
+        except (DataError, ConfigError, UsageError) as err:
             print(f"error: {err}", file=sys.stderr)
             raise SystemExit(2) from None
+        except CommandFailed as err:
+            print(f"error: {err}", file=sys.stderr)
+            raise SystemExit(err.code) from None
         except OSError as err:
             where = err.filename if err.filename is not None else "output"
             print(f"error: {where}: {err.strerror or err}", file=sys.stderr)

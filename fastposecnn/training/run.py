@@ -13,6 +13,7 @@ import yaml
 
 import nocs
 from nocs.atomic import atomic_write_bytes, claim_output_folder, lock_run_folder, remove_stale_files
+from nocs.config import check_same_settings
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
 from fastposecnn.training.runtime import end_distributed
@@ -24,30 +25,15 @@ COMMAND = "fpc-train"
 LEGACY_RUN_FILES = ("run.json", "checkpoints")   # a run made before run markers (nocs.atomic)
 
 
-def differing_keys(a, b, prefix=""):
-    """Dotted keys whose values differ between two nested dicts."""
-    out = []
-    for k in sorted(set(a) | set(b)):
-        va, vb = a.get(k), b.get(k)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += differing_keys(va, vb, f"{prefix}{k}.")
-        elif va != vb:
-            out.append(f"{prefix}{k}")
-    return out
-
-
 def check_resumable(cfg):
     """DataError unless output_dir holds a run whose model config equals cfg's."""
     path = os.path.join(cfg["output_dir"], STATE_FILE)
     if not os.path.isfile(path):
         raise DataError(path, "file not found: nothing to resume (train without --resume)")
     state = load_state(path)
-    keys = [f"model.{k}" for k in differing_keys(state["config"]["model"], cfg["model"])]
-    if keys:
-        old = state["config"]["model"]
-        detail = ", ".join(f"{k} {old.get(k[6:])!r} there, {cfg['model'].get(k[6:])!r} here" for k in keys)
-        raise DataError(path, f"the run was made with another model config ({detail}): resume "
-                              "with the run's config.yaml, or train into another output_dir")
+    check_same_settings(path, {"model": state["config"]["model"]}, {"model": cfg["model"]},
+                        "the run was made with another model config",
+                        "resume with the run's config.yaml, or train into another output_dir")
 
 
 def prepare_output_dir(cfg, resume=False, force=False, config_path=None):

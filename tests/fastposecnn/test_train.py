@@ -86,6 +86,8 @@ def test_deterministic_and_resume_continues_the_same_run(toy, tmp_path):
     val = _rows(tmp_path / "a", "val")
     assert [int(r["step"]) for r in val] == [2, 5] and "3D25" in val[-1]
     assert os.path.isfile(tmp_path / "a" / "checkpoints" / "best.pt")
+    with pytest.raises(DataError, match=r"another model config \(model.pyramid_channels 16 there, 8 here\)"):
+        train(_cfg(toy, tmp_path / "c", *steps, "model.pyramid_channels=8"), resume=True)
 
 
 def test_bad_view_raises_or_is_skipped(toy, tmp_path):

@@ -2,7 +2,7 @@ import pytest
 
 from nocs.config import (NULLABLE_SECTION, list_of, number, one_of, optional, positive,
                          resolve_config)
-from nocs.errors import ConfigError
+from nocs.errors import ConfigError, DataError
 
 
 def test_file_then_overrides(tmp_path):
@@ -58,3 +58,18 @@ def test_unreadable_files_are_named(tmp_path):
     f = tmp_path / "broken.yaml"; f.write_text("a: [1, 2\n")
     with pytest.raises(ConfigError, match="broken.yaml: not valid YAML"):
         resolve_config({"a": 1}, str(f))
+
+
+def test_the_rerun_check_names_each_differing_key_with_both_values():
+    from nocs.config import check_same_settings
+    recorded = {"seed": 7, "scenes": 3, "config": {"size": [640, 480], "seed": 7}, "old": None}
+    same = {"seed": 7, "scenes": 9, "config": {"size": [640, 480], "seed": 7}}
+    check_same_settings("m.json", recorded, same, "made elsewhere", "rerun", ignore=("scenes",))
+    other = {"seed": 8, "scenes": 3, "config": {"size": [320, 240], "seed": 8}}
+    with pytest.raises(DataError) as err:
+        check_same_settings("m.json", recorded, other, "made elsewhere", "rerun", ignore=("scenes",))
+    assert str(err.value) == ("m.json: made elsewhere (config.seed 7 there, 8 here, config.size "
+                              "[640, 480] there, [320, 240] here, seed 7 there, 8 here): rerun")
+    many = {f"k{i}": i for i in range(6)}
+    with pytest.raises(DataError, match=r"k3 3 there, None here, and 2 more\): rerun$"):
+        check_same_settings("m.json", many, {}, "made elsewhere", "rerun")

@@ -1,0 +1,84 @@
+"""The command lines' parser and argument types (datagen, fpc-train, fpc-infer, fpc-metrics).
+
+ArgumentParser is argparse's whose error() raises nocs.errors.UsageError instead of printing the
+usage and exiting: exit_on_data_error prints it, like every other error, as one 'error:' line
+(exit 2). The types are argparse `type=` callables: a bad value raises ArgumentTypeError, which
+argparse reports naming the option ('argument --scenes: 0 must be at least 1').
+"""
+
+import argparse
+import math
+
+from nocs.cameras import parse_size
+from nocs.errors import DataError, UsageError
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse.ArgumentParser whose errors are UsageError (one line, exit 2 in a command);
+    its sub-command parsers are of this class too."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def checked(parse, check):
+    """A type that parses with `parse`, then calls check(value), whose ValueError or DataError
+    becomes the ArgumentTypeError (its message, or the DataError's problem)."""
+    def parse_and_check(text):
+        value = parse(text)
+        try:
+            check(value)
+        except DataError as err:
+            raise argparse.ArgumentTypeError(err.problem) from None
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+        return value
+
+    return parse_and_check
+
+
+def int_at_least(minimum):
+    """Type: an integer >= minimum."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} must be at least {minimum}")
+        return value
+
+    return parse
+
+
+def finite_float(minimum=None, maximum=None):
+    """Type: a finite number in [minimum, maximum] (either bound may be None)."""
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        low_ok = minimum is None or value >= minimum
+        high_ok = maximum is None or value <= maximum
+        if not (math.isfinite(value) and low_ok and high_ok):
+            bound = (f"in [{minimum:g}, {maximum:g}]" if minimum is not None and maximum is not None
+                     else f">= {minimum:g}" if minimum is not None
+                     else f"<= {maximum:g}" if maximum is not None else "")
+            raise argparse.ArgumentTypeError(f"{text} must be a finite number {bound}".rstrip())
+        return value
+
+    return parse
+
+
+def image_size(minimum=1, words=()):
+    """Type: 'WxH' -> (width, height) with sides >= minimum px (nocs.cameras.parse_size), or
+    one of `words` as given (e.g. 'checkpoint')."""
+    def parse(text):
+        if text in words:
+            return text
+        try:
+            return parse_size(text, minimum=minimum)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    return parse
