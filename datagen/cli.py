@@ -160,7 +160,8 @@ def run_command(args, finished=lambda: None):
             from datagen.worker import mesh_source_of
             for line in mesh_source_of(cfg).describe():
                 print(f"datagen: {line}", flush=True)
-        summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
+        shard, n_shards = args.shard
+        summary = render_dataset(cfg, args.out, args.scenes, args.workers, shard, n_shards,
                                  progress=not args.quiet, log=print)
         finished()
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "

@@ -10,23 +10,26 @@ Value conventions (the reference's): n_gt == 0 with no predictions gives 0; n_gt
 predictions gives NaN (recall 0/0); predictions but no TP gives 0.
 """
 
+from __future__ import annotations
+
 import numpy as np
+from nocs.type_aliases import Array
 
 _CHUNK_ELEMENTS = 1 << 22   # bound on the temporaries of one block (elements)
 
 
-def score_order(scores):
+def score_order(scores: Array) -> Array:
     """(N,) scores -> (N,) indices, descending; ties keep the later index first (reference)."""
     return np.argsort(np.asarray(scores, dtype=np.float64), kind="stable")[::-1]
 
 
-def recall_steps(n_gt):
+def recall_steps(n_gt: int) -> Array:
     """(n_gt,) recall increments of the 1st..n_gt-th TP, with the reference's float32 recall."""
     r = (np.arange(n_gt + 1, dtype=np.float32) / np.float32(n_gt)).astype(np.float64)
     return np.diff(r)
 
 
-def average_precision_sorted(tp, n_gt):
+def average_precision_sorted(tp: Array, n_gt: int) -> Array:
     """AP of each column of tp (N, T) bool: rows = predictions in descending score order,
     columns = thresholds -> (T,).
 
@@ -48,7 +51,7 @@ def average_precision_sorted(tp, n_gt):
     return out
 
 
-def _ap_columns(tp, steps):
+def _ap_columns(tp: Array, steps: Array) -> Array:
     """AP of the columns of tp (N, t) given the recall increments `steps` (n_gt + 1,)."""
     count = np.cumsum(tp, axis=0, dtype=np.int32)
     envelope = count / np.arange(1, len(tp) + 1, dtype=np.float64)[:, None]
@@ -58,7 +61,7 @@ def _ap_columns(tp, steps):
     return np.einsum("nt,nt->t", weight, envelope)
 
 
-def average_precision(tp, scores, n_gt):
+def average_precision(tp: Array, scores: Array, n_gt: int) -> Array:
     """AP of each row of tp (T, N) bool given the scores (N,) of its columns -> (T,)."""
     tp = np.asarray(tp, dtype=bool)
     tp = tp[None] if tp.ndim == 1 else tp

@@ -1,8 +1,11 @@
 """`fpc-metrics eval` and `fpc-metrics compare`: thin command lines over metrics.evaluate/compare."""
 
+from __future__ import annotations
+
 import argparse
 import os
 import sys
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -10,7 +13,7 @@ from nocs.cli_args import ArgumentParser, finite_float
 from nocs.errors import UsageError, exit_on_data_error
 from metrics.compare import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
-                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, evaluate,
+                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, evaluate,
                               resolve_classes)
 from metrics.iou3d import VARIANTS
 from metrics.published import DATASETS, MODALITIES
@@ -24,7 +27,7 @@ MAX_THRESHOLDS = 10_000
 """Most values of one threshold list (the pose APs hold degrees x shifts cells per class)."""
 
 
-def parse_thresholds(text, integers=False):
+def parse_thresholds(text: str, integers: bool = False) -> list[float] | list[int]:
     """'start:stop:step' (inclusive, evenly spaced) or 'a,b,c' -> list of floats (or ints)."""
     try:
         if ":" in text:
@@ -47,7 +50,7 @@ def parse_thresholds(text, integers=False):
     return [float(v) for v in values]
 
 
-def build_parser():
+def build_parser() -> ArgumentParser:
     ap = ArgumentParser(prog="fpc-metrics", description="NOCS-compatible evaluation.")
     sub = ap.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("eval", help="score result pickles; write AP pickles, summary, report, plots")
@@ -80,12 +83,12 @@ def build_parser():
     return ap
 
 
-def no_ground_truth(result):
+def no_ground_truth(result: EvaluationResult) -> list[str]:
     """Names of the evaluated classes without a single ground-truth instance."""
     return [name for name, n in result.counts["n_gt"].items() if n == 0]
 
 
-def run_eval(args):
+def run_eval(args: argparse.Namespace) -> int:
     check_output_folder(args.out, args.force, args.results, EVAL_COMMAND, EVAL_LEGACY_FILES)
     n_deg = len(args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS) + 1
     n_cm = len(args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS) + 1
@@ -120,7 +123,7 @@ def run_eval(args):
     return 0
 
 
-def run_compare(args):
+def run_compare(args: argparse.Namespace) -> int:
     if args.out:
         check_output_folder(args.out, args.force, args.runs, COMPARE_COMMAND, COMPARE_LEGACY_FILES)
     methods = args.methods.split(",") if args.methods else None
@@ -133,7 +136,7 @@ def run_compare(args):
 
 
 @exit_on_data_error
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     return run_eval(args) if args.command == "eval" else run_compare(args)
 

@@ -8,9 +8,13 @@ A "side" is anything with settings: an evaluation run (its evaluation.json) or a
   "no"       a different metric definition, IoU variant, pose mode, or mean over other classes.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any
 
 from nocs.metric_names import HEADLINES
+from metrics.published import Published
 
 STATUSES = ("yes", "approx", "unknown", "no")
 MARKERS = {"yes": "", "approx": "≈", "unknown": "?", "no": "†"}
@@ -32,18 +36,18 @@ class Settings:
     classes: tuple = ALL_CLASSES
 
 
-def run_settings(record):
+def run_settings(record: dict[str, Any]) -> Settings:
     """An evaluation.json record -> Settings."""
     return Settings("ap", record.get("iou_variant", "unknown"), record.get("pose_mode", "unknown"),
                     tuple(record.get("classes", ALL_CLASSES)))
 
 
-def entry_settings(entry):
+def entry_settings(entry: Published) -> Settings:
     """A metrics.published.Published -> Settings (published means are over the six classes)."""
     return Settings(entry.metric_kind, entry.iou_variant, entry.pose_mode)
 
 
-def comparability(run, other, metric, class_name="mean"):
+def comparability(run: Any, other: Any, metric: str, class_name: str = "mean") -> tuple[str, str]:
     """run, other: Settings; metric: a HEADLINES name -> (status, reason)."""
     if other.metric_kind != "ap" or run.metric_kind != "ap":
         return "no", "a correct / total fraction over matched pairs, not score-ranked AP"

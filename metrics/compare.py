@@ -7,9 +7,12 @@ two numbers are comparable (metrics.comparability). Outputs: comparison.csv (eve
 form), differences.csv, comparison.md, one plot per dataset and report.html (self-contained).
 """
 
+from __future__ import annotations
+
 import json
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import pandas as pd
 
@@ -17,8 +20,9 @@ from nocs.errors import DataError
 from nocs.metric_names import HEADLINES
 from metrics import compare_plots, compare_report
 from metrics.comparability import comparability, entry_settings, run_settings
-from metrics.published import DATASETS, PUBLISHED_PATH, load_published, select
+from metrics.published import DATASETS, PUBLISHED_PATH, Published, load_published, select
 from nocs.atomic import publish_folder
+from nocs.type_aliases import StrPath
 from metrics.report_files import RUN_JSON
 
 COMMAND = "fpc-metrics compare"
@@ -38,10 +42,10 @@ class Side:
     record: dict = field(default_factory=dict)
 
     @property
-    def is_run(self):
+    def is_run(self) -> bool:
         return self.group == "run"
 
-    def value(self, metric, class_name="mean"):
+    def value(self, metric: str, class_name: str = "mean") -> float | None:
         return self.values.get(class_name, {}).get(metric)
 
 
@@ -55,13 +59,13 @@ class Comparison:
     values: pd.DataFrame
     differences: pd.DataFrame
 
-    def sections(self):
+    def sections(self) -> Any:
         """[(dataset, [published sides of it])] in DATASETS order; one ('', []) if none selected."""
         out = [(d, [p for p in self.published if p.dataset == d]) for d in self.datasets]
         return [(d, ps) for d, ps in out if ps] or [("", [])]
 
 
-def load_run(folder):
+def load_run(folder: StrPath) -> Any:
     """An eval output folder -> (name, record dict). DataError if it is not one."""
     path = os.path.join(folder, RUN_JSON)
     try:
@@ -79,7 +83,7 @@ def load_run(folder):
     return os.path.basename(os.path.normpath(folder)), record
 
 
-def run_sides(runs):
+def run_sides(runs: Any) -> Any:
     """[(name, record)] -> [Side]; repeated names get ' [i]' appended."""
     names = [n for n, _ in runs]
     if len(set(names)) != len(names):
@@ -92,14 +96,14 @@ def run_sides(runs):
     return out
 
 
-def entry_side(entry):
+def entry_side(entry: Published) -> Any:
     """A Published entry -> Side."""
     return Side(entry.label, entry.modality, entry.dataset, entry_settings(entry),
                 {"mean": dict(entry.mean), **{c: dict(v) for c, v in entry.classes.items()}},
                 entry=entry)
 
 
-def values_table(runs, published):
+def values_table(runs: Any, published: Any) -> Any:
     """Every number, long form: one row per (side, class, metric)."""
     rows = []
     for side in runs + published:
@@ -117,7 +121,7 @@ def values_table(runs, published):
                                        "value", "iou_variant", "pose_mode", "metric_kind", "verified"])
 
 
-def differences_table(runs, published):
+def differences_table(runs: Any, published: Any) -> Any:
     """Each run minus every other run and published entry, where both have the number."""
     rows = []
     for run in runs:
@@ -139,7 +143,8 @@ def differences_table(runs, published):
                                        "reason"])
 
 
-def build_comparison(run_folders, dataset="all", modality=None, methods=None, path=PUBLISHED_PATH):
+def build_comparison(run_folders: Any, dataset: str = "all", modality: str | None = None,
+                     methods: Any | None = None, path: StrPath = PUBLISHED_PATH) -> Any:
     """Load runs and published numbers (filtered) -> Comparison. DataError on bad input."""
     if not run_folders:
         raise DataError("<runs>", "no eval folders given")
@@ -154,8 +159,9 @@ def build_comparison(run_folders, dataset="all", modality=None, methods=None, pa
                       values_table(runs, published), differences_table(runs, published))
 
 
-def compare(run_folders, dataset="all", out_dir=None, force=False, modality=None, methods=None,
-            path=PUBLISHED_PATH):
+def compare(run_folders: Any, dataset: str = "all", out_dir: StrPath | None = None, force: bool = False,
+            modality: str | None = None, methods: Any | None = None,
+            path: StrPath = PUBLISHED_PATH) -> Any:
     """Compare runs with each other and the published numbers.
 
     dataset: 'CAMERA25' | 'REAL275' | 'all'; modality: None | 'rgb' | 'rgbd'; methods: None or
@@ -165,7 +171,7 @@ def compare(run_folders, dataset="all", out_dir=None, force=False, modality=None
     comp = build_comparison(run_folders, dataset, modality, methods, path)
     text = compare_report.markdown(comp)
 
-    def build(tmp):
+    def build(tmp: Any) -> None:
         comp.values.to_csv(os.path.join(tmp, "comparison.csv"), index=False)
         comp.differences.to_csv(os.path.join(tmp, "differences.csv"), index=False, float_format="%.4f")
         with open(os.path.join(tmp, "comparison.md"), "w", encoding="utf-8") as f:

@@ -4,12 +4,16 @@ Bars are coloured by group (runs, RGB, RGB-D); numbers not comparable with the f
 settings are hatched ('//' not comparable, '..' settings unknown). Matplotlib object API only.
 """
 
+from __future__ import annotations
+
 import math
+from typing import Any
 
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from nocs.metric_names import HEADLINES
+from nocs.type_aliases import StrPath
 from metrics.comparability import comparability
 
 COLORS = {"run": "#d62728", "rgb": "#1f77b4", "rgbd": "#8c8c8c"}
@@ -17,18 +21,18 @@ HATCH = {"yes": "", "approx": "", "unknown": "..", "no": "//"}
 NAMES = {"run": "run", "rgb": "RGB (published)", "rgbd": "RGB-D (published)"}
 
 
-def section_metrics(runs, published):
+def section_metrics(runs: Any, published: Any) -> list[str]:
     """Metrics to plot: those any published side gives (mean), else those of the runs."""
     sides = published or runs
     return [m for m in HEADLINES if any(s.value(m) is not None for s in sides)]
 
 
-def plot_names(comp):
+def plot_names(comp: Any) -> Any:
     """[(file name, dataset, published sides)] of the plots `compare` writes."""
     return [(f"comparison_{ds or 'runs'}.png", ds, sides) for ds, sides in comp.sections()]
 
 
-def plot_section(runs, published, dataset, path):
+def plot_section(runs: Any, published: Any, dataset: str, path: StrPath) -> None:
     """Write the bar panels (AP %, mean over classes) of `runs` + `published` to `path` (PNG)."""
     metrics = section_metrics(runs, published)
     sides = runs + published

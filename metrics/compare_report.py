@@ -4,13 +4,18 @@ Both are rendered from the same table descriptions: a header and rows, each row 
 ("group", text) or (css, [cells]) with cells as metrics.html_page.cell(text, status, reason).
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Sequence
+from typing import Any
 
 from metrics import html_page as hp
 from metrics.comparability import LEGEND, MARKERS, comparability
 from metrics.compare_plots import section_metrics
 from metrics.published import MODALITY_TEXT
 from metrics.report_files import MODE_TEXT, VARIANT_TEXT
+from nocs.type_aliases import StrPath
 
 TITLE = "Comparison with the published numbers (AP, %)"
 GROUPS = ("run", "rgb", "rgbd")
@@ -18,7 +23,7 @@ GROUP_TITLES = {"run": "Runs (this evaluation)", "rgb": "RGB input (published)",
                 "rgbd": "RGB-D input (published)"}
 
 
-def decimals(side):
+def decimals(side: Any) -> int:
     """Decimals to print a side's numbers with: 2 for runs; for a published entry its source's
     precision (2 if any of its values has two decimals, else 1)."""
     if side.is_run:
@@ -27,11 +32,11 @@ def decimals(side):
     return 2 if any(abs(v * 10 - round(v * 10)) > 1e-6 for v in values) else 1
 
 
-def fmt_value(side, value):
+def fmt_value(side: Any, value: Any) -> str:
     return "" if value is None else f"{value:.{decimals(side)}f}"
 
 
-def diff_cell(run, other, metric, class_name="mean"):
+def diff_cell(run: Any, other: Any, metric: str, class_name: str = "mean") -> str | dict[str, str]:
     """Cell of `run` minus `other` (pp) with its comparability mark; '' where either is missing."""
     a, b = run.value(metric, class_name), other.value(metric, class_name)
     if a is None or b is None:
@@ -40,12 +45,12 @@ def diff_cell(run, other, metric, class_name="mean"):
     return hp.cell(f"{a - b:+.2f}{MARKERS[status]}", status, reason)
 
 
-def ref_numbers(comp):
+def ref_numbers(comp: Any) -> Any:
     """{id(published side): n}, numbered in report order from 1."""
     return {id(s): i + 1 for i, s in enumerate(comp.published)}
 
 
-def _grouped(runs, published):
+def _grouped(runs: Any, published: Any) -> Any:
     """[(group title, [sides])] for the non-empty groups, runs first."""
     out = []
     for g in GROUPS:
@@ -55,7 +60,7 @@ def _grouped(runs, published):
     return out
 
 
-def main_table(comp, sides, refs):
+def main_table(comp: Any, sides: Any, refs: Any) -> Any:
     """Mean over classes: every run and published entry of a dataset, metrics as columns."""
     metrics = section_metrics(comp.runs, sides)
     ref = comp.runs[0]
@@ -76,7 +81,7 @@ def main_table(comp, sides, refs):
     return header, rows
 
 
-def diff_table(comp, run, sides, refs):
+def diff_table(comp: Any, run: Any, sides: Any, refs: Any) -> Any:
     """`run` minus every other run and published entry of the section (mean, pp)."""
     metrics = section_metrics(comp.runs, sides)
     others = [r for r in comp.runs if r is not run]
@@ -90,7 +95,7 @@ def diff_table(comp, run, sides, refs):
     return header, rows
 
 
-def class_table(comp, sides):
+def class_table(comp: Any, sides: Any) -> Any:
     """Class-wise values where the sources give them, runs beside, first run's differences."""
     with_classes = [s for s in sides if len(s.values) > 1]
     if not with_classes:
@@ -109,7 +114,7 @@ def class_table(comp, sides):
     return header, rows
 
 
-def runs_table(comp):
+def runs_table(comp: Any) -> Any:
     """Two or more runs side by side, every class and metric, each run minus the first."""
     if len(comp.runs) < 2:
         return None
@@ -128,7 +133,7 @@ def runs_table(comp):
     return header, rows
 
 
-def run_lines(comp):
+def run_lines(comp: Any) -> list[str]:
     """One line per run: images, IoU variant, pose mode, classes."""
     out = []
     for r in comp.runs:
@@ -141,7 +146,7 @@ def run_lines(comp):
     return out
 
 
-def source_lines(comp, refs):
+def source_lines(comp: Any, refs: Any) -> list[tuple[int, str, list[str]]]:
     """[(n, heading, detail lines)] for every published entry shown."""
     kind = {"ap": "score-ranked AP", "fraction": "correct / total fraction, not AP"}
     out = []
@@ -157,14 +162,14 @@ def source_lines(comp, refs):
     return out
 
 
-def legend_lines():
+def legend_lines() -> list[str]:
     return [f"{MARKERS[k]} {v}" for k, v in LEGEND.items()] + [
         "Differences are run minus other, in percentage points. Markers are relative to the "
         "first run's settings in the main tables, to each run's in its own differences table.",
         "\"5°\" / \"10°\": rotation-only AP; \"2cm\" / \"10cm\": translation-only AP."]
 
 
-def _md_table(header, rows):
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
         if row[0] == "group":
@@ -175,7 +180,7 @@ def _md_table(header, rows):
     return "\n".join(lines)
 
 
-def _sections(comp, refs):
+def _sections(comp: Any, refs: Any) -> Any:
     """[(level, title, kind, payload)]: the report's blocks in order, shared by both renderers."""
     blocks = []
     for ds, sides in comp.sections():
@@ -195,7 +200,7 @@ def _sections(comp, refs):
     return blocks
 
 
-def markdown(comp):
+def markdown(comp: Any) -> str:
     """The Markdown page (comparison.md; also printed by the CLI)."""
     refs = ref_numbers(comp)
     lines = [f"# {TITLE}", "", "Runs:", ""] + [f"- {t}" for t in run_lines(comp)] + [""]
@@ -215,7 +220,7 @@ def markdown(comp):
     return "\n".join(lines) + "\n"
 
 
-def html(comp, folder, plots):
+def html(comp: Any, folder: StrPath, plots: Any) -> str:
     """report.html: the same content with the plots (files in `folder`, by dataset) embedded."""
     refs = ref_numbers(comp)
     parts = ["<h2>Runs</h2>", hp.bullet_list([hp.esc(t) for t in run_lines(comp)]),
@@ -223,7 +228,8 @@ def html(comp, folder, plots):
     for level, title, kind, payload in _sections(comp, refs):
         parts.append(f"<h{level}>{hp.esc(title)}</h{level}>")
         if kind == "table":
-            parts.append(hp.table(*payload, text_columns=2))
+            header, rows = payload
+            parts.append(hp.table(header, rows, text_columns=2))
         elif payload in plots:
             with open(os.path.join(folder, plots[payload]), "rb") as f:
                 parts.append(hp.figure(f.read(), plots[payload],

@@ -12,9 +12,13 @@ float32 before matching; recall is float32; sorts are reversed stable ascending 
 later prediction / GT first), the pose walk a stable ascending sort.
 """
 
+from __future__ import annotations
+
 import glob
 import os
 from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -24,6 +28,7 @@ from nocs import categories
 from nocs.results_io import load_result, validate_result
 from nocs.errors import DataError
 from nocs.metric_names import HEADLINES  # headline name -> thresholds (see there)
+from nocs.type_aliases import StrPath, Array
 from metrics import ap as ap_mod
 from metrics.iou3d import VARIANTS, iou_3d
 from metrics.matching import match_3d_groups, match_pose_groups, pair_groups
@@ -59,7 +64,7 @@ class EvaluationResult:
     counts: pd.DataFrame
     skipped: list = field(default_factory=list)
 
-    def headline(self, name, row=-1):
+    def headline(self, name: str, row: Any = -1) -> float:
         """AP (fraction) of a headline metric at a class row (class id, or -1 = mean); NaN if the
         metric's thresholds are not among those evaluated."""
         index = self._headline_index(name)
@@ -67,7 +72,7 @@ class EvaluationResult:
             return float("nan")
         return float(self.iou_aps[row, index[0]] if len(index) == 1 else self.pose_aps[(row,) + index])
 
-    def _headline_index(self, name):
+    def _headline_index(self, name: str) -> Any:
         """(i,) into iou_aps columns or (d, s) into pose_aps, or None if not evaluated."""
         spec = HEADLINES[name]
         if spec[0] == "iou":
@@ -77,11 +82,11 @@ class EvaluationResult:
         s = -1 if spec[2] is None else _find(self.shift_thresholds[:-1], spec[2])
         return None if d is None or s is None else (d, s)
 
-    def available_headlines(self):
+    def available_headlines(self) -> list[str]:
         """Names of the headline metrics whose thresholds were evaluated."""
         return [name for name in HEADLINES if self._headline_index(name) is not None]
 
-    def summary(self):
+    def summary(self) -> pd.DataFrame:
         """DataFrame of the headline metrics in percent: index = class names + 'mean'."""
         names = self.available_headlines()
         rows = list(self.classes) + [-1]
@@ -90,20 +95,22 @@ class EvaluationResult:
         return pd.DataFrame(data, index=pd.Index(index, name="class"), columns=names)
 
 
-def _find(values, x):
+def _find(values: Sequence[float] | Array, x: Any) -> int | None:
     values = np.asarray(values, dtype=np.float64)
     hit = np.nonzero(np.isclose(values, x, rtol=0, atol=1e-9))[0]
     return int(hit[0]) if len(hit) else None
 
 
-def collect_result_files(paths):
+def collect_result_files(paths: Iterable[StrPath]) -> list[StrPath]:
     """Folders (their results_*.pkl, sorted) and files -> list of paths; DataError when empty,
     and when one file is reached twice (the same folder or file given twice, also through
     another path or a link to it): its images would be counted twice."""
-    files, seen = [], {}
+    files: list[StrPath] = []
+    seen: dict[tuple[int, int], StrPath] = {}
     for p in paths:
+        found: list[StrPath]
         if os.path.isdir(p):
-            found = sorted(glob.glob(os.path.join(p, "results_*.pkl")))
+            found = list(sorted(glob.glob(os.path.join(p, "results_*.pkl"))))
             if not found:
                 raise DataError(p, "no results_*.pkl files in this folder")
         elif os.path.exists(p):
@@ -120,7 +127,7 @@ def collect_result_files(paths):
     return files
 
 
-def _load_all(results, skip_bad, progress):
+def _load_all(results: Any, skip_bad: bool, progress: bool) -> Any:
     """results: dicts or paths (a folder is not accepted here) -> validated dicts, skipped msgs."""
     out, skipped = [], []
     items = tqdm(results, desc="reading results", unit="file", disable=not progress, leave=False)
@@ -137,13 +144,13 @@ def _load_all(results, skip_bad, progress):
     return out, skipped
 
 
-def _flatten(results, classes):
+def _flatten(results: Any, classes: Any) -> Any:
     """Concatenate all instances: dict of per-GT and per-prediction arrays, classes filtered."""
-    def cat(key, shape, dtype=np.float64):
+    def cat(key: Any, shape: Any, dtype: Any = np.float64) -> Any:
         parts = [r[key] for r in results]
         return np.concatenate(parts).astype(dtype) if parts else np.zeros((0,) + shape, dtype)
 
-    def image_index(key):
+    def image_index(key: Any) -> Any:
         return np.repeat(np.arange(len(results)), [len(r[key]) for r in results]).astype(np.int64)
 
     gt = dict(img=image_index("gt_class_ids"), cls=cat("gt_class_ids", (), np.int64),
@@ -164,14 +171,15 @@ def _flatten(results, classes):
     return {k: v[g_order] for k, v in gt.items()}, {k: v[p_order] for k, v in pr.items()}
 
 
-def _symmetric(cls, hv):
+def _symmetric(cls: Array, hv: Array) -> Array:
     """(n,) class ids and handle visibility -> (n,) bool symmetric about y (evaluation rule)."""
     cont = np.array([False] + [c.symmetry == categories.SYMMETRY_CONTINUOUS for c in categories.CATEGORIES])
     handle = np.array([False] + [c.symmetry == categories.SYMMETRY_HANDLE for c in categories.CATEGORIES])
     return cont[cls] | (handle[cls] & (hv == 0))
 
 
-def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
+def _class_aps(tp: Callable[[Array], Array], pred_cls: Array, scores: Array, n_gt: Array,
+               classes: Sequence[int], n_thr: int) -> Array:
     """tp(rows) -> (n, T) TP flags of predictions (global order) -> (8, T) AP rows incl. mean."""
     aps = np.zeros((N_ROWS, n_thr))
     for c in range(1, categories.NUM_CLASSES + 1):
@@ -185,9 +193,12 @@ def _class_aps(tp, pred_cls, scores, n_gt, classes, n_thr):
     return aps
 
 
-def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=DEFAULT_DEGREE_THRESHOLDS,
-             shift_thresholds=DEFAULT_SHIFT_THRESHOLDS, iou_variant="reference", pose_mode="pose-only",
-             iou_pose_threshold=DEFAULT_IOU_POSE_THRESHOLD, classes=None, skip_bad=False, progress=False):
+def evaluate(results: Any, iou_thresholds: Sequence[float] | Array = DEFAULT_IOU_THRESHOLDS,
+             degree_thresholds: Sequence[float] | Array = DEFAULT_DEGREE_THRESHOLDS,
+             shift_thresholds: Sequence[float] | Array = DEFAULT_SHIFT_THRESHOLDS, iou_variant: Any = "reference",
+             pose_mode: Any = "pose-only", iou_pose_threshold: Any = DEFAULT_IOU_POSE_THRESHOLD,
+             classes: Any | None = None, skip_bad: bool = False,
+             progress: bool = False) -> EvaluationResult:
     """Score per-image NOCS results.
 
     results: list of result dicts or of pickle paths (in image order), or one folder of
@@ -256,7 +267,7 @@ def evaluate(results, iou_thresholds=DEFAULT_IOU_THRESHOLDS, degree_thresholds=D
                             float(iou_pose_threshold), classes, len(loaded), counts, skipped)
 
 
-def resolve_classes(classes):
+def resolve_classes(classes: Any) -> tuple[int, ...]:
     """None (all), or ids / names -> sorted tuple of class ids; ValueError for unknown ones."""
     if classes is None:
         return tuple(c.id for c in categories.CATEGORIES)

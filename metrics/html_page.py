@@ -3,6 +3,11 @@
 A page opens offline in any browser: no external file, script, font or style sheet.
 """
 
+from __future__ import annotations
+
+import pandas as pd
+from collections.abc import Iterable, Sequence
+from typing import Any
 import base64
 import html
 import math
@@ -23,35 +28,35 @@ figcaption { font-size: 0.85em; color: #444; }
 """
 
 
-def esc(text):
+def esc(text: str) -> str:
     """Text -> HTML-escaped text."""
     return html.escape(str(text), quote=True)
 
 
-def png_data_uri(png_bytes):
+def png_data_uri(png_bytes: bytes) -> str:
     """PNG file content -> 'data:image/png;base64,...'."""
     return "data:image/png;base64," + base64.b64encode(png_bytes).decode("ascii")
 
 
-def figure(png_bytes, alt, caption=""):
+def figure(png_bytes: bytes, alt: str, caption: str = "") -> str:
     """<figure> with the PNG embedded (no file reference)."""
     cap = f"<figcaption>{esc(caption)}</figcaption>" if caption else ""
     return f'<figure><img src="{png_data_uri(png_bytes)}" alt="{esc(alt)}">{cap}</figure>'
 
 
-def fmt_number(value, digits=2, signed=False):
+def fmt_number(value: Any, digits: int = 2, signed: bool = False) -> str:
     """Float -> text ('' for None / NaN)."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return ""
     return f"{value:+.{digits}f}" if signed else f"{value:.{digits}f}"
 
 
-def cell(text, css="", title=""):
+def cell(text: str, css: str = "", title: str = "") -> dict[str, str]:
     """A table cell description for `table`: text (escaped later), CSS class, tooltip."""
     return {"text": text, "css": css, "title": title}
 
 
-def table(header, rows, text_columns=1):
+def table(header: Sequence[str], rows: Sequence[Any], text_columns: int = 1) -> str:
     """header: [str]; rows: [[str | cell()]] or ("group", label) / ("run", [cells]) tuples.
 
     The first `text_columns` columns are left-aligned text. Returns an HTML <table>.
@@ -75,7 +80,7 @@ def table(header, rows, text_columns=1):
     return "".join(out)
 
 
-def dataframe_table(df, digits=2, na=""):
+def dataframe_table(df: pd.DataFrame, digits: int = 2, na: str = "") -> str:
     """DataFrame -> HTML table (index as the first column, numbers with `digits` decimals)."""
     header = [df.index.name or ""] + [str(c) for c in df.columns]
     rows = []
@@ -91,12 +96,12 @@ def dataframe_table(df, digits=2, na=""):
     return table(header, rows)
 
 
-def bullet_list(items):
+def bullet_list(items: Iterable[str]) -> str:
     """[str] (already HTML) -> <ul>."""
     return "<ul>" + "".join(f"<li>{i}</li>" for i in items) + "</ul>"
 
 
-def page(title, body_parts):
+def page(title: str, body_parts: Iterable[str]) -> str:
     """A complete HTML document: title, inline style, the body parts (HTML strings) in order."""
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{esc(title)}</title><style>{STYLE}</style></head><body>"

@@ -16,7 +16,11 @@ Symmetric instances (bottle, bowl, can; mug with the handle hidden) take the bes
 prediction right-multiplied by rotations about the object's y axis by 2 pi i / 20, i = 0..19.
 """
 
+from __future__ import annotations
+
+from typing import Any
 import numpy as np
+from nocs.type_aliases import Array
 
 VARIANTS = ("reference", "per-axis")
 _CHUNK_PAIRS = 8192
@@ -27,7 +31,7 @@ CORNER_SIGNS = np.array([[sx, sy, sz] for sy in (1, -1) for sx in (1, -1) for sz
                         dtype=np.float64)
 
 
-def symmetry_rotations(n=N_SYMMETRY_ROTATIONS):
+def symmetry_rotations(n: int = N_SYMMETRY_ROTATIONS) -> Array:
     """(n, 3, 3) rotations about +y by 2 pi i / n, i = 0..n-1 (angles computed as the reference)."""
     angles = np.array([2 * np.pi * i / float(n) for i in range(n)])
     c, s = np.cos(angles), np.sin(angles)
@@ -36,14 +40,14 @@ def symmetry_rotations(n=N_SYMMETRY_ROTATIONS):
     return R
 
 
-def box_corners_camera(RTs, scales):
+def box_corners_camera(RTs: Array, scales: Array) -> Array:
     """(..., 4, 4) RTs and (..., 3) extents -> (..., 3, 8) camera-frame corners (reference order)."""
     RTs = np.asarray(RTs, dtype=np.float64)
     local = 0.5 * CORNER_SIGNS[None] * np.asarray(scales, dtype=np.float64)[..., None, :]  # (..., 8, 3)
     return np.einsum("...ij,...kj->...ik", RTs[..., :3, :3], local) + RTs[..., :3, 3:4]
 
 
-def box_bounds(corners, variant="reference"):
+def box_bounds(corners: Array, variant: Any = "reference") -> tuple[Array, Array]:
     """(..., 3, 8) corners -> (lo, hi): (..., 8) each for "reference", (..., 3) for "per-axis"."""
     if variant == "reference":
         return corners.min(axis=-2), corners.max(axis=-2)
@@ -52,7 +56,7 @@ def box_bounds(corners, variant="reference"):
     raise ValueError(f"unknown 3D IoU variant {variant!r} (known: {', '.join(VARIANTS)})")
 
 
-def iou_from_bounds(lo1, hi1, lo2, hi2):
+def iou_from_bounds(lo1: Array, hi1: Array, lo2: Array, hi2: Array) -> Array:
     """IoU of boxes given as bounds (..., D) (D = 3, or 8 for the reference quirk) -> (...).
 
     Intersection is 0 where any overlap extent is negative; a zero union gives IoU 0.
@@ -64,7 +68,8 @@ def iou_from_bounds(lo1, hi1, lo2, hi2):
         return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
-def iou_3d(RT_pred, scales_pred, RT_gt, scales_gt, symmetric, variant="reference"):
+def iou_3d(RT_pred: Array, scales_pred: Array, RT_gt: Array, scales_gt: Array, symmetric: Array,
+           variant: Any = "reference") -> Array:
     """3D IoU of N (prediction, GT) pairs.
 
     RT_pred, RT_gt: (N, 4, 4); scales_pred, scales_gt: (N, 3) NOCS-unit extents; symmetric: (N,)

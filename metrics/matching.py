@@ -16,9 +16,14 @@ into "cells" of identical outcome; the greedy walk then runs once per (group, ce
 over all of them, looping only over the rank of the prediction inside its group.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from nocs.type_aliases import Array
 
 _CHUNK_ELEMENTS = 1 << 22   # bound on temporary index arrays (elements)
 
@@ -43,15 +48,15 @@ class PairGroups:
     n_pred: int
 
     @property
-    def n_groups(self):
+    def n_groups(self) -> int:
         return len(self.K)
 
     @property
-    def j_max(self):
+    def j_max(self) -> int:
         return int(self.J.max()) if len(self.J) else 0
 
 
-def pair_groups(pred_keys, gt_keys):
+def pair_groups(pred_keys: Array, gt_keys: Array) -> PairGroups:
     """Build PairGroups from (M,) and (N,) group keys, each sorted ascending (int64)."""
     pred_keys = np.asarray(pred_keys, dtype=np.int64)
     gt_keys = np.asarray(gt_keys, dtype=np.int64)
@@ -69,7 +74,7 @@ def pair_groups(pred_keys, gt_keys):
                       gt_start[pair_group] + pair_j, pair_k, pair_j, len(pred_keys))
 
 
-def walk_order(groups, primary, descending):
+def walk_order(groups: PairGroups, primary: Array, descending: bool) -> tuple[Array, Array]:
     """Each prediction's walk over the GTs of its group.
 
     primary: (n_pairs,) sort value; descending=True sorts it descending with the later GT first
@@ -105,7 +110,8 @@ class Cells:
     rep: np.ndarray
 
 
-def threshold_cells(values, value_group, n_groups, thresholds, strict):
+def threshold_cells(values: Array, value_group: Array, n_groups: int, thresholds: Sequence[float] | Array,
+                    strict: bool) -> Cells:
     """Collapse `thresholds` (T,) per group given the group's values (n,) with groups (n,).
 
     strict=False: comparisons are value <= threshold; strict=True: both < and > matter.
@@ -115,7 +121,7 @@ def threshold_cells(values, value_group, n_groups, thresholds, strict):
     perm = np.argsort(thresholds, kind="stable")
     thr = thresholds[perm]
 
-    def count_below(side):
+    def count_below(side: Any) -> Any:
         idx = np.searchsorted(thr, values, side=side)
         h = np.bincount(value_group * (T + 1) + idx, minlength=n_groups * (T + 1))
         return np.cumsum(h.reshape(n_groups, T + 1), axis=1)[:, :T]
@@ -133,7 +139,7 @@ def threshold_cells(values, value_group, n_groups, thresholds, strict):
     return Cells(rank, count, thr[pos])
 
 
-def _greedy(problem_group, groups, order, fits_fn, first_free_only):
+def _greedy(problem_group: Array, groups: Any, order: Array, fits_fn: Any, first_free_only: bool) -> Any:
     """Run the greedy walk for every problem (a group and one cell); see module docstring.
 
     fits_fn(active problems, pred rows, walk positions or None) -> bool acceptance. Returns
@@ -164,7 +170,7 @@ def _greedy(problem_group, groups, order, fits_fn, first_free_only):
     return pred_match, matched[:, :jm]
 
 
-def _problem_groups(counts):
+def _problem_groups(counts: Any) -> Any:
     return np.repeat(np.arange(len(counts)), counts)
 
 
@@ -177,12 +183,12 @@ class Matches3D:
     pred_match: np.ndarray
     gt_matched: np.ndarray
 
-    def pred_tp(self, pred_rows):
+    def pred_tp(self, pred_rows: Array) -> Any:
         """(n,) prediction rows -> (n, T) bool: matched at each threshold (False outside groups)."""
         return _expand(self.groups, self.pred_match, self.cells.rank.shape[1], pred_rows,
                        lambda g: self.base[g][:, None] + self.cells.rank[g])
 
-    def matched_at(self, t):
+    def matched_at(self, t: Any) -> Any:
         """Threshold column t -> (pred (M,) bool matched, gt_rows (n,) caller rows of matched GTs)."""
         g = self.groups
         prob = self.base + self.cells.rank[:, t]
@@ -197,7 +203,7 @@ class Matches3D:
         return pred, gt_rows
 
 
-def _expand(g, pred_match, T, pred_rows, problems_of):
+def _expand(g: Any, pred_match: Array, T: int, pred_rows: Array, problems_of: Any) -> Any:
     """Gather (n, T) TP flags for caller prediction rows; problems_of(groups) -> (n, T) problems."""
     pred_rows = np.asarray(pred_rows, dtype=np.int64)
     out = np.zeros((len(pred_rows), T), dtype=bool)
@@ -219,7 +225,7 @@ def _expand(g, pred_match, T, pred_rows, problems_of):
     return out
 
 
-def match_3d_groups(groups, iou, thresholds):
+def match_3d_groups(groups: Any, iou: Array, thresholds: Sequence[float] | Array) -> Any:
     """3D matching of every group at every threshold.
 
     groups: PairGroups; iou: (n_pairs,) IoU per pair (float32 values, as the reference stores
@@ -245,19 +251,20 @@ class MatchesPose:
     base: np.ndarray
     pred_match: np.ndarray
 
-    def pred_tp(self, pred_rows):
+    def pred_tp(self, pred_rows: Array) -> Any:
         """(n,) prediction rows -> (n, nd, ns) bool matched at each (degree, cm) threshold."""
         nd, ns = self.deg_cells.rank.shape[1], self.cm_cells.rank.shape[1]
         n_s = self.cm_cells.count
 
-        def problems(g):
+        def problems(g: Any) -> Any:
             return (self.base[g][:, None, None] + self.deg_cells.rank[g][:, :, None] * n_s[g][:, None, None]
                     + self.cm_cells.rank[g][:, None, :])
 
         return _expand(self.groups, self.pred_match, nd * ns, pred_rows, problems).reshape(-1, nd, ns)
 
 
-def match_pose_groups(groups, deg, cm, degree_thresholds, shift_thresholds):
+def match_pose_groups(groups: Any, deg: Array, cm: Array, degree_thresholds: Sequence[float] | Array,
+                      shift_thresholds: Sequence[float] | Array) -> Any:
     """Pose matching of every group at every (degree, cm) threshold pair.
 
     deg, cm: (n_pairs,) errors per pair (degrees, centimetres); thresholds (nd,), (ns,).
@@ -283,14 +290,14 @@ def match_pose_groups(groups, deg, cm, degree_thresholds, shift_thresholds):
     d_thr = dc.rep[d_base[pg] + local // sc.count[pg]]
     s_thr = sc.rep[s_base[pg] + local % sc.count[pg]]
 
-    def fits(act, rows, _):
+    def fits(act: Any, rows: Sequence[Sequence[Any]], _: Any) -> Any:
         return (deg_sorted[rows] <= d_thr[act][:, None]) & (cm_sorted[rows] <= s_thr[act][:, None])
 
     pred_match, _ = _greedy(pg, groups, order, fits, first_free_only=False)
     return MatchesPose(groups, dc, sc, base, pred_match)
 
 
-def match_3d(iou, thresholds):
+def match_3d(iou: Array, thresholds: Sequence[float] | Array) -> tuple[Array, Array]:
     """One group: iou (M, N) with predictions in descending score order, thresholds (T,).
 
     Returns pred_matches (T, M) and gt_matches (T, N): the matched index or -1 (reference layout).
@@ -305,7 +312,8 @@ def match_3d(iou, thresholds):
     return _single_group_matches(m.pred_match[m.base[0] + m.cells.rank[0]], M, N)
 
 
-def match_pose(deg, cm, degree_thresholds, shift_thresholds):
+def match_pose(deg: Array, cm: Array, degree_thresholds: Sequence[float] | Array,
+               shift_thresholds: Sequence[float] | Array) -> tuple[Array, Array]:
     """One group: errors deg, cm (M, N), predictions in score order -> (nd, ns, M), (nd, ns, N)."""
     deg = np.asarray(deg, dtype=np.float64)
     M, N = deg.shape
@@ -321,7 +329,7 @@ def match_pose(deg, cm, degree_thresholds, shift_thresholds):
     return pm.reshape(nd, ns, M), gm.reshape(nd, ns, N)
 
 
-def _single_group_matches(pred_match, M, N):
+def _single_group_matches(pred_match: Array, M: int, N: int) -> Any:
     """(T, M) local GT index or -1 -> pred_matches (T, M), gt_matches (T, N)."""
     T = len(pred_match)
     gt = -np.ones((T, N), dtype=np.int64)

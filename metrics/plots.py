@@ -3,18 +3,24 @@
 Figures are built with matplotlib's object API (no pyplot state) and saved as PNG.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
 from nocs import categories
+from nocs.type_aliases import StrPath, Array
+from metrics.evaluate import EvaluationResult
 
 
-def _rows(result):
+def _rows(result: EvaluationResult) -> Any:
     """[(label, row index)] for the evaluated classes and the mean."""
     return [(categories.CLASS_NAMES[c], c) for c in result.classes] + [("mean", -1)]
 
 
-def _curves(path, x, ys, xlabel, title):
+def _curves(path: StrPath, x: Sequence[float] | Array, ys: Any, xlabel: str, title: str) -> None:
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot(111)
     for label, y in ys:
@@ -30,14 +36,14 @@ def _curves(path, x, ys, xlabel, title):
     fig.savefig(path, dpi=110)
 
 
-def plot_iou(result, path):
+def plot_iou(result: EvaluationResult, path: StrPath) -> None:
     """AP against 3D IoU threshold, per class and mean."""
     ys = [(label, result.iou_aps[r]) for label, r in _rows(result)]
     _curves(path, result.iou_thresholds, ys, "3D IoU threshold",
             f"3D IoU AP ({result.iou_variant} IoU variant)")
 
 
-def plot_degrees(result, path):
+def plot_degrees(result: EvaluationResult, path: StrPath) -> None:
     """AP against the rotation threshold (degrees) at the appended 100 cm."""
     x = result.degree_thresholds[:-1]
     ys = [(label, result.pose_aps[r, :-1, -1]) for label, r in _rows(result)]
@@ -45,7 +51,7 @@ def plot_degrees(result, path):
             f"pose AP against degrees, translation <= {result.shift_thresholds[-1]} cm ({result.pose_mode})")
 
 
-def plot_shifts(result, path):
+def plot_shifts(result: EvaluationResult, path: StrPath) -> None:
     """AP against the translation threshold (cm) at the appended 360 degrees."""
     x = result.shift_thresholds[:-1]
     ys = [(label, result.pose_aps[r, -1, :-1]) for label, r in _rows(result)]
@@ -53,7 +59,7 @@ def plot_shifts(result, path):
             f"pose AP against cm, rotation <= {result.degree_thresholds[-1]} degrees ({result.pose_mode})")
 
 
-def plot_heatmaps(result, path):
+def plot_heatmaps(result: EvaluationResult, path: StrPath) -> None:
     """Degree x cm AP heat maps, one panel per class and one for the mean."""
     rows = _rows(result)
     n = len(rows)
@@ -62,7 +68,7 @@ def plot_heatmaps(result, path):
     fig = Figure(figsize=(3.6 * cols + 1, 3.2 * lines + 0.5), layout="constrained")
     d = np.asarray(result.degree_thresholds[:-1], dtype=float)
     s = np.asarray(result.shift_thresholds[:-1], dtype=float)
-    extent = [s[0], s[-1], d[0], d[-1]] if len(d) > 1 and len(s) > 1 else None
+    extent = (s[0], s[-1], d[0], d[-1]) if len(d) > 1 and len(s) > 1 else None
     image = None
     for i, (label, r) in enumerate(rows):
         ax = fig.add_subplot(lines, cols, i + 1)
@@ -71,6 +77,7 @@ def plot_heatmaps(result, path):
         ax.set_title(label)
         ax.set_xlabel("cm")
         ax.set_ylabel("degrees")
+    assert image is not None                    # rows: at least the mean row
     fig.colorbar(image, ax=fig.axes, shrink=0.8, label="AP")
     fig.suptitle(f"pose AP, degrees x cm ({result.pose_mode})")
     fig.savefig(path, dpi=100)

@@ -8,13 +8,17 @@ opened and the numbers match; `compilation` = they match another party's compila
 opened, the original was not; `unverified` = no source opened here).
 """
 
+from __future__ import annotations
+
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 from nocs import categories
 from nocs.config import load_yaml_file
 from nocs.errors import ConfigError, DataError
 from nocs.metric_names import HEADLINES
+from nocs.type_aliases import StrPath
 
 PUBLISHED_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "published.yaml")
 DATASETS = ("CAMERA25", "REAL275")
@@ -48,11 +52,11 @@ class Published:
     note: str = ""
 
     @property
-    def label(self):
+    def label(self) -> str:
         """Unique display name, e.g. 'AG-Pose (DINOv2)'."""
         return f"{self.method} ({self.variant})" if self.variant else self.method
 
-    def value(self, metric, class_name="mean"):
+    def value(self, metric: str, class_name: str = "mean") -> float | None:
         """AP in percent, or None where the source gives none."""
         table = self.mean if class_name == "mean" else self.classes.get(class_name, {})
         return table.get(metric)
@@ -65,18 +69,18 @@ class PublishedTable:
     not_recorded: list
 
 
-def _text(value):
+def _text(value: Any) -> str:
     return " ".join(str(value).split())
 
 
-def _choice(e, key, allowed, where):
+def _choice(e: dict[str, Any], key: Any, allowed: Any, where: Any) -> Any:
     value = str(e[key])
     if value not in allowed:
         raise ValueError(f"{where}: {key} {value!r} is not one of {', '.join(allowed)}")
     return value
 
 
-def _metrics(table, where):
+def _metrics(table: Any, where: Any) -> Any:
     """{metric: number} -> {metric: float}; unknown metric names and values outside 0..100 fail."""
     if not isinstance(table, dict) or not table:
         raise ValueError(f"{where}: expected a non-empty mapping of metric: value")
@@ -90,7 +94,7 @@ def _metrics(table, where):
     return out
 
 
-def _entry(e, i):
+def _entry(e: dict[str, Any], i: Any) -> Any:
     """One YAML mapping -> Published; ValueError naming the entry and the problem."""
     if not isinstance(e, dict):
         raise ValueError(f"entry {i}: expected a mapping")
@@ -118,7 +122,7 @@ def _entry(e, i):
         classes=classes, note=_text(e.get("note", "")))
 
 
-def load_published(path=PUBLISHED_PATH):
+def load_published(path: StrPath = PUBLISHED_PATH) -> Any:
     """-> PublishedTable. DataError(path, problem) on an unreadable or malformed file."""
     try:
         data = load_yaml_file(path)
@@ -143,7 +147,8 @@ def load_published(path=PUBLISHED_PATH):
     return PublishedTable(entries, [{k: _text(v) for k, v in n.items()} for n in not_recorded])
 
 
-def select(table, dataset="all", modality=None, methods=None, path=PUBLISHED_PATH):
+def select(table: Any, dataset: str = "all", modality: str | None = None, methods: Any | None = None,
+           path: StrPath = PUBLISHED_PATH) -> Any:
     """Entries of one dataset ('all': every one), one modality (None: both) and the named methods
     (None: all; matched case-insensitively on the method name). DataError for unknown values."""
     if dataset != "all" and dataset not in DATASETS:

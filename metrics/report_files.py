@@ -5,14 +5,21 @@ Everything is built in a temporary folder beside the output folder and renamed i
 force=True, still the old one on error).
 """
 
+from __future__ import annotations
+
 import json
 import os
 import pickle
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from nocs.atomic import publish_folder
+from nocs.type_aliases import StrPath, Array
 from metrics import plots, report_html
+from metrics.evaluate import EvaluationResult
 
 VARIANT_TEXT = {
     "reference": "reference (the NOCS code's quirk: min/max of the 3 x 8 corner array over "
@@ -30,29 +37,29 @@ REPORT_HTML = "report.html"
 RUN_JSON = "evaluation.json"
 
 
-def _fmt(x):
+def _fmt(x: float) -> str:
     """A threshold as the reference's '{}'.format writes it (ints stay ints)."""
     if isinstance(x, (int, np.integer)):
         return str(int(x))
     return str(float(x))
 
 
-def iou_pickle_name(result):
+def iou_pickle_name(result: EvaluationResult) -> str:
     t = result.iou_thresholds
     return f"IoU_3D_AP_{_fmt(t[0])}-{_fmt(t[-1])}.pkl"
 
 
-def pose_pickle_name(result):
+def pose_pickle_name(result: EvaluationResult) -> str:
     prefix = "Pose_Only_" if result.pose_mode == "pose-only" else "Pose_Detection_"
     d, s = result.degree_thresholds, result.shift_thresholds
     return f"{prefix}AP_{_fmt(d[0])}-{_fmt(d[-2])}degree_{_fmt(s[0])}-{_fmt(s[-2])}cm.pkl"
 
 
-def _plain(values):
+def _plain(values: Sequence[Any] | Array) -> Any:
     return [int(v) if isinstance(v, (int, np.integer)) else float(v) for v in values]
 
 
-def markdown_table(df, digits=2, na="nan"):
+def markdown_table(df: pd.DataFrame, digits: int = 2, na: str = "nan") -> str:
     """DataFrame -> Markdown table (index as the first column; NaN written as `na`)."""
     cols = [df.index.name or ""] + [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
@@ -63,11 +70,11 @@ def markdown_table(df, digits=2, na="nan"):
     return "\n".join(lines)
 
 
-def _range_text(values, unit=""):
+def _range_text(values: Sequence[float] | Array, unit: str = "") -> str:
     return f"{_fmt(values[0])}..{_fmt(values[-1])}{unit} ({len(values)} values)"
 
 
-def report_markdown(result, files):
+def report_markdown(result: EvaluationResult, files: Sequence[str]) -> str:
     """The Markdown report of a run: settings (variants used), headline table, counts, files."""
     summary = result.summary()
     nan_classes = [name for name in summary.index if summary.loc[name].isna().any()]
@@ -99,7 +106,7 @@ def report_markdown(result, files):
     return "\n".join(lines) + "\n"
 
 
-def run_record(result):
+def run_record(result: EvaluationResult) -> dict[str, Any]:
     """JSON-able description of a run (settings and headline table), read by `compare`."""
     summary = result.summary()
     return {
@@ -115,10 +122,10 @@ def run_record(result):
     }
 
 
-def _write_all(result, folder, with_plots):
+def _write_all(result: EvaluationResult, folder: StrPath, with_plots: bool) -> Any:
     files = []
 
-    def dump(name, obj):
+    def dump(name: str, obj: Any) -> None:
         with open(os.path.join(folder, name), "wb") as f:
             pickle.dump(obj, f, protocol=2)
         files.append(name)
@@ -155,7 +162,8 @@ EVAL_COMMAND = "fpc-metrics eval"
 EVAL_LEGACY_FILES = (RUN_JSON, "summary.csv")   # an eval run made before run markers
 
 
-def write_run(result, out_dir, plots_too=True, force=False, inputs=()):
+def write_run(result: EvaluationResult, out_dir: StrPath, plots_too: bool = True, force: bool = False,
+              inputs: Iterable[StrPath] = ()) -> Any:
     """Write all files of `result` into out_dir atomically (nocs.atomic.publish_folder: the
     output-folder policy, `inputs` may not overlap it); returns the file names written."""
     return publish_folder(out_dir, lambda tmp: _write_all(result, tmp, plots_too), force, inputs,

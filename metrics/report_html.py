@@ -1,8 +1,13 @@
 """report.html of an `fpc-metrics eval` run: settings, headline table, counts, the plots embedded."""
 
-import os
+from __future__ import annotations
 
+import os
+from collections.abc import Sequence
+
+from nocs.type_aliases import StrPath
 from metrics import html_page as hp
+from metrics.evaluate import EvaluationResult
 
 PLOT_CAPTIONS = {
     "Pose_AP_vs_degrees.png": "Pose AP against the rotation threshold (translation up to the appended 100 cm).",
@@ -11,7 +16,7 @@ PLOT_CAPTIONS = {
 }
 
 
-def settings_items(result, variant_text, mode_text):
+def settings_items(result: EvaluationResult, variant_text: str, mode_text: str) -> list[str]:
     """The run's settings as HTML list items (same facts as report.md)."""
     t = result
     return [
@@ -25,7 +30,8 @@ def settings_items(result, variant_text, mode_text):
     ]
 
 
-def eval_report_html(result, files, folder, variant_text, mode_text):
+def eval_report_html(result: EvaluationResult, files: Sequence[str], folder: StrPath, variant_text: str,
+                     mode_text: str) -> str:
     """-> the HTML text; PNGs among `files` are read from `folder` and embedded."""
     summary = result.summary()
     parts = ["<h2>Settings</h2>", hp.bullet_list(settings_items(result, variant_text, mode_text)),

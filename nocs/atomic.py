@@ -15,6 +15,8 @@ Outputs get the permissions a plain open() / mkdir() would give under the user's
 private 0600 / 0700 of temporary files). OS failures raise DataError naming the path and reason.
 """
 
+from __future__ import annotations
+
 import contextlib
 import errno
 import fcntl
@@ -23,34 +25,37 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 LOCK_SUFFIX = ".lock"
 
 
-def _umask():
+def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
 
 
-def file_mode():
+def file_mode() -> int:
     """Mode of a new file under the current umask (0o666 & ~umask)."""
     return 0o666 & ~_umask()
 
 
-def folder_mode():
+def folder_mode() -> int:
     """Mode of a new folder under the current umask (0o777 & ~umask)."""
     return 0o777 & ~_umask()
 
 
-def os_error(path, err):
+def os_error(path: StrPath, err: OSError) -> DataError:
     """OSError -> DataError(path, its reason), e.g. 'Permission denied', 'No space left on device'."""
     return DataError(getattr(err, "filename", None) or path, err.strerror or str(err))
 
 
-def make_parent(path):
+def make_parent(path: StrPath) -> str:
     """Create the folder that will hold `path` (DataError naming the path on failure)."""
     directory = os.path.dirname(os.path.abspath(os.fspath(path)))
     try:
@@ -65,7 +70,7 @@ def make_parent(path):
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path: StrPath) -> Iterator[str]:
     """Yield a temporary path beside `path`; on success it gets the umask's mode and is renamed
     onto `path`. On failure (or an OSError, re-raised as DataError) nothing changes at `path`."""
     path = os.fspath(path)
@@ -86,19 +91,19 @@ def atomic_path(path):
             os.remove(tmp)
 
 
-def atomic_write_bytes(path, data):
+def atomic_write_bytes(path: StrPath, data: bytes) -> None:
     """Write bytes to `path` atomically."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
 
 
-def _inside(a, b):
+def _inside(a: Any, b: Any) -> bool:
     """True when path a is b or lies inside b (both absolute, resolved)."""
     return a == b or a.startswith(b.rstrip(os.sep) + os.sep)
 
 
-def _system_folders():
+def _system_folders() -> set[str]:
     """Resolved paths no command may use as its output folder: the file-system root and the
     user's home folder (and the folders holding it)."""
     home = os.path.realpath(os.path.expanduser("~"))
@@ -111,7 +116,7 @@ def _system_folders():
         home = parent
 
 
-def check_not_system_folder(out_dir, shown=None):
+def check_not_system_folder(out_dir: StrPath, shown: Any | None = None) -> None:
     """DataError (naming `shown`, default out_dir) unless out_dir is neither a file-system root
     nor the home folder (or above it)."""
     out = os.path.realpath(os.fspath(out_dir))
@@ -123,7 +128,7 @@ def check_not_system_folder(out_dir, shown=None):
         raise DataError(out_dir, f"is {what}: refusing to write a run there (choose a folder of its own)")
 
 
-def check_not_overlapping(out_dir, inputs, shown=None):
+def check_not_overlapping(out_dir: StrPath, inputs: Iterable[StrPath], shown: Any | None = None) -> None:
     """DataError (naming `shown`, default out_dir) unless out_dir is none of `inputs` (every file
     and folder the command reads), contains none and lies inside none."""
     out = os.path.realpath(os.fspath(out_dir))
@@ -142,14 +147,14 @@ RUN_MARKER = ".nocs-run"
 folder holding one of the same command's (flocked by fpc-train while it trains)."""
 
 
-def write_run_marker(folder, command):
+def write_run_marker(folder: StrPath, command: str | None) -> str:
     """Mark `folder` as holding a run of `command` -> the marker's path."""
     path = os.path.join(os.fspath(folder), RUN_MARKER)
     atomic_write_bytes(path, json.dumps({"command": command}).encode() + b"\n")
     return path
 
 
-def run_command_of(folder):
+def run_command_of(folder: StrPath) -> str | None:
     """The command whose run `folder` holds (from its marker), or None."""
     try:
         with open(os.path.join(os.fspath(folder), RUN_MARKER), "rb") as f:
@@ -158,7 +163,7 @@ def run_command_of(folder):
         return None
 
 
-def is_run_of(folder, command, legacy_files=()):
+def is_run_of(folder: StrPath, command: str, legacy_files: Sequence[str] = ()) -> bool:
     """True when `folder` holds a run of `command`: its marker says so, or (runs made before
     markers existed) it holds every file of `legacy_files`."""
     if run_command_of(folder) == command:
@@ -170,16 +175,16 @@ def is_run_of(folder, command, legacy_files=()):
 class FolderLock:
     """An exclusive flock on a run folder's marker, held while a long run writes into it."""
 
-    def __init__(self, folder, fd):
+    def __init__(self, folder: StrPath, fd: int | None) -> None:
         self.folder, self.fd = folder, fd
 
-    def release(self):
+    def release(self) -> None:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
 
 
-def lock_run_folder(folder, command):
+def lock_run_folder(folder: StrPath, command: str | None) -> FolderLock:
     """Lock the run of `command` in `folder` (its marker is made if missing) -> FolderLock.
     DataError when another process holds it: one run at a time writes into a folder."""
     path = os.path.join(os.fspath(folder), RUN_MARKER)
@@ -198,14 +203,16 @@ def lock_run_folder(folder, command):
     return FolderLock(os.fspath(folder), fd)
 
 
-def _resolved(out_dir):
+def _resolved(out_dir: StrPath) -> str:
     """out_dir made absolute; a symlink to a folder is followed (the link stays and points at
     the new run)."""
     out_dir = os.path.abspath(os.fspath(out_dir)).rstrip(os.sep) or os.sep
     return os.path.realpath(out_dir) if os.path.islink(out_dir) else out_dir
 
 
-def check_output_folder(out_dir, force=False, inputs=(), command=None, legacy_files=(), reuse=False):
+def check_output_folder(out_dir: StrPath, force: bool = False, inputs: Iterable[StrPath] = (),
+                        command: str | None = None, legacy_files: Sequence[str] = (),
+                        reuse: bool = False) -> None:
     """The output-folder policy of every command (DataError naming the folder when refused).
 
     out_dir must not be a file-system root or the home folder, nor be, contain or lie inside
@@ -246,7 +253,7 @@ def check_output_folder(out_dir, force=False, inputs=(), command=None, legacy_fi
 _RANDOM = r"[a-z0-9_]{8}"   # tempfile's random part
 
 
-def remove_stale_temporaries(out_dir):
+def remove_stale_temporaries(out_dir: StrPath) -> None:
     """Delete what killed runs left beside out_dir: `.tmp-<name>-*` folders of publish_folder
     whose writer is gone (flock), `.old-<name>-*` folders of an interrupted replacement (put back
     as out_dir when a kill between the two renames left no out_dir) and `.del-<name>-*` folders
@@ -272,7 +279,7 @@ def remove_stale_temporaries(out_dir):
                 os.remove(tmp + LOCK_SUFFIX)
 
 
-def remove_stale_files(folder):
+def remove_stale_files(folder: StrPath) -> None:
     """Delete atomic_path's `.tmp-*` files directly inside `folder` (a killed writer's); call only
     while holding the folder's lock (lock_run_folder), so no live writer owns them."""
     pattern = re.compile(r"^\.tmp-" + _RANDOM + r"(\.\w+)?$")
@@ -283,7 +290,9 @@ def remove_stale_files(folder):
                     os.remove(entry.path)
 
 
-def publish_folder(out_dir, build, force=False, inputs=(), command=None, legacy_files=()):
+def publish_folder(out_dir: StrPath, build: Callable[[str], Any], force: bool = False,
+                   inputs: Iterable[StrPath] = (), command: str | None = None,
+                   legacy_files: Sequence[str] = ()) -> Any:
     """Call build(tmp_folder) in a temporary folder beside out_dir, then rename it to out_dir.
 
     The policy of check_output_folder applies (force replaces only a run of `command`); the new
@@ -295,7 +304,7 @@ def publish_folder(out_dir, build, force=False, inputs=(), command=None, legacy_
     check_output_folder(out_dir, force, inputs, command, legacy_files)
     remove_stale_temporaries(out_dir)
 
-    def still_replaceable():
+    def still_replaceable() -> None:
         check_output_folder(out_dir, force, inputs, command, legacy_files)
 
     with _built_beside(out_dir, ".tmp-" + os.path.basename(out_dir) + "-", still_replaceable) as tmp:
@@ -305,7 +314,8 @@ def publish_folder(out_dir, build, force=False, inputs=(), command=None, legacy_
     return value
 
 
-def claim_output_folder(out_dir, force=False, inputs=(), command=None, legacy_files=()):
+def claim_output_folder(out_dir: StrPath, force: bool = False, inputs: Iterable[StrPath] = (),
+                        command: str | None = None, legacy_files: Sequence[str] = ()) -> FolderLock:
     """Prepare the output folder of a long run that writes into it as it goes (training).
 
     The policy of check_output_folder applies; with force, a folder holding a run of `command`
@@ -328,7 +338,7 @@ def claim_output_folder(out_dir, force=False, inputs=(), command=None, legacy_fi
     return lock_run_folder(out_dir, command)
 
 
-def _swap_folder(path, new, aside):
+def _swap_folder(path: StrPath, new: StrPath | None, aside: StrPath) -> None:
     """The one swap of an output folder: put folder `new` (None: nothing) at `path`. An existing
     `path` is first renamed to `aside` and deleted at the end; it is put back when `new` cannot
     take its place. OSError -> DataError naming `path`."""
@@ -350,7 +360,8 @@ def _swap_folder(path, new, aside):
 
 
 @contextlib.contextmanager
-def _built_beside(path, prefix, replace=None):
+def _built_beside(path: StrPath, prefix: str,
+                  replace: Callable[[], None] | None = None) -> Iterator[str]:
     """The one build-beside routine: yield a new locked temporary folder `<prefix><random>` beside
     `path` (locked_temporary_folder: removed on failure); once the body succeeds it becomes
     `path`. A `path` already there then is kept when replace is None (another process made the
@@ -372,7 +383,7 @@ def _built_beside(path, prefix, replace=None):
 
 
 @contextlib.contextmanager
-def locked_temporary_folder(parent, prefix):
+def locked_temporary_folder(parent: StrPath, prefix: str) -> Iterator[str]:
     """Yield a new folder `<parent>/<prefix><8 random chars>` while `<folder>.lock` beside it is
     flocked (is_abandoned tells a killed writer's leftovers from a live one's); the folder, if
     still there, and its lock file are removed at the end."""
@@ -393,7 +404,7 @@ def locked_temporary_folder(parent, prefix):
 
 
 @contextlib.contextmanager
-def atomic_directory(path, prefix=None):
+def atomic_directory(path: StrPath, prefix: str | None = None) -> Iterator[str]:
     """Yield a temporary folder beside `path` (locked_temporary_folder); on success rename it to
     `path`.
 
@@ -410,7 +421,7 @@ def atomic_directory(path, prefix=None):
         raise os_error(path, err) from None
 
 
-def is_abandoned(tmp_dir):
+def is_abandoned(tmp_dir: str) -> bool:
     """True when a temporary folder of atomic_directory has no live writer: its lock file is
     missing (the writer was killed while cleaning up) or not locked by anyone."""
     try:
@@ -426,7 +437,7 @@ def is_abandoned(tmp_dir):
         os.close(fd)
 
 
-def remove_stale_directories(paths):
+def remove_stale_directories(paths: Iterable[StrPath]) -> None:
     """Delete the temporary folders among `paths` (and their lock files) whose writer is gone (a
     killed run), leaving those of runs still working (shards side by side, a concurrent rerun)."""
     for path in paths:

@@ -1,11 +1,15 @@
 """Pinhole intrinsics with pixel centres at integer coordinates (NOCS convention)."""
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from nocs.config import Rule
+from nocs.type_aliases import Array
 
 
 MAX_INTRINSIC_PX = 1e7
@@ -24,7 +28,7 @@ class Intrinsics:
     width: int = 640
     height: int = 480
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """ValueError unless fx, fy > 0 and finite, cx, cy finite and the size positive."""
         values = (self.fx, self.fy, self.cx, self.cy)
         if not all(isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v) for v in values):
@@ -37,17 +41,17 @@ class Intrinsics:
         if int(self.width) < 1 or int(self.height) < 1:
             raise ValueError(f"intrinsics: image size {self.width}x{self.height} must be positive")
 
-    def text(self):
+    def text(self) -> str:
         """'fx,fy,cx,cy' (what parse_intrinsics reads back)."""
         return ",".join(f"{v:g}" if isinstance(v, (int, float)) else str(v)
                         for v in (self.fx, self.fy, self.cx, self.cy))
 
     @property
-    def K(self):
+    def K(self) -> Array:
         """(3, 3) float64 camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    def resized(self, width, height):
+    def resized(self, width: int, height: int) -> Intrinsics:
         """Intrinsics of the same camera after resizing the image to width x height.
 
         Pixel centres stay at integers: u' = (u + 0.5) * sx - 0.5.
@@ -56,14 +60,14 @@ class Intrinsics:
         return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
                           (self.cy + 0.5) * sy - 0.5, int(width), int(height))
 
-    def at_size(self, width, height):
+    def at_size(self, width: int, height: int) -> Intrinsics:
         """These intrinsics for images of width x height: `self` when they are already for that
         size (no rounding), else resized."""
         if (self.width, self.height) == (int(width), int(height)):
             return self
         return self.resized(width, height)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, float]:
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
                 "width": self.width, "height": self.height}
 
@@ -73,7 +77,7 @@ REAL = Intrinsics(591.0125, 590.16775, 322.525, 244.11084, 640, 480)
 NAMED = {"camera": CAMERA, "real": REAL}
 
 
-def parse_size(text, minimum=1):
+def parse_size(text: str, minimum: Any = 1) -> tuple[int, int]:
     """'WxH' -> (width, height) in pixels; ValueError naming the text when malformed or below
     `minimum` pixels on a side."""
     try:
@@ -85,7 +89,7 @@ def parse_size(text, minimum=1):
     return w, h
 
 
-def parse_intrinsics(text, width=640, height=480):
+def parse_intrinsics(text: str, width: int = 640, height: int = 480) -> Intrinsics:
     """'camera' | 'real' | 'fx,fy,cx,cy' -> Intrinsics (named ones resized to width x height)."""
     key = text.strip().lower()
     if key in NAMED:
@@ -98,7 +102,7 @@ def parse_intrinsics(text, width=640, height=480):
     return Intrinsics(fx, fy, cx, cy, int(width), int(height))
 
 
-def _checked_intrinsics_text(value):
+def _checked_intrinsics_text(value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError
     parse_intrinsics(value)

@@ -6,8 +6,12 @@ usage and exiting: exit_on_data_error prints it, like every other error, as one 
 argparse reports naming the option ('argument --scenes: 0 must be at least 1').
 """
 
+from __future__ import annotations
+
 import argparse
 import math
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
 
 from nocs.cameras import parse_size
 from nocs.errors import DataError, UsageError
@@ -17,14 +21,14 @@ class ArgumentParser(argparse.ArgumentParser):
     """argparse.ArgumentParser whose errors are UsageError (one line, exit 2 in a command);
     its sub-command parsers are of this class too."""
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see {self.prog} --help)")
 
 
-def checked(parse, check):
+def checked(parse: Callable[[str], Any], check: Callable[[Any], Any]) -> Callable[[str], Any]:
     """A type that parses with `parse`, then calls check(value), whose ValueError or DataError
     becomes the ArgumentTypeError (its message, or the DataError's problem)."""
-    def parse_and_check(text):
+    def parse_and_check(text: str) -> Any:
         value = parse(text)
         try:
             check(value)
@@ -37,9 +41,9 @@ def checked(parse, check):
     return parse_and_check
 
 
-def int_at_least(minimum):
+def int_at_least(minimum: int) -> Callable[[str], int]:
     """Type: an integer >= minimum."""
-    def parse(text):
+    def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
@@ -51,9 +55,9 @@ def int_at_least(minimum):
     return parse
 
 
-def finite_float(minimum=None, maximum=None):
+def finite_float(minimum: float | None = None, maximum: float | None = None) -> Callable[[str], float]:
     """Type: a finite number in [minimum, maximum] (either bound may be None)."""
-    def parse(text):
+    def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
@@ -70,10 +74,10 @@ def finite_float(minimum=None, maximum=None):
     return parse
 
 
-def image_size(minimum=1, words=()):
+def image_size(minimum: int = 1, words: Sequence[str] = ()) -> Callable[[str], Any]:
     """Type: 'WxH' -> (width, height) with sides >= minimum px (nocs.cameras.parse_size), or
     one of `words` as given (e.g. 'checkpoint')."""
-    def parse(text):
+    def parse(text: str) -> Any:
         if text in words:
             return text
         try:

@@ -7,13 +7,18 @@ ranges, choices, optional values, lists). A bad value raises ConfigError with on
 the key, the value and what is expected.
 """
 
+from __future__ import annotations
+
 import copy
 import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, NoReturn
 
 import yaml
 
 from nocs.errors import ConfigError, DataError
 from nocs.input_files import read_text
+from nocs.type_aliases import StrPath
 
 
 class DuplicateKeyError(yaml.YAMLError):
@@ -23,8 +28,8 @@ class DuplicateKeyError(yaml.YAMLError):
 class _UniqueKeyLoader(yaml.SafeLoader):
     """yaml.SafeLoader that refuses a key given twice in one mapping, naming both lines."""
 
-    def construct_mapping(self, node, deep=False):
-        lines = {}
+    def construct_mapping(self, node: Any, deep: bool = False) -> dict[Any, Any]:
+        lines: dict[Any, int] = {}
         for key_node, _ in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
@@ -39,7 +44,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
-def parse_yaml(text, origin):
+def parse_yaml(text: str, origin: StrPath) -> Any:
     """YAML text -> object (safe types only); ConfigError naming `origin` when it is not valid
     YAML or a mapping gives a key twice (with both line numbers)."""
     try:
@@ -50,7 +55,7 @@ def parse_yaml(text, origin):
         raise ConfigError(f"{origin}: not valid YAML ({' '.join(str(err).split())})") from None
 
 
-def load_yaml_file(path):
+def load_yaml_file(path: StrPath) -> Any:
     """The one reader of YAML files (configs, published numbers): a regular file only (a FIFO is
     refused, not waited on), parsed by parse_yaml. ConfigError naming the file."""
     try:
@@ -63,14 +68,14 @@ def load_yaml_file(path):
 class Rule:
     """A check of one config value: `check(value) -> normalised value`, or ValueError(expected)."""
 
-    def __init__(self, check, expected):
+    def __init__(self, check: Callable[[Any], Any], expected: str) -> None:
         self._check, self.expected = check, expected
 
-    def __call__(self, value):
+    def __call__(self, value: Any) -> Any:
         return self._check(value)
 
 
-def _number(value, integer=False):
+def _number(value: Any, integer: bool = False) -> float | int:
     if isinstance(value, bool):
         raise ValueError
     if isinstance(value, str):
@@ -84,7 +89,8 @@ def _number(value, integer=False):
     return float(value)
 
 
-def number(lo=None, hi=None, integer=False, lo_open=False):
+def number(lo: Any | None = None, hi: Any | None = None, integer: bool = False,
+           lo_open: bool = False) -> Rule:
     """A finite number (an integer if `integer`) in [lo, hi] ((lo, hi] if lo_open)."""
     kind = "an integer" if integer else "a number"
     bounds = []
@@ -93,7 +99,7 @@ def number(lo=None, hi=None, integer=False, lo_open=False):
     if hi is not None:
         bounds.append(f"<= {hi:g}")
 
-    def check(value):
+    def check(value: Any) -> Any:
         v = _number(value, integer)
         if lo is not None and (v < lo or (lo_open and v == lo)):
             raise ValueError
@@ -104,13 +110,13 @@ def number(lo=None, hi=None, integer=False, lo_open=False):
     return Rule(check, kind + (" " + " and ".join(bounds) if bounds else ""))
 
 
-def positive(integer=False):
+def positive(integer: bool = False) -> Rule:
     return number(0, integer=integer, lo_open=True)
 
 
-def one_of(*options):
+def one_of(*options: Any) -> Rule:
     """One of the given values (strings compared as given)."""
-    def check(value):
+    def check(value: Any) -> Any:
         if value not in options:
             raise ValueError
         return value
@@ -118,8 +124,8 @@ def one_of(*options):
     return Rule(check, "one of " + ", ".join(map(str, options)))
 
 
-def text():
-    def check(value):
+def text() -> Rule:
+    def check(value: Any) -> Any:
         if not isinstance(value, str) or not value.strip():
             raise ValueError
         return value
@@ -127,18 +133,18 @@ def text():
     return Rule(check, "a non-empty string")
 
 
-def optional(rule):
+def optional(rule: Rule) -> Rule:
     """None (YAML null) or what `rule` accepts."""
     return Rule(lambda v: None if v is None else rule(v), f"null or {rule.expected}")
 
 
-def list_of(rule, length=None, min_length=0, ordered=False):
+def list_of(rule: Rule, length: int | None = None, min_length: int = 0, ordered: bool = False) -> Rule:
     """A list of values each accepted by `rule`; a fixed `length`, or at least `min_length`;
     `ordered`: non-decreasing (a [lo, hi] range)."""
     size = f"{length} " if length else ""
     expected = f"a list of {size}values, each {rule.expected}" + (", lo <= hi" if ordered else "")
 
-    def check(value):
+    def check(value: Any) -> Any:
         if not isinstance(value, (list, tuple)) or (length and len(value) != length) \
                 or len(value) < min_length:
             raise ValueError
@@ -150,8 +156,8 @@ def list_of(rule, length=None, min_length=0, ordered=False):
     return Rule(check, expected)
 
 
-def boolean():
-    def check(value):
+def boolean() -> Rule:
+    def check(value: Any) -> Any:
         if not isinstance(value, bool):
             raise ValueError
         return value
@@ -159,7 +165,7 @@ def boolean():
     return Rule(check, "true or false")
 
 
-def rule_from_default(default):
+def rule_from_default(default: Any) -> Rule | None:
     """The check implied by a default value's type (None: anything)."""
     if isinstance(default, bool):
         return boolean()
@@ -176,7 +182,7 @@ def rule_from_default(default):
     return None
 
 
-def _raise():
+def _raise() -> NoReturn:
     raise ValueError
 
 
@@ -184,7 +190,7 @@ NULLABLE_SECTION = Rule(lambda v: v, "null or a mapping")
 """Rule for a section (a dict default) that may be switched off with null (e.g. augmentation)."""
 
 
-def _set_dotted(cfg, dotted, value, origin):
+def _set_dotted(cfg: dict[str, Any], dotted: str, value: Any, origin: StrPath) -> None:
     keys = dotted.split(".")
     node = cfg
     for k in keys[:-1]:
@@ -196,7 +202,7 @@ def _set_dotted(cfg, dotted, value, origin):
     node[keys[-1]] = value
 
 
-def _merge(cfg, update, origin, prefix=""):
+def _merge(cfg: dict[str, Any], update: dict[str, Any], origin: StrPath, prefix: str = "") -> None:
     for k, v in update.items():
         key = f"{prefix}{k}"
         if k not in cfg:
@@ -207,7 +213,8 @@ def _merge(cfg, update, origin, prefix=""):
             cfg[k] = v
 
 
-def check_config(cfg, defaults, rules=None, origins=None, prefix=""):
+def check_config(cfg: dict[str, Any], defaults: dict[str, Any], rules: dict[str, Rule] | None = None,
+                 origins: dict[str, StrPath] | None = None, prefix: str = "") -> None:
     """Check (and normalise in place) every value of `cfg` against `defaults` and `rules`.
 
     rules: {dotted key: Rule}; origins: {dotted key: where the value came from} for messages.
@@ -234,14 +241,15 @@ def check_config(cfg, defaults, rules=None, origins=None, prefix=""):
             raise ConfigError(f"{where}: {dotted} = {value!r}: expected {rule.expected}") from None
 
 
-def _origins_of(update, origin, prefix, out):
+def _origins_of(update: dict[str, Any], origin: StrPath, prefix: str, out: dict[str, StrPath]) -> None:
     for k, v in update.items():
         out[prefix + k] = origin
         if isinstance(v, dict):
             _origins_of(v, origin, prefix + k + ".", out)
 
 
-def resolve_config(defaults, path=None, overrides=(), rules=None):
+def resolve_config(defaults: dict[str, Any], path: StrPath | None = None, overrides: Iterable[str] = (),
+                   rules: dict[str, Rule] | None = None) -> dict[str, Any]:
     """Return a new, checked dict: defaults, updated by the YAML file at `path`, then by
     'a.b=value' strings (values parsed as YAML: '3' -> 3, '[1,2]' -> [1, 2], '1e-3' -> 0.001).
 
@@ -249,7 +257,7 @@ def resolve_config(defaults, path=None, overrides=(), rules=None):
     file raises ConfigError naming the file.
     """
     cfg = copy.deepcopy(defaults)
-    origins = {}
+    origins: dict[str, StrPath] = {}
     if path:
         loaded = load_yaml_file(path) or {}
         if not isinstance(loaded, dict):
@@ -274,7 +282,7 @@ def resolve_config(defaults, path=None, overrides=(), rules=None):
 
 # ----------------------------------------------------------------------------- reruns
 
-def differing_keys(recorded, current, prefix=""):
+def differing_keys(recorded: dict[str, Any], current: dict[str, Any], prefix: str = "") -> list[str]:
     """Sorted dotted keys whose values differ between two nested dicts (a key missing on one
     side counts as None)."""
     out = []
@@ -287,18 +295,19 @@ def differing_keys(recorded, current, prefix=""):
     return out
 
 
-def _value_at(cfg, dotted):
+def _value_at(cfg: Any, dotted: str) -> Any:
     for part in dotted.split("."):
         cfg = cfg.get(part) if isinstance(cfg, dict) else None
     return cfg
 
 
-def _short(value, limit=40):
+def _short(value: Any, limit: int = 40) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
-def check_same_settings(path, recorded, current, made, advice, ignore=()):
+def check_same_settings(path: StrPath, recorded: dict[str, Any], current: dict[str, Any], made: str,
+                        advice: str, ignore: Sequence[str] = ()) -> None:
     """The rerun-compatibility check of every resumable command (datagen render's manifest,
     fpc-train's model config): DataError(path, '<made> (<key> <old> there, <new> here, ...):
     <advice>') when the settings an output was made with (`recorded`) differ from this run's

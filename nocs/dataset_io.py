@@ -5,10 +5,14 @@ A view is addressed by its prefix: `<root>/<split>/<scene>/<view:04d>` to which 
 All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or malformed files.
 """
 
+from __future__ import annotations
+
 import json
 import os
 import re
 from dataclasses import dataclass
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 import cv2
 import numpy as np
@@ -17,6 +21,7 @@ from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
 from nocs.errors import DataError
 from nocs.input_files import read_bytes, read_text
 from nocs.png import encode_png
+from nocs.type_aliases import StrPath, Array
 
 BACKGROUND_MASK_VALUE = 255
 MANIFEST_NAME = "manifest.json"        # a datagen render's description, at the dataset root
@@ -25,12 +30,12 @@ DEPTH_HOLE_3CH = 32001                 # CAMERA's 3-channel composed depth marks
 _REAL_SCENE_DIR = re.compile(r"^scene_\d+$")
 
 
-def view_prefix(root, scene_index, view_index):
+def view_prefix(root: StrPath, scene_index: int, view_index: int) -> str:
     """CAMERA-style prefix `<root>/<scene:05d>/<view:04d>`."""
     return os.path.join(os.fspath(root), f"{scene_index:05d}", f"{view_index:04d}")
 
 
-def walk_folders(root):
+def walk_folders(root: StrPath) -> Iterator[tuple[str, list[str], list[str]]]:
     """os.walk(root, followlinks=True) that enters no folder twice: a symlink to a folder already
     walked (a loop, or two links to one folder) is skipped, so every file is seen once. Yields
     (folder, sorted subfolder names, sorted file names); hidden `.tmp-*` folders (unfinished
@@ -50,7 +55,7 @@ def walk_folders(root):
         yield folder, dirs, sorted(files)
 
 
-def find_views(root):
+def find_views(root: StrPath) -> list[str]:
     """Sorted prefixes of every view (a `*_color.png`) under `root`, any depth, either layout;
     symlinked folders are followed but no folder is walked twice (walk_folders)."""
     root = os.fspath(root)
@@ -65,7 +70,7 @@ def find_views(root):
                   if name.endswith("_color.png"))
 
 
-def read_manifest_intrinsics(root):
+def read_manifest_intrinsics(root: StrPath) -> Intrinsics | None:
     """Intrinsics recorded in `<root>/manifest.json` (this project's renders), else None."""
     path = os.path.join(os.fspath(root), MANIFEST_NAME)
     if not os.path.isfile(path):
@@ -79,7 +84,7 @@ def read_manifest_intrinsics(root):
         raise DataError(path, f"unreadable manifest intrinsics ({type(err).__name__}: {err})") from None
 
 
-def read_intrinsics_file(path, width=640, height=480):
+def read_intrinsics_file(path: StrPath, width: int = 640, height: int = 480) -> Intrinsics:
     """Intrinsics of a small text file: 'fx fy cx cy' (4 numbers) or a row-major 3 x 3 K (9)."""
     try:
         values = np.loadtxt(path, dtype=np.float64, ndmin=1).ravel()
@@ -89,10 +94,11 @@ def read_intrinsics_file(path, width=640, height=480):
         values = values[[0, 4, 2, 5]]
     if values.size != 4 or not np.all(np.isfinite(values)) or values[0] <= 0 or values[1] <= 0:
         raise DataError(path, "expected 'fx fy cx cy' or a 3 x 3 camera matrix with fx, fy > 0")
-    return Intrinsics(*(float(v) for v in values), int(width), int(height))
+    fx, fy, cx, cy = (float(v) for v in values)
+    return Intrinsics(fx, fy, cx, cy, int(width), int(height))
 
 
-def looks_like_real_layout(root):
+def looks_like_real_layout(root: StrPath) -> bool:
     """True when `root`, a folder in it or one two levels down is a REAL-style `scene_<n>`
     (`Real/`, `Real/test/`, `Real/test/scene_1/`). A level with more than 64 folders (CAMERA's
     thousands of scenes) is not looked into."""
@@ -116,7 +122,8 @@ def looks_like_real_layout(root):
     return False
 
 
-def dataset_intrinsics(root, text=None, size=None, with_source=False):
+def dataset_intrinsics(root: StrPath, text: str | None = None, size: tuple[int, int] | None = None,
+                       with_source: bool = False) -> Any:
     """The Intrinsics of the views under `root`, from the first that applies:
 
     1. `text` ('camera' | 'real' | 'fx,fy,cx,cy'), e.g. a command line's --intrinsics;
@@ -144,7 +151,7 @@ def dataset_intrinsics(root, text=None, size=None, with_source=False):
     return (found, source) if with_source else found
 
 
-def folder_intrinsics(root, text=None, with_source=False):
+def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool = False) -> Any:
     """dataset_intrinsics of the views under `root` at the size of their first `_color.png`."""
     prefixes = find_views(root)
     size = None
@@ -153,7 +160,7 @@ def folder_intrinsics(root, text=None, with_source=False):
     return dataset_intrinsics(root, text, size, with_source)
 
 
-def read_image(path, flags=cv2.IMREAD_UNCHANGED):
+def read_image(path: StrPath, flags: int = cv2.IMREAD_UNCHANGED) -> Array:
     """The one image reader: decode a regular file (nocs.input_files) with OpenCV `flags`;
     DataError naming the file when it is missing, not a regular file or not a readable image."""
     data = read_bytes(path)
@@ -163,7 +170,7 @@ def read_image(path, flags=cv2.IMREAD_UNCHANGED):
     return img
 
 
-def image_size(path, strict=False):
+def image_size(path: StrPath, strict: bool = False) -> tuple[int, int] | None:
     """(W, H) of an image file (the one way the project reads an image's size); when it cannot
     be read: None, or with strict the DataError of read_image."""
     try:
@@ -176,19 +183,19 @@ def image_size(path, strict=False):
 
 
 
-def _check_size(img, path, size):
+def _check_size(img: Array, path: StrPath, size: tuple[int, int] | None) -> Array:
     if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
         raise DataError(path, f"image is {img.shape[1]}x{img.shape[0]}, expected {size[0]}x{size[1]}")
     return img
 
 
-def read_color(path, size=None):
+def read_color(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W, 3) uint8 RGB. `size` (W, H) checks the image size."""
     img = read_image(path, cv2.IMREAD_COLOR)
     return _check_size(np.ascontiguousarray(img[:, :, ::-1]), path, size)
 
 
-def read_mask(path, size=None):
+def read_mask(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W) uint8 instance ids, 255 = background (channel 2 of a BGR read if 3 channels)."""
     img = read_image(path, cv2.IMREAD_UNCHANGED)
     if img.ndim == 3:
@@ -198,7 +205,7 @@ def read_mask(path, size=None):
     return _check_size(img, path, size)
 
 
-def read_coord(path, size=None):
+def read_coord(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W, 3) float32 NOCS coordinates in [0, 1] (z flipped back); background 0."""
     img = read_image(path, cv2.IMREAD_COLOR)
     coord = img[:, :, ::-1].astype(np.float32) / 255.0
@@ -207,7 +214,7 @@ def read_coord(path, size=None):
     return _check_size(coord, path, size)
 
 
-def read_depth(path, size=None):
+def read_depth(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W) uint16 depth in millimetres, 0 = no depth (a hole).
 
     uint16 PNG, or CAMERA's 3-channel form with depth = G * 256 + R of the BGR read, where the
@@ -235,7 +242,7 @@ class MetaLine:
     model: str
 
 
-def read_meta(path):
+def read_meta(path: StrPath) -> list[MetaLine]:
     """-> list[MetaLine]; CAMERA lines have 4 tokens (synset, model id), REAL lines 3."""
     lines = []
     for n, line in enumerate(read_text(path).splitlines(), 1):
@@ -253,17 +260,17 @@ def read_meta(path):
     return lines
 
 
-def encode_color(rgb, level=1):
+def encode_color(rgb: Array, level: int = 1) -> bytes:
     """(H, W, 3) uint8 RGB -> PNG bytes (nocs.png; level: ISA-L deflate level 0-3)."""
     return encode_png(rgb, level)
 
 
-def encode_mask(mask, level=1):
+def encode_mask(mask: Array, level: int = 1) -> bytes:
     """(H, W) uint8 instance ids (255 = background) -> single-channel PNG bytes."""
     return encode_png(mask.astype(np.uint8, copy=False), level)
 
 
-def encode_coord(coord, level=1, foreground=None):
+def encode_coord(coord: Array, level: int = 1, foreground: Array | None = None) -> bytes:
     """(H, W, 3) float NOCS in [0, 1] (0 = background) -> PNG bytes holding x, y, 1 - z.
 
     Background pixels (all zero) are written as 0 in every channel, as CAMERA does.
@@ -283,12 +290,12 @@ def encode_coord(coord, level=1, foreground=None):
     return encode_png(rgb, level)
 
 
-def encode_depth(depth_mm, level=1):
+def encode_depth(depth_mm: Array, level: int = 1) -> bytes:
     """(H, W) uint16 millimetres -> uint16 PNG bytes."""
     return encode_png(depth_mm.astype(np.uint16, copy=False), level)
 
 
-def format_meta(lines):
+def format_meta(lines: Iterable[Any]) -> str:
     """list[MetaLine] (model 'synset/id' or a name) -> `_meta.txt` text."""
     out = []
     for m in lines:

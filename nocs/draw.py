@@ -1,9 +1,13 @@
 """Drawing 3D boxes and object axes of NOCS poses onto images (OpenCV)."""
 
+from __future__ import annotations
+
+from typing import Any
 import cv2
 import numpy as np
 
 from nocs.pose import box_corners
+from nocs.type_aliases import Array, ArrayLike
 
 # Corner pairs of nocs.pose.box_corners' ordering (x, y, z signs +/- in that nesting order).
 _BOX_EDGES = ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7),
@@ -11,7 +15,7 @@ _BOX_EDGES = ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7),
 _AXIS_COLORS = ((255, 0, 0), (0, 255, 0), (0, 0, 255))  # x red, y green, z blue (RGB)
 
 
-def _project_homogeneous(K, RT, points):
+def _project_homogeneous(K: Array, RT: Array, points: Array) -> tuple[Array, Array]:
     p = np.c_[points, np.ones(len(points))] @ np.asarray(RT, float).T
     z = p[:, 2:3]
     return (p[:, :3] @ np.asarray(K, float).T)[:, :2] / np.where(np.abs(z) < 1e-9, 1e-9, z), z[:, 0]
@@ -20,7 +24,7 @@ def _project_homogeneous(K, RT, points):
 _MAX_COORD_PX = 2 ** 30   # OpenCV draws int32 coordinates; farther points are not drawn
 
 
-def _line(img, a, b, color, thickness):
+def _line(img: Array, a: Any, b: Any, color: tuple[int, int, int], thickness: int) -> None:
     """Draw the segment a-b (pixels) unless an end is non-finite or beyond int32 drawing range."""
     ends = np.array([a, b], dtype=float)
     if np.isfinite(ends).all() and (np.abs(ends) < _MAX_COORD_PX).all():
@@ -28,7 +32,8 @@ def _line(img, a, b, color, thickness):
                  color, thickness, cv2.LINE_AA)
 
 
-def draw_pose(image_rgb, K, RT, extents, color=(255, 255, 0), thickness=2):
+def draw_pose(image_rgb: Array, K: Array, RT: Array, extents: ArrayLike,
+              color: tuple[int, int, int] = (255, 255, 0), thickness: int = 2) -> Array:
     """Return a copy of `image_rgb` (H, W, 3) uint8 with the posed 3D box and axes drawn.
 
     RT (4, 4) is [[sR, t], [0, 1]] with t in metres; extents (3,) are NOCS-unit box extents;

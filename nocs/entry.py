@@ -3,26 +3,29 @@ nocs.errors.run_console before it imports its command (torch, pandas, pyrender t
 load), so Ctrl-C is one line and exit 130 at any moment. The commands are imported by name, at
 run time only: nocs itself depends on nothing above it."""
 
+from __future__ import annotations
+
 import importlib
+from typing import Any
 
 from nocs.errors import run_console
 
 
-def _command(module, name):
+def _command(module: str, name: str) -> Any:
     return run_console(lambda: getattr(importlib.import_module(module), name))
 
 
-def datagen():
+def datagen() -> Any:
     return _command("datagen.cli", "main")
 
 
-def fpc_train():
+def fpc_train() -> Any:
     return _command("fastposecnn.cli", "train_main")
 
 
-def fpc_infer():
+def fpc_infer() -> Any:
     return _command("fastposecnn.cli", "infer_main")
 
 
-def fpc_metrics():
+def fpc_metrics() -> Any:
     return _command("metrics.cli", "main")

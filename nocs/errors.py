@@ -1,5 +1,7 @@
 """One error type for bad input files, and the CLI wrapper that turns it into a one-line message."""
 
+from __future__ import annotations
+
 import contextlib
 import functools
 import os
@@ -7,17 +9,20 @@ import signal
 import sys
 import threading
 import warnings
+from collections.abc import Callable, Iterator
+from typing import Any, NoReturn
+from nocs.type_aliases import StrPath
 
 
 class DataError(Exception):
     """A file that cannot be used: `str(err)` is '<path>: <problem>' on one line."""
 
-    def __init__(self, path, problem):
+    def __init__(self, path: StrPath, problem: str) -> None:
         self.path = str(path)
         self.problem = " ".join(str(problem).split())
         super().__init__(f"{self.path}: {self.problem}")
 
-    def __reduce__(self):  # keeps the error intact across worker processes
+    def __reduce__(self) -> tuple[Any, tuple[str, str]]:  # keeps the error intact across worker processes
         return DataError, (self.path, self.problem)
 
 
@@ -30,8 +35,9 @@ class SkippedInput(UserWarning):
     names it and the problem. Inside a command (exit_on_data_error) it prints as one line."""
 
 
-def _show_skipped_in_one_line(previous):
-    def show(message, category, filename, lineno, file=None, line=None):
+def _show_skipped_in_one_line(previous: Callable[..., Any]) -> Callable[..., None]:
+    def show(message: str, category: type[Warning], filename: str, lineno: int, file: Any | None = None,
+             line: str | None = None) -> None:
         if issubclass(category, SkippedInput):
             print(f"warning: {message}", file=file or sys.stderr)
         else:
@@ -47,7 +53,7 @@ class UsageError(ValueError):
 class CommandFailed(Exception):
     """A command that ran but failed (e.g. training diverged): one line, exit `code`."""
 
-    def __init__(self, message, code):
+    def __init__(self, message: str, code: int) -> None:
         super().__init__(message)
         self.code = int(code)
 
@@ -60,21 +66,21 @@ INTERRUPTED = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated
 """Signal -> (the line printed, the exit status)."""
 
 
-def _interrupt_line(err):
+def _interrupt_line(err: BaseException) -> tuple[str, int]:
     return INTERRUPTED[signal.SIGTERM if isinstance(err, Terminated) else signal.SIGINT]
 
 
-def _exit_at_once(signum, frame):
+def _exit_at_once(signum: int, frame: Any) -> NoReturn:
     """While a command's modules load, nothing is written yet: say so in one line and exit."""
-    line, code = INTERRUPTED[signum]
+    line, code = INTERRUPTED[signal.Signals(signum)]
     os.write(2, line.encode() + b"\n")
     os._exit(code)
 
 
-def _terminated_handler(main_pid):
+def _terminated_handler(main_pid: int) -> Callable[[int, Any], None]:
     """SIGTERM handler: Terminated in the process `main_pid`, so the running step's clean-up
     (temporary files) runs; a forked worker (a data loader's) gets SIGTERM's default action."""
-    def terminated(signum, frame):
+    def terminated(signum: int, frame: Any) -> None:
         if os.getpid() != main_pid:
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             os.kill(os.getpid(), signal.SIGTERM)
@@ -85,7 +91,7 @@ def _terminated_handler(main_pid):
 
 
 @contextlib.contextmanager
-def _sigterm_raises():
+def _sigterm_raises() -> Iterator[None]:
     """While a command's main runs in the main thread with SIGTERM's default action, SIGTERM
     raises Terminated (the previous handling comes back afterwards)."""
     if threading.current_thread() is not threading.main_thread() or \
@@ -99,13 +105,13 @@ def _sigterm_raises():
         signal.signal(signal.SIGTERM, previous)
 
 
-def _handle_signals_after_loading(main_pid):
+def _handle_signals_after_loading(main_pid: int) -> None:
     """SIGINT raises KeyboardInterrupt, SIGTERM Terminated (_terminated_handler)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _terminated_handler(main_pid))
 
 
-def run_console(load_main):
+def run_console(load_main: Callable[[], Callable[[], Any]]) -> Any:
     """A console script's body: load_main() imports the command's heavy modules and returns its
     `main` (decorated with exit_on_data_error); Ctrl-C or SIGTERM at any moment ends in one line
     ('interrupted' exit 130, 'terminated' exit 143), during the 1-1.5 s of imports too."""
@@ -121,7 +127,7 @@ def run_console(load_main):
         raise SystemExit(code) from None
 
 
-def exit_on_data_error(main):
+def exit_on_data_error(main: Callable[..., Any]) -> Callable[..., Any]:
     """Decorate a CLI `main(argv)`: bad input and file-system faults end in one line and exit 2.
 
     DataError -> 'error: <path>: <problem>'; ConfigError, UsageError (a bad command line) ->
@@ -133,7 +139,7 @@ def exit_on_data_error(main):
     """
 
     @functools.wraps(main)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             with _sigterm_raises(), warnings.catch_warnings():
                 warnings.showwarning = _show_skipped_in_one_line(warnings.showwarning)

@@ -1,21 +1,24 @@
 """Reading input files: regular files only, so a FIFO, a device or a folder given where a file is
 expected is refused in one line instead of blocking (a FIFO) or never ending (/dev/zero)."""
 
+from __future__ import annotations
+
 import os
 import stat
 
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISDIR, "a folder"),
           (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISSOCK, "a socket"))
 
 
-def _kind(mode):
+def _kind(mode: int) -> str:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
-def check_regular_file(path):
+def check_regular_file(path: StrPath) -> None:
     """DataError naming `path` unless it is a regular file (symlinks followed)."""
     try:
         mode = os.stat(path).st_mode
@@ -27,7 +30,7 @@ def check_regular_file(path):
         raise DataError(path, f"is {_kind(mode)}, not a regular file")
 
 
-def read_bytes(path):
+def read_bytes(path: StrPath) -> bytes:
     """The bytes of a regular file; DataError naming the path for anything else (not found, a
     FIFO or device, permission denied). Opened non-blocking, so a FIFO cannot block the open."""
     path = os.fspath(path)
@@ -51,7 +54,7 @@ def read_bytes(path):
         os.close(fd)
 
 
-def read_text(path, encoding="utf-8"):
+def read_text(path: StrPath, encoding: str = "utf-8") -> str:
     """The text of a regular file (see read_bytes); DataError when it is not `encoding`."""
     data = read_bytes(path)
     try:

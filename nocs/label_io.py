@@ -16,8 +16,12 @@ scoring alike: where a label has no `sizes` (SPD's training labels), they are es
 view's NOCS map `<view>_coord.png`.
 """
 
+from __future__ import annotations
+
 import os
 import pickle
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -25,6 +29,7 @@ from nocs import categories, dataset_io
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
 from nocs.safe_pickle import read_pickle
+from nocs.type_aliases import StrPath, Array
 
 REQUIRED_KEYS = ("class_ids", "instance_ids", "bboxes", "scales", "rotations", "translations",
                  "model_list")
@@ -35,7 +40,7 @@ _SHAPES = {"bboxes": (4,), "scales": (), "rotations": (3, 3), "translations": (3
            "size": (3,), "poses": (4, 4)}
 
 
-def from_spd_keys(label, path):
+def from_spd_keys(label: dict[str, Any], path: StrPath) -> dict[str, Any]:
     """A copy of `label` with SPD's keys mapped onto ours: `size` -> `sizes` (when absent), and
     `poses` (N, 4, 4) [[s R, t]] -> scales, rotations, translations (when all three are absent)."""
     out = dict(label)
@@ -55,7 +60,7 @@ def from_spd_keys(label, path):
     return out
 
 
-def validate_label(label, path):
+def validate_label(label: dict[str, Any], path: StrPath) -> dict[str, Any]:
     """Check keys, lengths, shapes, finiteness and class ids; return a normalised copy.
 
     Missing optional keys are filled: sizes from nothing cannot be derived, so they stay absent;
@@ -97,7 +102,7 @@ def validate_label(label, path):
     return out
 
 
-def load_label(path):
+def load_label(path: StrPath) -> dict[str, Any]:
     """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate a
     `_label.pkl` -> dict (see module docstring)."""
     return validate_label(read_pickle(path), path)
@@ -109,7 +114,7 @@ LABEL_HINT = ("per-view label pickles are needed: <view>_label.pkl beside <view>
               "real CAMERA/REAL275 releases ship only _meta.txt, so make the labels first")
 
 
-def sizes_from_coord(coord, mask, instance_ids):
+def sizes_from_coord(coord: Array, mask: Array, instance_ids: Iterable[int]) -> Array:
     """Estimate NOCS extents (N, 3) from a NOCS map (H, W, 3) in [0, 1] and a mask (H, W).
 
     Twice the largest |coordinate - 0.5| over each instance's pixels, per axis, rescaled to unit
@@ -127,7 +132,7 @@ def sizes_from_coord(coord, mask, instance_ids):
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
-def load_view_label(prefix, mask=None):
+def load_view_label(prefix: str, mask: Array | None = None) -> dict[str, Any]:
     """The validated label `<prefix>_label.pkl` of a dataset view, always with `sizes`.
 
     Where the label has none they are estimated (sizes_from_coord) from `<prefix>_coord.png` and
@@ -154,7 +159,7 @@ def load_view_label(prefix, mask=None):
     return label
 
 
-def encode_label(label):
+def encode_label(label: dict[str, Any]) -> bytes:
     """Label dict -> pickle bytes with the conventional dtypes."""
     out = dict(label)
     out["class_ids"] = [int(c) for c in label["class_ids"]]
@@ -170,6 +175,6 @@ def encode_label(label):
     return pickle.dumps(out, protocol=4)
 
 
-def save_label(path, label):
+def save_label(path: StrPath, label: dict[str, Any]) -> None:
     """Write a label dict atomically."""
     atomic_write_bytes(path, encode_label(label))

@@ -1,7 +1,10 @@
 """Bounds on values that would exhaust memory or time: checked before any work, refused in one line
 that says the limit (DataError naming the value)."""
 
+from __future__ import annotations
+
 import os
+from typing import Any
 
 from nocs.errors import DataError
 
@@ -13,7 +16,7 @@ MEMORY_FRACTION = 0.8
 """Share of the machine's available memory one run may plan to use."""
 
 
-def available_memory_bytes():
+def available_memory_bytes() -> int | None:
     """Memory available to a new allocation now: MemAvailable of /proc/meminfo, else the free
     physical pages (os.sysconf); None when neither can be read."""
     try:
@@ -29,7 +32,7 @@ def available_memory_bytes():
         return None
 
 
-def format_bytes(n):
+def format_bytes(n: float) -> str:
     """A byte count for a message: '3.2 GB', '512 MB', '4.0e+18 bytes'."""
     n = float(n)
     if n >= 1e15:
@@ -40,7 +43,7 @@ def format_bytes(n):
     return f"{n:.0f} bytes"
 
 
-def check_memory_estimate(what, bytes_needed, available=None):
+def check_memory_estimate(what: str, bytes_needed: Any, available: Any | None = None) -> None:
     """DataError(what, ...) when a run would need more than MEMORY_FRACTION of the available
     memory (`available` bytes, default: available_memory_bytes()); the message gives both."""
     available = available_memory_bytes() if available is None else available
@@ -53,7 +56,7 @@ def check_memory_estimate(what, bytes_needed, available=None):
                               f"the {format_bytes(available)} available): choose a smaller value")
 
 
-def check_image_size(what, width, height):
+def check_image_size(what: str, width: int, height: int) -> None:
     """DataError(what, ...) unless width and height are whole pixels in 1..MAX_IMAGE_SIDE_PX."""
     try:
         ok = all(float(v) == int(v) and 1 <= int(v) <= MAX_IMAGE_SIDE_PX for v in (width, height))

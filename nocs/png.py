@@ -10,8 +10,11 @@ array and the level (ISA-L is deterministic; its output is the same on every x86
 SSE4.2 or newer).
 """
 
+from __future__ import annotations
+
 import numpy as np
 from isal import isal_zlib
+from nocs.type_aliases import Array
 
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _COLOUR_TYPE = {1: 0, 2: 4, 3: 2, 4: 6}  # channels -> PNG colour type (grey, grey+alpha, RGB, RGBA)
@@ -19,12 +22,12 @@ _FILTER_SUB = 1
 LEVELS = (0, 1, 2, 3)                    # ISA-L's compression levels
 
 
-def _chunk(tag, data):
+def _chunk(tag: bytes, data: bytes) -> bytes:
     crc = isal_zlib.crc32(data, isal_zlib.crc32(tag))
     return len(data).to_bytes(4, "big") + tag + data + crc.to_bytes(4, "big")
 
 
-def _sub_filtered_rows(raw, bytes_per_pixel):
+def _sub_filtered_rows(raw: Array, bytes_per_pixel: int) -> Array:
     """(H, N) uint8 scanlines -> (H, 1 + N) uint8: filter byte Sub, then x[i] - x[i - bpp]."""
     rows = np.empty((raw.shape[0], raw.shape[1] + 1), np.uint8)
     rows[:, 0] = _FILTER_SUB
@@ -33,7 +36,7 @@ def _sub_filtered_rows(raw, bytes_per_pixel):
     return rows
 
 
-def encode_png(image, level=1):
+def encode_png(image: Array, level: int = 1) -> bytes:
     """(H, W) or (H, W, C) uint8 / uint16 array, C in 1-4, channels in PNG order (grey, grey +
     alpha, RGB, RGBA) -> PNG bytes. level: ISA-L deflate level, 0 (fastest) to 3."""
     image = np.asarray(image)

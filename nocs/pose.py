@@ -4,20 +4,24 @@ Conventions: p_cam = s * R_obj2cam @ (nocs - 0.5) + t_obj2cam, camera frame Open
 y down, z forward), metres; quaternions are (w, x, y, z) with w >= 0.
 """
 
+from __future__ import annotations
+
 import numpy as np
+from nocs.type_aliases import Array, ArrayLike
 
 
-def nocs_to_camera(nocs, scale_m, R_obj2cam, t_obj2cam_m):
+def nocs_to_camera(nocs: Array, scale_m: float | Array, R_obj2cam: Array, t_obj2cam_m: ArrayLike) -> Array:
     """(N, 3) NOCS coordinates in [0, 1] -> (N, 3) camera points in metres."""
     return scale_m * (np.asarray(nocs) - 0.5) @ np.asarray(R_obj2cam).T + np.asarray(t_obj2cam_m)
 
 
-def camera_to_nocs(p_cam_m, scale_m, R_obj2cam, t_obj2cam_m):
+def camera_to_nocs(p_cam_m: Array, scale_m: float | Array, R_obj2cam: Array,
+                   t_obj2cam_m: ArrayLike) -> Array:
     """(N, 3) camera points in metres -> (N, 3) NOCS coordinates (inverse of nocs_to_camera)."""
     return (np.asarray(p_cam_m) - np.asarray(t_obj2cam_m)) @ np.asarray(R_obj2cam) / scale_m + 0.5
 
 
-def make_RT(scale_m, R_obj2cam, t_obj2cam_m):
+def make_RT(scale_m: float | Array, R_obj2cam: Array, t_obj2cam_m: ArrayLike) -> Array:
     """(4, 4) evaluation matrix [[s R, t], [0 0 0 1]]."""
     RT = np.eye(4)
     RT[:3, :3] = scale_m * np.asarray(R_obj2cam)
@@ -25,58 +29,58 @@ def make_RT(scale_m, R_obj2cam, t_obj2cam_m):
     return RT
 
 
-def split_RT(RT):
+def split_RT(RT: Array) -> tuple[float, Array, Array]:
     """(4, 4) [[s R, t], [0, 1]] -> (s, (3, 3) R, (3,) t); s is the cube root of det(sR)."""
     RT = np.asarray(RT, dtype=np.float64)
     s = np.cbrt(np.linalg.det(RT[:3, :3]))
     return s, RT[:3, :3] / s, RT[:3, 3].copy()
 
 
-def project(K, p_cam_m):
+def project(K: Array, p_cam_m: Array) -> Array:
     """(N, 3) camera points -> (N, 2) pixel coordinates (u, v), pixel centres at integers."""
     p = np.asarray(p_cam_m, dtype=np.float64) @ np.asarray(K).T
     return p[:, :2] / p[:, 2:3]
 
 
-def backproject_pixels(K, u, v, z_m):
+def backproject_pixels(K: Array, u: Array, v: Array, z_m: Array) -> Array:
     """Pixel coordinates u, v (any equal shapes) and depths z_m (metres) -> (..., 3) camera
     points K^-1 [u, v, 1]^T * z."""
     K = np.asarray(K, dtype=np.float64)
     return np.stack([(u - K[0, 2]) / K[0, 0] * z_m, (v - K[1, 2]) / K[1, 1] * z_m, z_m], axis=-1)
 
 
-def backproject(K, depth_m):
+def backproject(K: Array, depth_m: Array) -> Array:
     """(H, W) depth in metres -> (H, W, 3) camera points: K^-1 [u, v, 1]^T * z."""
     h, w = depth_m.shape
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     return backproject_pixels(K, u, v, depth_m)
 
 
-def box_corners(extents):
+def box_corners(extents: ArrayLike) -> Array:
     """(3,) box extents -> (8, 3) corners of the axis box centred at the origin."""
     signs = np.array([[sx, sy, sz] for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)], float)
     return 0.5 * signs * np.asarray(extents, dtype=np.float64)
 
 
-def rotation_y(angle_rad):
+def rotation_y(angle_rad: float) -> Array:
     """(3, 3) rotation about +y by angle_rad (right-handed)."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def rotation_x(angle_rad):
+def rotation_x(angle_rad: float) -> Array:
     """(3, 3) rotation about +x by angle_rad (right-handed)."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def rotation_z(angle_rad):
+def rotation_z(angle_rad: float) -> Array:
     """(3, 3) rotation about +z by angle_rad (right-handed)."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def quaternion_from_matrix(R):
+def quaternion_from_matrix(R: Array) -> Array:
     """(..., 3, 3) rotation matrices -> (..., 4) unit quaternions (w, x, y, z), w >= 0."""
     R = np.asarray(R, dtype=np.float64)
     m = R.reshape(-1, 3, 3)
@@ -98,7 +102,7 @@ def quaternion_from_matrix(R):
     return q.reshape(R.shape[:-2] + (4,))
 
 
-def matrix_from_quaternion(q):
+def matrix_from_quaternion(q: Array) -> Array:
     """(..., 4) quaternions (w, x, y, z), any norm > 0 -> (..., 3, 3) rotation matrices."""
     q = np.asarray(q, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -110,7 +114,7 @@ def matrix_from_quaternion(q):
     ], -2)
 
 
-def bbox_from_mask(mask):
+def bbox_from_mask(mask: Array) -> Array:
     """(H, W) bool -> [y1, x1, y2, x2] int32 in pixels; y2, x2 exclusive (one past the last row
     and column), as NOCS's and its follow-ups' label code computes them. Empty mask -> zeros."""
     rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)

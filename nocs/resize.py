@@ -6,10 +6,14 @@ is returned as it is (no copy). The intrinsics that go with a resized image:
 nocs.cameras.Intrinsics.at_size.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 import cv2
+from nocs.type_aliases import Array
 
 
-def resize_image(rgb, size_wh):
+def resize_image(rgb: Array, size_wh: Sequence[int] | None) -> Array:
     """(H, W, C) uint8 -> (H', W', C) at size_wh = (W', H') (the same array when already there
     or size_wh is None)."""
     h, w = rgb.shape[:2]
@@ -19,7 +23,7 @@ def resize_image(rgb, size_wh):
     return cv2.resize(rgb, tuple(int(v) for v in size_wh), interpolation=interp)
 
 
-def resize_nearest(values, size_wh):
+def resize_nearest(values: Array, size_wh: Sequence[int] | None) -> Array:
     """(H, W) array (instance ids, depth) -> (H', W') by nearest neighbour (the same array when
     already there or size_wh is None)."""
     h, w = values.shape[:2]

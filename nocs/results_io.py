@@ -6,7 +6,10 @@ Keys: image_id, image_path, gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], g
 pred_scales (M, 3).
 """
 
+from __future__ import annotations
+
 import pickle
+from typing import Any
 
 import numpy as np
 
@@ -15,6 +18,7 @@ from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
 from nocs.safe_pickle import read_pickle
 from nocs.pose import make_RT
+from nocs.type_aliases import StrPath, Array, ArrayLike
 
 _ARRAYS = {
     "gt_class_ids": ("gt", ()), "gt_bboxes": ("gt", (4,)), "gt_RTs": ("gt", (4, 4)),
@@ -26,7 +30,7 @@ REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
-def validate_result(result, path):
+def validate_result(result: dict[str, Any], path: StrPath) -> dict[str, Any]:
     """Check one result dict; return a copy with numpy arrays of the canonical dtypes.
 
     Raises DataError('<path>: <problem>') for a missing key, mismatched lengths, a non-finite
@@ -68,18 +72,20 @@ def validate_result(result, path):
     return out
 
 
-def load_result(path):
+def load_result(path: StrPath) -> dict[str, Any]:
     """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate one result
     pickle -> dict of numpy arrays."""
     return validate_result(read_pickle(path), path)
 
 
-def save_result(path, result):
+def save_result(path: StrPath, result: dict[str, Any]) -> None:
     """Validate and write one result dict atomically (pickle protocol 4)."""
     atomic_write_bytes(path, pickle.dumps(validate_result(result, path), protocol=4))
 
 
-def gt_fields(class_ids, bboxes, scales, rotations, translations, extents, handle_visibility=None):
+def gt_fields(class_ids: ArrayLike, bboxes: ArrayLike, scales: Array, rotations: ArrayLike,
+              translations: ArrayLike, extents: ArrayLike,
+              handle_visibility: ArrayLike | None = None) -> dict[str, Array]:
     """The gt_* fields of a result dict from per-instance arrays (N instances).
 
     class_ids (N,); bboxes (N, 4) [y1 x1 y2 x2]; scales (N,) box diagonal (m); rotations
@@ -100,7 +106,7 @@ def gt_fields(class_ids, bboxes, scales, rotations, translations, extents, handl
                                      else np.asarray(handle_visibility, dtype=np.int64).reshape(n))}
 
 
-def gt_fields_from_label(label, path="<label>"):
+def gt_fields_from_label(label: dict[str, Any], path: StrPath = "<label>") -> dict[str, Array]:
     """Validated `_label.pkl` dict -> the gt_* fields of a result dict (see gt_fields; the
     label's `scales` are the diagonals, its `sizes` the extents). A label without `sizes`
     raises DataError(path, ...): extents cannot be derived from it."""
@@ -110,13 +116,14 @@ def gt_fields_from_label(label, path="<label>"):
                      label["translations"], label["sizes"], label.get("handle_visibility"))
 
 
-def no_gt_fields():
+def no_gt_fields() -> dict[str, Array]:
     """The gt_* fields of an image without ground truth."""
     return gt_fields(np.zeros(0), np.zeros((0, 4)), np.zeros(0), np.zeros((0, 3, 3)),
                      np.zeros((0, 3)), np.zeros((0, 3)))
 
 
-def result_record(image_id, image_path, gt, pred):
+def result_record(image_id: str, image_path: str, gt: dict[str, Any],
+                  pred: dict[str, Any]) -> dict[str, Any]:
     """One NOCS result dict (the format above) -> the record `fpc-metrics eval` scores.
 
     gt: gt_* fields (gt_fields, gt_fields_from_label or no_gt_fields); pred: per detection

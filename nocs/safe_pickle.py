@@ -7,13 +7,17 @@ names (os.system, builtins.eval, a class with a __reduce__ payload, ...) is refu
 built, so a file from elsewhere cannot run code when it is loaded.
 """
 
+from __future__ import annotations
+
 import io
 import pickle
+from typing import Any
 
 import numpy as np
 
 from nocs.errors import DataError
 from nocs.input_files import read_bytes
+from nocs.type_aliases import StrPath
 
 _BUILTINS = {"set", "frozenset", "complex", "bytearray"}
 _NUMPY_CORE = {"multiarray": {"_reconstruct", "scalar"}, "numeric": {"_frombuffer"}}
@@ -32,7 +36,7 @@ class RefusedGlobal(pickle.UnpicklingError):
 
 
 class _RestrictedUnpickler(pickle.Unpickler):
-    def find_class(self, module, name):
+    def find_class(self, module: str, name: str) -> Any:
         if (module, name) not in ALLOWED_GLOBALS:
             raise RefusedGlobal(f"it names {module}.{name}, which the NOCS formats never hold "
                                 "(refused, not run)")
@@ -41,12 +45,12 @@ class _RestrictedUnpickler(pickle.Unpickler):
         return super().find_class(module, name)
 
 
-def loads(data, encoding="ASCII"):
+def loads(data: bytes, encoding: str = "ASCII") -> Any:
     """Unpickle bytes with the restricted unpickler (pickle.UnpicklingError for a refused global)."""
     return _RestrictedUnpickler(io.BytesIO(data), encoding=encoding).load()
 
 
-def read_pickle(path):
+def read_pickle(path: StrPath) -> Any:
     """Read a pickle file of the NOCS formats -> the object; Python 2 pickles of numpy arrays (as
     NOCS-era tools wrote them) are read again with latin-1. DataError naming the file when it is
     missing, not a regular file, unreadable, corrupt or names a global that is not admitted."""

@@ -8,7 +8,10 @@ stable ascending sorts (ties: the later index first); the pose walk is a stable 
 arccos arguments are clipped to [-1, 1].
 """
 
+from __future__ import annotations
+
 import math
+from typing import Any
 
 import numpy as np
 
@@ -152,11 +155,11 @@ def evaluate(results, iou_thresholds, degrees, shifts, variant="reference", pose
     degrees = list(degrees) + [360]
     shifts = list(shifts) + [100]
     thresholds = list(iou_thresholds)
-    iou_m = {c: [] for c in range(1, n_classes + 1)}
-    iou_s = {c: [] for c in range(1, n_classes + 1)}
+    iou_m: dict[int, list[Any]] = {c: [] for c in range(1, n_classes + 1)}
+    iou_s: dict[int, list[Any]] = {c: [] for c in range(1, n_classes + 1)}
     iou_ngt = {c: 0 for c in range(1, n_classes + 1)}
-    pose_m = {c: [] for c in range(1, n_classes + 1)}
-    pose_s = {c: [] for c in range(1, n_classes + 1)}
+    pose_m: dict[int, list[Any]] = {c: [] for c in range(1, n_classes + 1)}
+    pose_s: dict[int, list[Any]] = {c: [] for c in range(1, n_classes + 1)}
     pose_ngt = {c: 0 for c in range(1, n_classes + 1)}
     for r in results:
         for c in range(1, n_classes + 1):
