@@ -1,9 +1,13 @@
 """`datagen render | preview | verify`: thin wrappers over datagen.run, .preview and .verify."""
 
+from __future__ import annotations
+
 import argparse
 import os
 import signal
 import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from datagen.config import DEFAULTS, RULES
 from datagen.interrupts import interrupts_deferred
@@ -15,12 +19,12 @@ from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
 
 
-def _at_most_views(value):
+def _at_most_views(value: int) -> None:
     if value > MAX_PREVIEW_VIEWS:
         raise ValueError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
 
 
-def _at_most_tolerance_mm(value):
+def _at_most_tolerance_mm(value: float) -> None:
     if value > MAX_DEPTH_TOLERANCE_MM:
         raise ValueError(f"{value:g} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
                          "the NOCS check would accept poses off by an object's size)")
@@ -34,13 +38,13 @@ _non_negative_float = finite_float(minimum=0)
 _depth_tolerance_mm = checked(_non_negative_float, _at_most_tolerance_mm)
 
 
-def _png_path(text):
+def _png_path(text: str) -> str:
     if not text.lower().endswith(".png"):
         raise argparse.ArgumentTypeError(f"{text!r}: the sheet is a PNG, name it <name>.png")
     return text
 
 
-def _shard(text):
+def _shard(text: str) -> tuple[int, int]:
     try:
         i, n = (int(v) for v in text.split("/"))
     except ValueError:
@@ -50,7 +54,7 @@ def _shard(text):
     return i - 1, n
 
 
-def build_parser():
+def build_parser() -> ArgumentParser:
     p = ArgumentParser(prog="datagen", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a CAMERA-style dataset in the NOCS layout")
@@ -96,7 +100,7 @@ def build_parser():
     return p
 
 
-def render_config(args):
+def render_config(args: argparse.Namespace) -> dict[str, Any]:
     """The resolved, checked datagen config of a `render` command line (its flags are
     overrides like any key=value, checked by the same rules)."""
     flags = []
@@ -118,7 +122,7 @@ def render_config(args):
     return check_render_config(resolve_config(DEFAULTS, args.config, list(args.overrides) + flags, RULES))
 
 
-def parse_arguments(argv=None):
+def parse_arguments(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parsed command line; key=value overrides may stand before or after the flags (argparse
     stops collecting them at the first flag, and intermixed parsing does not work with commands)."""
     parser = build_parser()
@@ -131,12 +135,12 @@ def parse_arguments(argv=None):
     return args
 
 
-def _ignore_sigint():
+def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @exit_on_data_error
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """The `datagen` command (argv None: the process's own command line). Ctrl-C at any moment
     before its work is complete: 'interrupted', exit 130; after it (the summary line, interpreter
     shutdown, where it would only garble the exit with 'Exception ignored' noise) it is ignored."""
@@ -146,7 +150,7 @@ def main(argv=None):
     return code
 
 
-def run_command(args, finished=lambda: None):
+def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda: None) -> int:
     """Run a parsed `datagen` command line -> exit code (0, or 1 when verify finds failures);
     `finished()` is called once the work is complete, before the summary line."""
     if args.command == "render":

@@ -5,8 +5,12 @@
     fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
 """
 
+from __future__ import annotations
+
 import argparse
 import os
+from collections.abc import Sequence
+from typing import Any
 
 import torch
 
@@ -22,7 +26,7 @@ AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
 
 # ----------------------------------------------------------------------------- fpc-train
 
-def build_train_parser():
+def build_train_parser() -> ArgumentParser:
     p = ArgumentParser(prog="fpc-train", description=(
         "Train FastPoseCNN on NOCS-layout data (this project's renders, CAMERA, REAL275). "
         "Config: built-in defaults <- --config YAML <- key=value overrides (dotted keys, e.g. "
@@ -44,7 +48,7 @@ def build_train_parser():
 
 
 @exit_on_data_error
-def train_main(argv=None):
+def train_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.training import TrainingDiverged, train
 
     args = build_train_parser().parse_intermixed_args(argv)
@@ -70,7 +74,7 @@ def train_main(argv=None):
 
 # ----------------------------------------------------------------------------- fpc-infer
 
-def _check_size(size):
+def _check_size(size: tuple[int, int] | str) -> None:
     if isinstance(size, tuple):
         check_image_size("--size", *size)
 
@@ -78,7 +82,7 @@ def _check_size(size):
 _size_arg = checked(image_size(words=("checkpoint", "input")), _check_size)
 
 
-def device_arg(text):
+def device_arg(text: str) -> torch.device:
     """Type of --device: torch.device of cpu | cuda | cuda:N, refused when not served here."""
     try:
         dev = torch.device(text)
@@ -93,7 +97,7 @@ def device_arg(text):
     return dev
 
 
-def build_infer_parser():
+def build_infer_parser() -> ArgumentParser:
     p = ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt); default: the shipped one, "
@@ -129,7 +133,7 @@ def build_infer_parser():
     return p
 
 
-def make_source(args, device):
+def make_source(args: argparse.Namespace, device: torch.device) -> tuple[Any, dict[str, Any], Any]:
     """(raw-output source, run info, training size (W, H) or None) of this run: the oracle, or
     the checkpoint's network (BatchNorm folded, channels_last)."""
     from fastposecnn.checkpoint import load_checkpoint
@@ -146,18 +150,19 @@ def make_source(args, device):
     return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size
 
 
-def processing_size(requested, trained):
+def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | None) -> tuple[int, int] | None:
     """The (W, H) the network is given: --size WxH (exactly), the checkpoint's training size
     (fitted to each input's aspect ratio: inference.fitted_size), or None (each input's own size)."""
     if isinstance(requested, tuple):
         return requested
     if requested == "checkpoint" and trained:
-        return tuple(int(v) for v in trained)
+        width, height = (int(v) for v in trained)
+        return width, height
     return None
 
 
 @exit_on_data_error
-def infer_main(argv=None):
+def infer_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
     from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
 
