@@ -6,9 +6,11 @@ run time only: nocs itself depends on nothing above it."""
 from __future__ import annotations
 
 import importlib
-from typing import Any
 
-from nocs.errors import run_console
+from nocs.errors import TYPE_CHECKING, run_console
+
+if TYPE_CHECKING:
+    from typing import Any
 
 
 def _command(module: str, name: str) -> Any:

@@ -9,9 +9,13 @@ import signal
 import sys
 import threading
 import warnings
-from collections.abc import Callable, Iterator
-from typing import Any, NoReturn
-from nocs.type_aliases import StrPath
+
+TYPE_CHECKING = False   # typing's flag (pyproject: mypy's always_true), without importing typing:
+if TYPE_CHECKING:       # a console script loads this module before its Ctrl-C handling, so it
+    from collections.abc import Callable, Iterator    # imports nothing but what it runs on
+    from typing import Any, NoReturn
+
+    from nocs.type_aliases import StrPath
 
 
 class DataError(Exception):
