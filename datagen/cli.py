@@ -1,10 +1,14 @@
 """`datagen render | preview | verify`: thin wrappers over datagen.run, .preview and .verify."""
 
+from __future__ import annotations
+
 import argparse
 import copy
 import os
 import signal
 import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from datagen.config import DEFAULTS, RULES
 from datagen.interrupts import interrupts_deferred
@@ -12,77 +16,37 @@ from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs import categories
 from nocs.atomic import check_output_folder
-from nocs.cameras import parse_size
+from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
 
 
-def _size(text):
-    try:
-        size = parse_size(text, minimum=16)
-        check_side_px(*size)
-        return size
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def _int_at_least(minimum):
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{value} must be at least {minimum}")
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1)
-
-
-def _scene_count(text):
-    value = _positive_int(text)
-    try:
-        check_scene_count(value)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    return value
-
-
-def _preview_views(text):
-    value = _positive_int(text)
+def _at_most_views(value: int) -> None:
     if value > MAX_PREVIEW_VIEWS:
-        raise argparse.ArgumentTypeError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
-    return value
+        raise ValueError(f"{value}: at most {MAX_PREVIEW_VIEWS} views on one sheet")
 
 
-def _non_negative_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0")
-    return value
-
-
-def _depth_tolerance_mm(text):
-    value = _non_negative_float(text)
+def _at_most_tolerance_mm(value: float) -> None:
     if value > MAX_DEPTH_TOLERANCE_MM:
-        raise argparse.ArgumentTypeError(f"{text} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
-                                         "the NOCS check would accept poses off by an object's size)")
-    return value
+        raise ValueError(f"{value:g} mm: at most {MAX_DEPTH_TOLERANCE_MM:g} mm (beyond, "
+                         "the NOCS check would accept poses off by an object's size)")
 
 
-def _png_path(text):
+_positive_int = int_at_least(1)
+_size = checked(image_size(minimum=16), lambda size: check_side_px(*size))
+_scene_count = checked(_positive_int, check_scene_count)
+_preview_views = checked(_positive_int, _at_most_views)
+_non_negative_float = finite_float(minimum=0)
+_depth_tolerance_mm = checked(_non_negative_float, _at_most_tolerance_mm)
+
+
+def _png_path(text: str) -> str:
     if not text.lower().endswith(".png"):
         raise argparse.ArgumentTypeError(f"{text!r}: the sheet is a PNG, name it <name>.png")
     return text
 
 
-def _shard(text):
+def _shard(text: str) -> tuple[int, int]:
     try:
         i, n = (int(v) for v in text.split("/"))
     except ValueError:
@@ -92,14 +56,14 @@ def _shard(text):
     return i - 1, n
 
 
-def build_parser():
-    p = argparse.ArgumentParser(prog="datagen", description=__doc__)
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="datagen", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a CAMERA-style dataset in the NOCS layout")
     r.add_argument("--scenes", type=_scene_count, required=True, help="number of scenes (of all shards)")
     r.add_argument("--out", required=True, help="output folder (a split, e.g. data/train)")
     r.add_argument("--config", help="YAML file overriding the defaults (configs/datagen/*.yaml)")
-    r.add_argument("--seed", type=int, help="run seed (each scene's seed derives from it)")
+    r.add_argument("--seed", type=int_at_least(0), help="run seed (each scene's seed derives from it)")
     r.add_argument("--workers", type=_positive_int, default=1, help="render processes")
     r.add_argument("--views-per-scene", type=_positive_int, help="camera views per scene (CAMERA: 10)")
     r.add_argument("--size", type=_size, help="image size WxH (default 640x480)")
@@ -123,7 +87,7 @@ def build_parser():
     pv.add_argument("--out", type=_png_path, help="PNG path (default <dataset>/preview.png)")
     pv.add_argument("--views", type=_preview_views, default=6,
                     help=f"views on the sheet (1..{MAX_PREVIEW_VIEWS})")
-    pv.add_argument("--seed", type=_int_at_least(0), default=0, help="which views are picked")
+    pv.add_argument("--seed", type=int_at_least(0), default=0, help="which views are picked")
     ve = sub.add_parser("verify", help="check labels against pixels over a NOCS-layout folder")
     ve.add_argument("dataset")
     ve.add_argument("--max-views", type=_positive_int, help="check at most this many views (>= 1)")
@@ -141,7 +105,7 @@ def build_parser():
     return p
 
 
-def render_table(args):
+def render_table(args: argparse.Namespace) -> categories.CategoryTable:
     """The category table of a `render` command line: --categories FILE, else the NOCS six."""
     if not args.categories:
         return categories.NOCS
@@ -151,11 +115,12 @@ def render_table(args):
     return table
 
 
-def render_config(args, table=categories.NOCS):
+def render_config(args: argparse.Namespace,
+                  table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """The resolved, checked datagen config of a `render` command line (its flags are
     overrides like any key=value, checked by the same rules); scene.classes defaults to every
     class of the category table."""
-    defaults = DEFAULTS
+    defaults: dict[str, Any] = DEFAULTS
     if table != categories.NOCS:
         defaults = copy.deepcopy(DEFAULTS)
         defaults["scene"]["classes"] = list(table.ids)
@@ -179,7 +144,7 @@ def render_config(args, table=categories.NOCS):
                                table)
 
 
-def parse_arguments(argv=None):
+def parse_arguments(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parsed command line; key=value overrides may stand before or after the flags (argparse
     stops collecting them at the first flag, and intermixed parsing does not work with commands)."""
     parser = build_parser()
@@ -192,12 +157,12 @@ def parse_arguments(argv=None):
     return args
 
 
-def _ignore_sigint():
+def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @exit_on_data_error
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """The `datagen` command (argv None: the process's own command line). Ctrl-C at any moment
     before its work is complete: 'interrupted', exit 130; after it (the summary line, interpreter
     shutdown, where it would only garble the exit with 'Exception ignored' noise) it is ignored."""
@@ -207,7 +172,7 @@ def main(argv=None):
     return code
 
 
-def run_command(args, finished=lambda: None):
+def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda: None) -> int:
     """Run a parsed `datagen` command line -> exit code (0, or 1 when verify finds failures);
     `finished()` is called once the work is complete, before the summary line."""
     if args.command == "render":
@@ -222,7 +187,8 @@ def run_command(args, finished=lambda: None):
             from datagen.worker import mesh_source_of
             for line in mesh_source_of(cfg, table).describe():
                 print(f"datagen: {line}", flush=True)
-        summary = render_dataset(cfg, args.out, args.scenes, args.workers, *args.shard,
+        shard, n_shards = args.shard
+        summary = render_dataset(cfg, args.out, args.scenes, args.workers, shard, n_shards,
                                  progress=not args.quiet, log=print, table=table)
         finished()
         print(f"datagen: {summary['rendered']} scenes rendered ({summary['views']} views), "

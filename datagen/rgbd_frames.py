@@ -7,23 +7,23 @@ A capture is the folder holding the frames (REAL275's `scene_<n>`): the views of
 drawn from one capture. Depth is a uint16 PNG (or CAMERA's 3-channel form) in units of
 `depth_unit_mm` millimetres, 0 = hole. The intrinsics of the folder come from
 nocs.dataset_io.dataset_intrinsics (explicit text, the manifest, `intrinsics.txt`, the layout rule)
-at the frames' size; frames are resized to the render size with them (depth: nearest, pixel
-centres aligned as nocs.cameras.Intrinsics.resized has them: cv2.INTER_NEAREST_EXACT).
+at the frames' size; frames are resized to the render size with them (nocs.resize; depth:
+nearest with pixel centres aligned as nocs.cameras.Intrinsics.at_size has them,
+cv2.INTER_NEAREST_EXACT).
 """
 
 import os
-import sys
-from collections import OrderedDict
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from datagen.photo_lighting import estimate_photo_lighting
 from datagen.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
-from nocs.dataset_io import dataset_intrinsics, read_color, read_depth, walk_folders
+from nocs.dataset_io import dataset_intrinsics, image_size, read_color, read_depth, walk_folders
 from nocs.errors import DataError
+from nocs.load_cache import LoadCache
 from nocs.pose import backproject_pixels
+from nocs.resize import resize_image, resize_nearest
 
 COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
 LIGHTING_STEP_PX = 3  # the plane frame's origin and the lighting estimate use every 3rd pixel
@@ -83,7 +83,7 @@ class RGBDFrameSource:
     """The frames of a folder at a fixed render size, analysed on first use and kept (LRU).
 
     A frame is unusable when it has no support plane (datagen.plane_fit); such a frame is reported
-    once per process on stderr, one line naming it, and never drawn again.
+    once (a nocs.errors.SkippedInput warning naming it: one line in a command) and never drawn again.
     """
 
     def __init__(self, root, width, height, cfg_rgbd, cache_size=24):
@@ -95,20 +95,12 @@ class RGBDFrameSource:
             raise DataError(self.root, "no RGB-D frames (<name>_color.png + <name>_depth.png, or "
                                        "color/ + depth/ folders)")
         self.width, self.height, self.cfg = int(width), int(height), cfg_rgbd
-        first = cv2.imread(self.entries[0].color_path, cv2.IMREAD_UNCHANGED)
-        if first is None:
-            raise DataError(self.entries[0].color_path, "unreadable image")
-        self.native_size = (first.shape[1], first.shape[0])
+        self.native_size = image_size(self.entries[0].color_path, strict=True)
         native = dataset_intrinsics(self.root, cfg_rgbd["intrinsics"], self.native_size)
-        if (native.width, native.height) != self.native_size:
-            native = native.resized(*self.native_size)
-        self.intrinsics = native if self.native_size == (self.width, self.height) \
-            else native.resized(self.width, self.height)
+        self.intrinsics = native.at_size(*self.native_size).at_size(self.width, self.height)
         captures = sorted({e.capture for e in self.entries})
         self.captures = [[i for i, e in enumerate(self.entries) if e.capture == c] for c in captures]
-        self._cache = OrderedDict()
-        self._cache_size = int(cache_size)
-        self._unusable = {}
+        self._cache = LoadCache(cache_size)   # index -> FrameAnalysis; .skipped: index -> problem
 
     def read(self, index):
         """(rgb (H, W, 3) uint8, depth_m (H, W) float32) of frame `index` at the render size."""
@@ -119,28 +111,22 @@ class RGBDFrameSource:
                                               f"first is {self.native_size[0]}x{self.native_size[1]}")
         depth = read_depth(entry.depth_path, self.native_size).astype(np.float32)
         depth *= np.float32(self.cfg["depth_unit_mm"] / 1000.0)
-        if (self.width, self.height) != self.native_size:
-            shrink = self.width < self.native_size[0]
-            rgb = cv2.resize(rgb, (self.width, self.height),
-                             interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-            # INTER_NEAREST would take source pixel floor(u / s): half an output pixel up-left
-            depth = cv2.resize(depth, (self.width, self.height), interpolation=cv2.INTER_NEAREST_EXACT)
-        return rgb, depth
+        size = (self.width, self.height)
+        # centred: INTER_NEAREST would take source pixel floor(u / s), half an output pixel up-left
+        return resize_image(rgb, size), resize_nearest(depth, size, centred=True)
 
     def analyse(self, index):
         """FrameAnalysis of frame `index`, or None when it has no usable plane (reported once)."""
-        if index in self._unusable:
+        if index in self._cache.skipped:
             return None
         if index in self._cache:
-            self._cache.move_to_end(index)
-            return self._cache[index]
+            return self._cache.get(index)
         rgb, depth = self.read(index)
         K = self.intrinsics.K
         plane, region = frame_support_plane(depth, K, self.cfg)
         if plane is None:
-            self._unusable[index] = region
-            print(f"datagen: skipping RGB-D frame {self.entries[index].color_path}: {region}",
-                  file=sys.stderr)
+            self._cache.skip(index, region, f"skipping RGB-D frame {self.entries[index].color_path}: "
+                                            f"{region}")
             return None
         sparse = np.zeros_like(region)
         sparse[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX] = region[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX]
@@ -153,10 +139,7 @@ class RGBDFrameSource:
         analysis = FrameAnalysis(self.entries[index], rgb, depth, plane, region,
                                  np.flatnonzero(region), surface, cam2world,
                                  estimate_photo_lighting(rgb, sparse, points_world))
-        self._cache[index] = analysis
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return analysis
+        return self._cache.put(index, analysis)
 
     def pick_views(self, rng, n_views):
         """FrameAnalysis list for the `n_views` views of one scene: distinct frames of one capture

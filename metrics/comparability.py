@@ -8,10 +8,14 @@ A "side" is anything with settings: an evaluation run (its evaluation.json) or a
   "no"       a different metric definition, IoU variant, pose mode, or mean over other classes.
 """
 
-from dataclasses import dataclass
+from __future__ import annotations
 
-from metrics.evaluate import HEADLINES
+from dataclasses import dataclass
+from typing import Any
+
 from nocs.categories import NOCS
+from nocs.metric_names import HEADLINES
+from metrics.published import Published
 
 STATUSES = ("yes", "approx", "unknown", "no")
 MARKERS = {"yes": "", "approx": "≈", "unknown": "?", "no": "†"}
@@ -34,7 +38,7 @@ class Settings:
     own_table: bool = False     # evaluated with a category table of its own (not the NOCS six)
 
 
-def run_settings(record):
+def run_settings(record: dict[str, Any]) -> Settings:
     """An evaluation.json record -> Settings (class names: its `class_names`, else the NOCS
     names of its class ids)."""
     names = record.get("class_names") or NOCS.names
@@ -43,12 +47,12 @@ def run_settings(record):
                     tuple(names[int(i) - 1] for i in ids), "categories" in record)
 
 
-def entry_settings(entry):
+def entry_settings(entry: Published) -> Settings:
     """A metrics.published.Published -> Settings (published means are over the six classes)."""
     return Settings(entry.metric_kind, entry.iou_variant, entry.pose_mode)
 
 
-def comparability(run, other, metric, class_name="mean"):
+def comparability(run: Any, other: Any, metric: str, class_name: str = "mean") -> tuple[str, str]:
     """run, other: Settings; metric: a HEADLINES name -> (status, reason)."""
     if other.metric_kind != "ap" or run.metric_kind != "ap":
         return "no", "a correct / total fraction over matched pairs, not score-ranked AP"

@@ -44,7 +44,7 @@ class Category:
     id: int
     name: str
     synset: str
-    symmetry: object
+    symmetry: str | int
     heading: str = ""
     handle: bool = False
     diagonal_range_m: tuple = DEFAULT_DIAGONAL_RANGE_M
@@ -246,7 +246,7 @@ def table_from_entries(entries, origin):
     ids = sorted(c.id for c in cats)
     if ids != list(range(1, len(cats) + 1)):
         raise ConfigError(f"{origin}: categories: ids {ids}: expected 1..{len(cats)}, each once")
-    seen = {}
+    seen: dict[str, str] = {}
     for c in cats:
         for key in dict.fromkeys((c.name, c.synset)):
             if key in seen:

@@ -7,7 +7,10 @@ pred_scales (M, 3). This project adds `categories` where the class ids are not t
 category table's entries (nocs.categories.table_entries; absent = the NOCS six).
 """
 
+from __future__ import annotations
+
 import pickle
+from typing import Any
 
 import numpy as np
 
@@ -16,6 +19,7 @@ from nocs.atomic import atomic_write_bytes
 from nocs.errors import ConfigError, DataError
 from nocs.safe_pickle import read_pickle
 from nocs.pose import make_RT
+from nocs.type_aliases import StrPath, Array, ArrayLike
 
 _ARRAYS = {
     "gt_class_ids": ("gt", ()), "gt_bboxes": ("gt", (4,)), "gt_RTs": ("gt", (4, 4)),
@@ -28,7 +32,7 @@ TABLE_KEY = "categories"
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
-def validate_result(result, path):
+def validate_result(result: dict[str, Any], path: StrPath) -> dict[str, Any]:
     """Check one result dict; return a copy with numpy arrays of the canonical dtypes.
 
     Raises DataError('<path>: <problem>') for a missing key, mismatched lengths, a non-finite
@@ -72,7 +76,7 @@ def validate_result(result, path):
     return out
 
 
-def result_table(result, path="<result>"):
+def result_table(result: dict[str, Any], path: StrPath = "<result>") -> categories.CategoryTable:
     """The category table a result dict carries (nocs.categories; absent = the NOCS six);
     DataError naming `path` when its entries are bad."""
     try:
@@ -81,18 +85,20 @@ def result_table(result, path="<result>"):
         raise DataError(path, f"bad category table ({err})") from None
 
 
-def load_result(path):
+def load_result(path: StrPath) -> dict[str, Any]:
     """Read (nocs.safe_pickle: restricted, latin-1 for Python 2 files) and validate one result
     pickle -> dict of numpy arrays."""
     return validate_result(read_pickle(path), path)
 
 
-def save_result(path, result):
+def save_result(path: StrPath, result: dict[str, Any]) -> None:
     """Validate and write one result dict atomically (pickle protocol 4)."""
     atomic_write_bytes(path, pickle.dumps(validate_result(result, path), protocol=4))
 
 
-def gt_fields(class_ids, bboxes, scales, rotations, translations, extents, handle_visibility=None):
+def gt_fields(class_ids: ArrayLike, bboxes: ArrayLike, scales: Array, rotations: ArrayLike,
+              translations: ArrayLike, extents: ArrayLike,
+              handle_visibility: ArrayLike | None = None) -> dict[str, Array]:
     """The gt_* fields of a result dict from per-instance arrays (N instances).
 
     class_ids (N,); bboxes (N, 4) [y1 x1 y2 x2]; scales (N,) box diagonal (m); rotations
@@ -113,7 +119,7 @@ def gt_fields(class_ids, bboxes, scales, rotations, translations, extents, handl
                                      else np.asarray(handle_visibility, dtype=np.int64).reshape(n))}
 
 
-def gt_fields_from_label(label, path="<label>"):
+def gt_fields_from_label(label: dict[str, Any], path: StrPath = "<label>") -> dict[str, Array]:
     """Validated `_label.pkl` dict -> the gt_* fields of a result dict (see gt_fields; the
     label's `scales` are the diagonals, its `sizes` the extents). A label without `sizes`
     raises DataError(path, ...): extents cannot be derived from it."""
@@ -123,13 +129,14 @@ def gt_fields_from_label(label, path="<label>"):
                      label["translations"], label["sizes"], label.get("handle_visibility"))
 
 
-def no_gt_fields():
+def no_gt_fields() -> dict[str, Array]:
     """The gt_* fields of an image without ground truth."""
     return gt_fields(np.zeros(0), np.zeros((0, 4)), np.zeros(0), np.zeros((0, 3, 3)),
                      np.zeros((0, 3)), np.zeros((0, 3)))
 
 
-def result_record(image_id, image_path, gt, pred, table=categories.NOCS):
+def result_record(image_id: str, image_path: str, gt: dict[str, Any], pred: dict[str, Any],
+                  table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """One NOCS result dict (the format above) -> the record `fpc-metrics eval` scores.
 
     gt: gt_* fields (gt_fields, gt_fields_from_label or no_gt_fields); pred: per detection

@@ -24,11 +24,12 @@ from nocs.atomic import publish_folder
 from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
 from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
-from nocs.label_io import load_label
+from nocs.label_io import load_view_label
+from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, make_generator
-from fastposecnn.preprocess import network_input, resize_image
+from fastposecnn.preprocess import network_input
 
 
 COMMAND = "fpc-infer"
@@ -53,8 +54,7 @@ class Geometry:
     def processed_at(self, size_wh):
         """The same input, processed at size_wh = (W, H) (intrinsics rescaled)."""
         intr = self.input_intrinsics
-        same = size_wh is None or tuple(size_wh) == self.input_wh
-        return Geometry(intr, intr if same else intr.resized(*size_wh))
+        return Geometry(intr, intr if size_wh is None else intr.at_size(*size_wh))
 
 
 def fitted_size(trained_wh, input_wh, multiple=2):
@@ -108,13 +108,11 @@ class GeometryRule:
                 if self.explicit is None:
                     self.explicit = parse_intrinsics(text, w, h)
                 e = self.explicit
-                if (w, h) == (e.width, e.height):
-                    return e
                 if w * e.height != h * e.width:
                     raise DataError(path, f"image is {w}x{h}: --intrinsics {text} are for the first "
                                           f"image's {e.width}x{e.height}, another aspect ratio; run it "
                                           "separately or give a preset (camera | real)")
-                return e.resized(w, h)
+                return e.at_size(w, h)
             return parse_intrinsics(text or "camera", w, h)
         except ValueError as err:
             raise DataError("--intrinsics", str(err)) from None
@@ -232,9 +230,8 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays, table=cate
     """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt; the
     category table `table` carried) and overlay PNG under `folder` -> its detections.json entry."""
     gt = no_gt_fields()
-    if with_gt:
-        label_path = item.prefix + "_label.pkl"
-        gt = gt_fields_from_label(load_label(label_path, table), label_path)
+    if with_gt:   # the label reader training uses: sizes from the NOCS map where a label has none
+        gt = gt_fields_from_label(load_view_label(item.prefix, table=table), item.prefix + "_label.pkl")
     save_result(os.path.join(folder, item.name + ".pkl"),
                 result_record(item.image_id, item.path, gt, det, table))
     intr = geometry.input_intrinsics
