@@ -22,6 +22,19 @@ def test_the_resize_rule_area_when_shrinking_linear_when_enlarging_nearest_for_i
     assert set(resize_nearest(depth, (96, 72)).ravel()) <= set(depth.ravel())
 
 
+def test_nearest_centred_samples_pixel_centres_and_the_default_stays_inter_nearest():
+    """Training masks keep INTER_NEAREST (floor(u / s)); RGB-D depth frames (centred=True) take
+    the source pixel whose centre is nearest the output pixel's (INTER_NEAREST_EXACT)."""
+    values = np.arange(6 * 9, dtype=np.float32).reshape(6, 9)
+    np.testing.assert_array_equal(resize_nearest(values, (3, 2)),
+                                  cv2.resize(values, (3, 2), interpolation=cv2.INTER_NEAREST))
+    centred = resize_nearest(values, (3, 2), centred=True)
+    # output pixel (x, y) has its centre at source ((x + 0.5) * 3 - 0.5, (y + 0.5) * 3 - 0.5)
+    np.testing.assert_array_equal(centred, values[[1, 4]][:, [1, 4, 7]])
+    assert not np.array_equal(centred, resize_nearest(values, (3, 2)))
+    assert resize_nearest(values, (9, 6), centred=True) is values
+
+
 def test_intrinsics_at_a_size_are_the_same_object_there_and_rescaled_elsewhere():
     odd = Intrinsics(500.1, 500.3, 0.1 + 0.2, 239.7, 640, 480)     # cx not exact after +0.5 -0.5
     assert odd.at_size(640, 480) is odd
