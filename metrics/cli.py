@@ -13,8 +13,8 @@ from nocs.cli_args import ArgumentParser, finite_float
 from nocs.errors import UsageError, exit_on_data_error
 from metrics.compare import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
-                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, evaluate,
-                              resolve_classes)
+                              DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, UnknownClasses,
+                              evaluate)
 from metrics.iou3d import VARIANTS
 from metrics.published import DATASETS, MODALITIES
 from nocs.atomic import check_output_folder
@@ -95,20 +95,19 @@ def run_eval(args: argparse.Namespace) -> int:
     check_memory_estimate(f"--degrees x --shifts ({n_deg} x {n_cm} cells per class)",
                           POSE_BYTES_PER_CELL * n_deg * n_cm)
     files = collect_result_files(args.results)
-    classes = None
-    if args.classes:
-        try:
-            classes = resolve_classes([c.strip() for c in args.classes.split(",")])
-        except ValueError as err:
-            raise UsageError(f"argument --classes: {args.classes!r}: {err}") from None
-    result = evaluate(
-        files,
-        iou_thresholds=args.iou_thresholds if args.iou_thresholds is not None else DEFAULT_IOU_THRESHOLDS,
-        degree_thresholds=args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS,
-        shift_thresholds=args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS,
-        iou_variant=args.iou_variant, pose_mode=args.pose_mode,
-        iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
-        progress=True)
+    # names and ids of the category table the results carry (evaluate reads it): checked there
+    classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
+    try:
+        result = evaluate(
+            files,
+            iou_thresholds=args.iou_thresholds if args.iou_thresholds is not None else DEFAULT_IOU_THRESHOLDS,
+            degree_thresholds=args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS,
+            shift_thresholds=args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS,
+            iou_variant=args.iou_variant, pose_mode=args.pose_mode,
+            iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
+            progress=True)
+    except UnknownClasses as err:
+        raise UsageError(f"argument --classes: {args.classes!r}: {err}") from None
     for msg in result.skipped:
         print(f"warning: {msg} (skipped)", file=sys.stderr)
     for name in no_ground_truth(result):

@@ -288,9 +288,13 @@ def evaluate(results: Any, iou_thresholds: Sequence[float] | Array = DEFAULT_IOU
                             float(iou_pose_threshold), classes, len(loaded), counts, skipped, table)
 
 
+class UnknownClasses(ValueError):
+    """A class selection (`classes=`) naming no class, or one the category table does not have."""
+
+
 def resolve_classes(classes: Any, table: categories.CategoryTable = categories.NOCS) -> tuple[int, ...]:
-    """None (all), or ids / names of `table` -> sorted tuple of class ids; ValueError for unknown
-    ones."""
+    """None (all), or ids / names of `table` -> sorted tuple of class ids; UnknownClasses (a
+    ValueError) for unknown ones."""
     if classes is None:
         return table.ids
     ids = set()
@@ -299,7 +303,7 @@ def resolve_classes(classes: Any, table: categories.CategoryTable = categories.N
             ids.add(table.by_id(c).id if isinstance(c, (int, np.integer)) or str(c).isdigit()
                     else table.by_name(str(c)).id)
         except KeyError as err:
-            raise ValueError(str(err).strip("'\"")) from None
+            raise UnknownClasses(str(err).strip("'\"")) from None
     if not ids:
-        raise ValueError("no classes selected")
+        raise UnknownClasses("no classes selected")
     return tuple(sorted(ids))

@@ -113,3 +113,26 @@ def test_benchmark_script_runs_small(capsys):
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("metrics: ") and "speed-up x" in last
     assert float(last.rsplit(" ", 1)[1]) <= 1e-9
+
+
+def test_eval_classes_are_those_of_the_results_own_category_table(tmp_path, capsys):
+    """--classes names the classes of the table the results carry (not the NOCS six); a NOCS
+    name there is a one-line usage error, and nothing is written."""
+    from nocs import categories
+    table = categories.table_from_entries(
+        [{"name": f"part{i}", "symmetry": "none"} for i in range(1, 7)], "test table")
+    folder = tmp_path / "results"
+    folder.mkdir()
+    for r in fixtures.random_results(np.random.default_rng(4), 12):
+        with open(folder / f"results_{r['image_id']:04d}.pkl", "wb") as f:
+            pickle.dump(r | {"categories": categories.table_entries(table)}, f)
+    out = tmp_path / "eval"
+    assert _run(["eval", folder, "--out", out, "--classes", "part2,part6", "--no-plots"]) == 0
+    record = json.loads((out / "evaluation.json").read_text())
+    assert record["classes"] == [2, 6] and list(record["summary_percent"]) == ["part2", "part6", "mean"]
+    capsys.readouterr()
+    assert _run(["eval", folder, "--out", tmp_path / "bad", "--classes", "bottle"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()       # after the reading progress bar
+    errors = [line for line in err if line.startswith("error:")]
+    assert errors == err[-1:] and "--classes" in err[-1] and "bottle" in err[-1], err
+    assert not (tmp_path / "bad").exists() or not os.listdir(tmp_path / "bad")
