@@ -7,6 +7,7 @@ from tilted, rolled cameras, and the depth gets sensor noise, holes and mm round
 import copy
 import os
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from datagen.scene import Material, Scene, SceneObject
 from datagen.sensor_frames import write_sensor_frames
 from nocs.cameras import CAMERA
 from nocs.dataset_io import encode_depth, read_depth
+from nocs.errors import SkippedInput
 
 INTR = CAMERA.resized(320, 240)
 
@@ -103,12 +105,15 @@ def test_a_frame_without_a_support_plane_is_skipped_with_one_line(frames, cfg, t
     (folder / "0001_depth.png").write_bytes(encode_depth(wall))
     (tmp_path / "mixed" / "intrinsics.txt").write_text(f"{INTR.fx} {INTR.fy} {INTR.cx} {INTR.cy}\n")
     source = _source(tmp_path / "mixed", cfg)
-    picked = source.pick_views(np.random.default_rng(0), 3)
-    assert [os.path.basename(p.entry.color_path) for p in picked] == ["0000_color.png"] * 3
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "0001_color.png" in err[0] and "no plane" in err[0]
-    source.pick_views(np.random.default_rng(1), 3)
-    assert capsys.readouterr().err == ""                  # reported once
+    with warnings.catch_warnings(record=True) as caught:  # one SkippedInput (a 'warning:' line in a command)
+        warnings.simplefilter("always")                   # "once" is the source's memo, not the filter's
+        picked = source.pick_views(np.random.default_rng(0), 3)
+        assert [os.path.basename(p.entry.color_path) for p in picked] == ["0000_color.png"] * 3
+        skipped = [str(w.message) for w in caught if issubclass(w.category, SkippedInput)]
+        assert len(skipped) == 1 and "0001_color.png" in skipped[0] and "no plane" in skipped[0]
+        source.pick_views(np.random.default_rng(1), 3)
+        assert len([w for w in caught if issubclass(w.category, SkippedInput)]) == 1   # reported once
+    assert capsys.readouterr().err == ""
 
 
 def test_objects_rest_on_the_true_plane_inside_its_visible_region(frames, cfg):
