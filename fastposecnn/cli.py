@@ -185,7 +185,7 @@ def infer_main(argv=None):
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size, ckpt = make_source(args, device)
-    decode_kwargs = checkpoint_decode(decode_kwargs, ckpt)
+    decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),

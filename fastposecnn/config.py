@@ -37,7 +37,8 @@ DECODE = {
     "num_voters": 256,                 # pixels per instance that score the hypotheses
     "cos_threshold": 0.99,             # inlier: cos(angle(d_p, h - p)) >= this
     "min_score": None,                 # detections below this mean class probability are dropped;
-                                       # null = the checkpoint's extra.min_score, else 0
+                                       # null = the checkpoint's extra.min_score for --images,
+                                       # 0 for --dataset (scored) runs
     "seed": 0,                         # voting's random generator (per decode call)
     "masks": True,                     # return (M, H, W) instance masks
 }
@@ -213,13 +214,14 @@ def train_config(path=None, overrides=()):
     return cfg
 
 
-def checkpoint_decode(decode_kwargs, checkpoint):
+def checkpoint_decode(decode_kwargs, checkpoint, scoring=False):
     """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
-    min_score from extra.min_score (the threshold it was shipped with), min_area from its
-    training config's val.min_instance_area (what it was validated and selected with), else
-    DECODE_FALLBACK."""
+    min_area from its training config's val.min_instance_area (what it was validated and
+    selected with); min_score from extra.min_score (the threshold it was shipped with), except
+    for a run that is scored (`scoring`: fpc-infer --dataset; mAP ranks every detection by its
+    score, as the NOCS evaluation does); else DECODE_FALLBACK."""
     extra = (checkpoint or {}).get("extra") or {}
-    chosen = {"min_score": extra.get("min_score"),
+    chosen = {"min_score": None if scoring else extra.get("min_score"),
               "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area")}
     out = dict(decode_kwargs)
     for key, fallback in DECODE_FALLBACK.items():

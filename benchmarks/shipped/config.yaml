@@ -1,17 +1,20 @@
 seed: 0
-output_dir: /work/train/shipped
+output_dir: /work/ship/run
 device: cpu
 amp: bf16
 deterministic: true
-threads: 2
+threads: 1
 data:
-  train: /work/data/train160
-  val: /work/data/heldout160
+  train: /work/data16/pool
+  val: /work/data16/held640
   size:
   - 160
   - 120
   crop: null
-  intrinsics: null
+  zoom:
+  - 1.0
+  - 1.6
+  intrinsics: camera
   augment:
     brightness: 0.25
     contrast: 0.25
@@ -30,32 +33,35 @@ data:
   max_train_views: null
   max_val_views: 100
 model:
-  backbone: resnet18
+  backbone: mobilenet_v2
   num_classes: 7
   pyramid_channels: 32
   segmentation_channels: 32
   separable: true
   dropout: 0.0
   pad_multiple: 32
+  depth: canonical
+  canonical_focal_px: 150.0
 backbone_weights: null
+init_weights: /work/levers/mnv2_canonical_zoom/run/checkpoints/best.pt
 optim:
   batch_size: 8
-  lr: 0.001
+  lr: 0.0005
   weight_decay: 0.0003
   grad_clip_norm: 10.0
   lr_schedule: cosine
-  warmup_steps: 300
+  warmup_steps: 50
   plateau_factor: 0.25
   plateau_patience: 3
-  min_lr: 1.0e-05
+  min_lr: 1.0e-07
 schedule:
   stage1_epochs: 50.0
   stage2_epochs: 50.0
-  stage1_steps: 1500
-  stage2_steps: 10000
-  log_every_steps: 50
-  val_every_steps: 1000
-  ckpt_every_steps: 250
+  stage1_steps: 0
+  stage2_steps: 3500
+  log_every_steps: 10
+  val_every_steps: 500
+  ckpt_every_steps: 100
   stop_at_step: null
 loss:
   weights:

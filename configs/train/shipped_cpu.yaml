@@ -1,45 +1,55 @@
-# The recipe of the shipped checkpoint (fastposecnn/weights/fastposecnn_cpu.pt), trained by this
-# project from scratch (no pretrained encoder) on two CPU cores shared with other work, in about
-# 3 h 30 min: 160x120 views of one datagen render (1,000 scenes, 10,000 views, seed 1000),
-# validated on 100 views of another (seed 2000), batch 8, 1,500 mask-only steps then 10,000 of
-# everything, warm-up + cosine learning rate, depth and size losses weighted 1.0; 1 torch thread
-# (2 for the last 2,500 steps, alone on the machine).
-# The horizon was changed three times by resuming (`fpc-train ... schedule.stage2_steps=N --resume`):
-# started with 14,500 stage-two steps, cut to 5,000 at step 3,750 (the cosine's learning rate
-# stepped from 9.5e-4 to 6.2e-4), extended to 7,500 at step 6,500 and to 10,000 at step 9,000
-# (warm restarts from 1e-5 to 2.7e-4 and to 1.6e-4). Run from scratch, this file gives one cosine
-# over 11,500 steps instead.
-# See benchmarks/RESULTS.md ("Shipped checkpoint") for its log, curve and held-out scores, and
-# scripts/ship_checkpoint.py.
-# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL data.val=HELDOUT
+# The recipe of the shipped checkpoint (fastposecnn/weights/fastposecnn_cpu.pt, 2026-12-17),
+# trained by this project on two CPU cores shared with other work, 1 torch thread, in two stages:
+#  A. `fpc-train --config configs/train/cpu_small.yaml data.train=TRAIN data.val=VAL
+#     data.max_train_views=1000 schedule.stage2_steps=800 schedule.val_every_steps=400
+#     data.max_val_views=100 threads=1`: MobileNetV2 from the packaged ImageNet weights,
+#     canonical depth, zoom [1, 1.6], 800 steps (TRAIN: `datagen render --scenes 250 --size
+#     640x480 --seed 1000`, its first 1,000 views; VAL: `--scenes 20 --seed 2000`);
+#  B. this file: 3,500 steps started from stage A's best.pt (init_weights) on a pool that mixes
+#     the three background modes, all 640x480 at CAMERA's intrinsics (a folder of symlinks:
+#     fpc-train reads every view below data.train): TRAIN above; `datagen render --scenes 100
+#     --seed 1300 --backgrounds PHOTOS` (13 images of scikit-image and matplotlib that no
+#     benchmark uses: ihc, retina, color, microaneurysms, moon, page, text, cell, clock_motion,
+#     chessboard_RGB, phantom, logo, Minduka_Present_Blue_Pack); `datagen render --scenes 100
+#     --seed 1500 --backgrounds FRAMES` (FRAMES: datagen.sensor_frames.write_sensor_frames(FRAMES,
+#     60, CAMERA, seed=1400, captures=3)). 3,050 views, reduced to 160x120 by fpc-infer's
+#     preprocessing (after zoom). The run was made with stage2_steps: 2000 and extended at its
+#     end by `--resume schedule.stage2_steps=3500` (a warm restart of the cosine from 5e-7 to
+#     about 2e-4); run from scratch, this file gives one cosine over 3,500 steps instead.
+# See benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
+# held-out scores, and scripts/ship_checkpoint.py.
+# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL data.val=VAL init_weights=STAGE_A/checkpoints/best.pt
 output_dir: out/train_shipped
 device: cpu
 threads: 1
+init_weights: null
 data:
   train: null
   val: null
   size: [160, 120]
+  intrinsics: camera
   workers: 1
   max_val_views: 100
+  zoom: [1.0, 1.6]
 model:
-  backbone: resnet18
+  backbone: mobilenet_v2
+  depth: canonical
   pyramid_channels: 32
   segmentation_channels: 32
   dropout: 0.0
 optim:
   batch_size: 8
-  lr: 1.0e-3
+  lr: 5.0e-4
   weight_decay: 3.0e-4
   grad_clip_norm: 10.0
   lr_schedule: cosine
-  warmup_steps: 300
-  min_lr: 1.0e-5
+  warmup_steps: 50
 schedule:
-  stage1_steps: 1500
-  stage2_steps: 10000
-  log_every_steps: 50
-  val_every_steps: 1000
-  ckpt_every_steps: 250
+  stage1_steps: 0
+  stage2_steps: 3500
+  log_every_steps: 10
+  val_every_steps: 500
+  ckpt_every_steps: 100
 loss:
   weights:
     log_z: 1.0

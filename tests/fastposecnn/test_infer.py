@@ -204,25 +204,30 @@ def test_dataset_intrinsics_come_from_its_manifest(ckpt, tmp_path):
 
 
 def test_the_checkpoint_carries_its_default_score_threshold(dataset, tmp_path):
-    """Without --set min_score, fpc-infer drops detections below the checkpoint's extra.min_score
-    (0 where it has none) and records the threshold it used; --set min_score overrides it."""
+    """Without --set min_score, fpc-infer --images drops detections below the checkpoint's
+    extra.min_score (0 where it has none) and records the threshold it used; a scored --dataset
+    run keeps every detection; --set min_score overrides both."""
     torch.manual_seed(0)
     model = FastPoseCNN(**TINY)
     plain, strict = tmp_path / "plain.pt", tmp_path / "strict.pt"
     save_checkpoint(plain, model)
     save_checkpoint(strict, model, {"min_score": 1.0})
 
-    def detections(ckpt, *extra):
-        out = tmp_path / f"out_{ckpt.stem}_{len(extra)}"
-        assert main(["--checkpoint", str(ckpt), "--dataset", dataset, "--out", str(out), "--no-overlays",
+    def detections(ckpt, source, *extra):
+        out = tmp_path / f"out_{ckpt.stem}_{source}_{len(extra)}"
+        inputs = os.path.join(dataset, "00000") if source == "images" else dataset
+        assert main(["--checkpoint", str(ckpt), f"--{source}", inputs, "--out", str(out), "--no-overlays",
                      "--set", "min_area=4", *extra]) == 0
         report = json.loads((out / "detections.json").read_text())
         return sum(len(im["detections"]) for im in report["images"]), report["run"]["decode"]["min_score"]
 
-    n, used = detections(plain)
+    n, used = detections(plain, "images")
     assert n > 0 and used == 0.0
-    assert detections(strict) == (0, 1.0)
-    assert detections(strict, "min_score=0.0") == (n, 0.0)
+    assert detections(strict, "images") == (0, 1.0)
+    assert detections(strict, "images", "min_score=0.0") == (n, 0.0)
+    n_scored, _ = detections(plain, "dataset")
+    assert n_scored > 0 and detections(strict, "dataset") == (n_scored, 0.0)
+    assert detections(strict, "dataset", "min_score=1.0") == (0, 1.0)
 
 
 def test_the_default_min_area_is_the_one_the_checkpoint_was_validated_with(dataset, tmp_path):
