@@ -189,7 +189,7 @@ def test_preview_counts_are_bounded(dataset, flags, needles):
 
 def test_a_verify_tolerance_that_accepts_anything_is_refused(dataset):
     proc = run_cli("datagen", "verify", dataset, "--depth-tolerance-mm", "1e308")
-    assert_one_line_error(proc, "--depth-tolerance-mm", "1e308", "at most 100 mm")
+    assert_one_line_error(proc, "--depth-tolerance-mm", "1e+308", "at most 100 mm")
 
 
 # -- a rerun repairs what a finished scene lost ---------------------------------------------------
