@@ -30,7 +30,7 @@ from nocs.results_io import load_result  # noqa: E402
 # skimage.data photos without a bottle, bowl, camera, can, laptop or mug (not coffee, camera)
 SKIMAGE_PHOTOS = ("astronaut", "chelsea", "horse", "rocket", "stereo_motorcycle", "hubble_deep_field",
                   "coins", "brick", "grass", "gravel")
-THRESHOLDS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9)
+THRESHOLDS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.75, 0.8, 0.9)
 PRED_KEYS = ("pred_class_ids", "pred_scores", "pred_RTs", "pred_scales", "pred_bboxes")
 
 
@@ -89,7 +89,7 @@ def main(argv=None):
     for t in THRESHOLDS:
         n = sum(sum(s >= t for s in per) for per in scores)
         mean = evaluate([above(r, t) for r in results]).summary().loc["mean"]
-        rows.append(f"| {t:.1f} | {n} | {n / len(names):.2f} | {mean['3D25']:.1f} | {mean['3D50']:.1f} | "
+        rows.append(f"| {t:g} | {n} | {n / len(names):.2f} | {mean['3D25']:.1f} | {mean['3D50']:.1f} | "
                     f"{mean['10°10cm']:.1f} |")
     per_photo = ", ".join(f"{name} {sum(s >= 0.0 for s in per)}" for name, per in zip(names, scores))
     body = (f"Checkpoint: `{args.checkpoint or 'the shipped one'}`. Photos (public domain, from "
