@@ -267,7 +267,10 @@ def test_ctrl_c_during_imports_that_swallow_it_is_not_lost():
             "    os.kill(os.getpid(), signal.SIGINT)\n"
             "    try:\n        time.sleep(5)\n    except BaseException:\n        pass\n"
             "print('went on')\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    # the child starts as a command from a terminal does: SIGINT not ignored (a background job of
+    # a non-interactive shell, e.g. `nohup make test &`, would hand down SIG_IGN)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert_interrupted(proc, proc.stderr)
     assert "went on" not in proc.stdout
 
