@@ -79,7 +79,7 @@ def fit_check(args):
             f"{args.fit_views} rendered views (seed 3000), validated and scored on the same views: a "
             f"healthy pipeline fits them; a regression in targets, losses, matching or decoding shows here "
             f"first (the test suite runs a one-minute version on toy views: "
-            f"tests/fastposecnn/test_fit_check.py). Trained {seconds / 60:.1f} min.\n\n"
+            f"tests/fastposecnn/training/test_fit_check.py). Trained {seconds / 60:.1f} min.\n\n"
             "Curve:\n\n" + "\n".join(lr.curve_lines(run)) + "\n\nLast checkpoint on the same views:\n\n"
             + lr.table_md(table))
     print(body)

@@ -1,5 +1,5 @@
 """fpc-train's entry point as torchrun starts it, recording what each rank did: run by
-tests/fastposecnn/test_ddp.py as `torchrun ... ddp_probe.py PROBE_DIR fpc-train-args...`.
+tests/fastposecnn/training/test_ddp.py as `torchrun ... ddp_probe.py PROBE_DIR fpc-train-args...`.
 
 PROBE_DIR/rank{R}.pt: {"parameters": {name: tensor} at the end and "initial" ones (as training
 starts, after a resume's load), "buffers": {name: tensor}, "step", "world", "writes": [file name of
