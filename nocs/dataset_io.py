@@ -169,6 +169,19 @@ def dataset_intrinsics(root: StrPath, text: str | None = None, size: tuple[int, 
     return (found, source) if with_source else found
 
 
+def describing_folder(prefix: StrPath, root: StrPath) -> str:
+    """The folder whose manifest.json or intrinsics.txt describes the view `prefix` under `root`:
+    the nearest one at or above the view's folder, up to `root` (a pool of several renders
+    linked under one folder keeps each render's camera); `root` where none has either."""
+    root = os.path.normpath(os.fspath(root))
+    folder = os.path.dirname(os.path.normpath(os.fspath(prefix)))
+    while folder != root and folder.startswith(root + os.sep):
+        if any(os.path.isfile(os.path.join(folder, n)) for n in (MANIFEST_NAME, INTRINSICS_FILE_NAME)):
+            return folder
+        folder = os.path.dirname(folder)
+    return root
+
+
 def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool = False) -> Any:
     """dataset_intrinsics of the views under `root` at the size of their first `_color.png`."""
     prefixes = find_views(root)

@@ -35,7 +35,8 @@ class NocsViews(torch.utils.data.Dataset):
 
     root: folder searched recursively for `*_color.png`; size: (W, H) to resize to (None = as
     stored); intrinsics: 'camera' | 'real' | 'fx,fy,cx,cy' of the stored images (named ones are
-    scaled to the stored size; None: the folder's manifest, else camera); augment: photometric
+    scaled to the stored size; None: each view's from the manifest of the nearest render folder
+    at or above it, so linked renders of several cameras are one pool; else camera); augment: photometric
     parameters (fastposecnn.config.AUGMENT) or None; crop: (W, H) random crop after resizing, or
     None; zoom: (lo, hi), lo >= 1, or None: the view is enlarged by a factor drawn log-uniformly
     in [lo, hi] (from the stored image, in one resize) and a random window of the training size
@@ -72,7 +73,14 @@ class NocsViews(torch.utils.data.Dataset):
             raise DataError(self.root, "no usable views (*_color.png with _mask.png and _label.pkl)"
                             + (f"; {len(self.skipped)} skipped, first: {self.skipped[0][0]}: "
                                f"{self.skipped[0][1]}" if self.skipped else ""))
-        self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, self._stored_size())
+        size = self._stored_size()
+        self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, size)
+        self._folder_intrinsics = {}   # describing folder -> its Intrinsics (intrinsics None)
+        if intrinsics is None:
+            for prefix in self.prefixes:
+                folder = dataset_io.describing_folder(prefix, self.root)
+                if folder not in self._folder_intrinsics:
+                    self._folder_intrinsics[folder] = dataset_io.dataset_intrinsics(folder, None, size)
         self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
 
     def _stored_size(self):
@@ -91,6 +99,13 @@ class NocsViews(torch.utils.data.Dataset):
                 return prefix + kind, "file not found" + hint
         return None
 
+    def view_intrinsics(self, prefix):
+        """The stored Intrinsics of view `prefix`: the given `intrinsics` for all views, else those
+        of the nearest render folder above it (dataset_io.describing_folder)."""
+        if not self._folder_intrinsics:
+            return self.intrinsics
+        return self._folder_intrinsics[dataset_io.describing_folder(prefix, self.root)]
+
     def set_epoch(self, epoch):
         """Select the crop and augmentation draws of `epoch`."""
         self.epoch = int(epoch)
@@ -105,7 +120,7 @@ class NocsViews(torch.utils.data.Dataset):
         rgb = dataset_io.read_color(prefix + "_color.png")
         mask = dataset_io.read_mask(prefix + "_mask.png", (rgb.shape[1], rgb.shape[0]))
         label = load_view_label(prefix, mask, self.table)
-        intr = self.intrinsics
+        intr = self.view_intrinsics(prefix)
         if (rgb.shape[1], rgb.shape[0]) != (intr.width, intr.height):
             raise DataError(prefix + "_color.png", f"image is {rgb.shape[1]}x{rgb.shape[0]}, the dataset's "
                                                    f"intrinsics are for {intr.width}x{intr.height}")

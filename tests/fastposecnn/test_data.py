@@ -171,3 +171,26 @@ def test_zoom_is_a_longer_focal_length_and_a_window_of_the_training_size(toy_roo
             assert int(z["class_map"][int(round(v)), int(round(u))]) != 0
     assert len(set(round(s, 3) for s in scales)) > 1                                # a draw per view
     assert torch.equal(zoom[0]["K"], zoom[0]["K"])                                  # seeded
+
+
+def test_a_pool_of_linked_renders_keeps_each_render_s_camera(tmp_path):
+    """data.train may be a folder linking renders of several cameras: each view is read with the
+    intrinsics of its own render's manifest (K, targets), not with one for the whole pool."""
+    from nocs.cameras import Intrinsics
+    wide = Intrinsics(430.0, 430.0, 319.5, 239.5, 640, 480)
+    write_toy_dataset(tmp_path / "renders" / "camera", 2, np.random.default_rng(1), size=(160, 120))
+    write_toy_dataset(tmp_path / "renders" / "wide", 2, np.random.default_rng(2), size=(160, 120),
+                      intrinsics=wide)
+    pool = tmp_path / "pool"
+    pool.mkdir()
+    for name in ("camera", "wide"):
+        os.symlink(tmp_path / "renders" / name, pool / name)
+    views = NocsViews(pool, size=(160, 120))
+    fx = {os.path.basename(os.path.dirname(os.path.dirname(p))): float(views[i]["K"][0, 0])
+          for i, p in enumerate(views.prefixes)}
+    assert fx == pytest.approx({"camera": CAMERA.resized(160, 120).fx, "wide": 430.0 / 4})
+    sample = views[views.prefixes.index(next(p for p in views.prefixes if "/wide/" in p))]
+    centre = pose.project(sample["K"].numpy().astype(float), sample["instances"]["translations_m"].numpy())
+    np.testing.assert_allclose(sample["instances"]["centroids_px"].numpy(), centre, atol=1e-6)
+    forced = NocsViews(pool, size=(160, 120), intrinsics="camera")  # a given rule applies to all
+    assert [float(forced[i]["K"][0, 0]) for i in range(len(forced))] == pytest.approx([CAMERA.resized(160, 120).fx] * 4)
