@@ -5,8 +5,10 @@ checkpoint, its size, overlays on), and where its time goes -> the section "fpc-
     python benchmarks/bench_infer_command.py [--images 100] [--threads N] [--checkpoint CKPT]
 
 Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
-start to exit, and, in one process, the same run split into start-up (imports, checkpoint),
-reading and resizing, the network, decoding and writing (pickles, overlays, JSON).
+start to exit, and, in one process, the same run's start-up (imports, checkpoint) and the busy
+time of each stage: reading and resizing (reader thread), the network and decoding (main
+thread), writing (pickles, overlays, JSON; writer thread). The stages overlap (fastposecnn.
+inference.infer), so the busy times add up to more than the run's wall time.
 """
 
 import argparse
@@ -55,8 +57,10 @@ def in_process_split(folder, out, threads, checkpoint):
         timings["network"] += time.perf_counter() - t
         return outputs
 
+    t_run = time.perf_counter()
     run_inference(collect_inputs([folder]), source, out, run_geometry(None, None, tuple(size)),
                   decode_kwargs=dict(DECODE), force=True, progress=False, timings=timings)
+    timings["run wall (stages overlapped)"] = time.perf_counter() - t_run
     timings["decode"] = timings.pop("infer") - timings["network"]
     timings["read and resize"] = timings.pop("read")
     timings["write (pickles, overlays)"] = timings.pop("write")
@@ -79,15 +83,18 @@ def main(argv=None):
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     split = in_process_split(folder, os.path.join(args.out, "run_split"), args.threads, args.checkpoint)
-    total = sum(split.values())
-    rows = ["| stage | s | ms / image | share |", "|---|---|---|---|"]
+    run_wall = split.pop("run wall (stages overlapped)")
+    total = split["start-up (imports, checkpoint)"] + run_wall
+    rows = ["| stage | busy s | ms / image |", "|---|---|---|"]
     for stage, sec in split.items():
-        rows.append(f"| {stage} | {sec:.2f} | {1000 * sec / args.images:.1f} | {100 * sec / total:.0f} % |")
+        rows.append(f"| {stage} | {sec:.2f} | {1000 * sec / args.images:.1f} |")
+    rows.append(f"| images, wall (stages overlapped) | {run_wall:.2f} | {1000 * run_wall / args.images:.1f} |")
     body = (f"`{' '.join(['fpc-infer', '--images', 'DIR', '--out', 'OUT'] + cmd[6:])}` on {args.images} "
             f"640x480 colour images of fresh renders (the shipped checkpoint unless stated, its size, "
             f"overlays on), torch threads {args.threads or 'default'}: **{wall:.1f} s wall, "
             f"{args.images / wall:.1f} images/s** for the whole command (start to exit). The same run "
-            f"in one process, by stage ({total:.1f} s):\n\n" + "\n".join(rows))
+            f"in one process ({total:.1f} s: start-up, then the images with reading and writing on "
+            f"their own threads beside the network), busy time by stage:\n\n" + "\n".join(rows))
     print(body)
     if not args.no_write:
         update_section("fpc-infer command (bench_infer_command.py)", body)

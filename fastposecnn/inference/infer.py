@@ -1,6 +1,8 @@
 """Inference over images or a NOCS-layout dataset, in three stages: batch (read, resize,
 normalise), decode (raw outputs -> detections in input-image pixels), write (result pickles,
-detections.json, overlays), published as one output folder (nocs.atomic.publish_folder).
+detections.json, overlays), published as one output folder (nocs.atomic.publish_folder). The
+stages overlap: the next batch is read and the previous results are written on two threads
+while the network runs (image decoding, resizing, drawing and PNG deflate release the GIL).
 
 The source of raw outputs is a callable `source(batch) -> outputs dict` (the model's format);
 `network_source` wraps a FastPoseCNN, and another source (e.g. the oracle built from labels)
@@ -9,10 +11,12 @@ K (B, 3, 3) float64 numpy intrinsics at the processed size, sizes_wh [(W, H)] pr
 prefixes [view prefix or None], paths [image path].
 """
 
+import collections
 import contextlib
 import json
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -249,8 +253,9 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
     resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule).
     out_dir follows nocs.atomic's folder policy (force replaces an earlier fpc-infer run as a
     whole; `inputs` may not overlap it); nothing appears there unless the whole run succeeds.
-    Returns the JSON dict. timings: a dict that gets the seconds spent per stage ("read",
-    "infer", "write") added. table: the category table of the class ids (the checkpoint's)."""
+    Returns the JSON dict. timings: a dict that gets the seconds each stage was busy ("read",
+    "infer", "write"; they overlap, so their sum exceeds the wall time) added. table: the
+    category table of the class ids (the checkpoint's)."""
     generator = make_generator(device, decode_kwargs.get("seed", 0))
     timings = {} if timings is None else timings
 
@@ -260,25 +265,47 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
         yield
         timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
 
+    def read_next(stream):
+        with timed("read"):
+            return next(stream, (None,) * 4)
+
+    def write_chunk(tmp, chunk, colors, dets, geoms):
+        with timed("write"):
+            return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table)
+                    for item, color, det, geometry in zip(chunk, colors, dets, geoms)]
+
     def build(tmp):
         report = {"run": dict(run_info or {}), "images": []}
         sizes = {}                       # Geometry -> images processed with it
         show = progress if progress is not None else len(items) > 1
-        with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
-            stream = batches(items, geometry_of, batch_size, device)
-            while True:
-                with timed("read"):
-                    chunk, colors, geoms, batch = next(stream, (None,) * 4)
-                if chunk is None:
-                    break
-                with timed("infer"):
-                    dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
-                with timed("write"):
-                    for item, color, det, geometry in zip(chunk, colors, dets, geoms):
-                        report["images"].append(write_item(tmp, item, color, det, geometry, with_gt,
-                                                           overlays, table))
+        reader = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-read")
+        writer = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-write")
+        written = collections.deque()    # write futures, in input order (at most 3 batches held)
+        try:
+            with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
+                stream = batches(items, geometry_of, batch_size, device)
+                ahead = reader.submit(read_next, stream)   # one batch in flight: next() is serial
+                while True:
+                    chunk, colors, geoms, batch = ahead.result()
+                    if chunk is None:
+                        break
+                    ahead = reader.submit(read_next, stream)
+                    with timed("infer"):
+                        dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
+                    for geometry in geoms:
                         sizes[geometry] = sizes.get(geometry, 0) + 1
-                bar.update(len(chunk))
+                    written.append(writer.submit(write_chunk, tmp, chunk, colors, dets, geoms))
+                    while written and (len(written) > 2 or written[0].done()):
+                        done = written.popleft().result()
+                        report["images"].extend(done)
+                        bar.update(len(done))
+                while written:
+                    done = written.popleft().result()
+                    report["images"].extend(done)
+                    bar.update(len(done))
+        finally:                         # an error or Ctrl-C: finish the write in progress, drop the rest
+            reader.shutdown(wait=True, cancel_futures=True)
+            writer.shutdown(wait=True, cancel_futures=True)
         first = next(iter(sizes))
         report["run"].update({"device": str(device), "batch": batch_size,
                               "input_size_wh": list(first.input_wh),
