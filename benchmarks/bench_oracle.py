@@ -22,7 +22,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks.results_md import update_section
-from metrics.report_files import markdown_table
+from metrics.report.markdown import markdown_table
 from fastposecnn.data import NocsViews, collate
 from fastposecnn.inference.oracle import oracle_outputs
 from nocs import categories

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from metrics.evaluate import evaluate
-from metrics.report_files import markdown_table
+from metrics.report.markdown import markdown_table
 from nocs.dataset_io import find_views
 from fastposecnn.checkpoint import load_checkpoint
 from fastposecnn.config import train_config

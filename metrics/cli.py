@@ -11,15 +11,16 @@ import numpy as np
 
 from nocs.cli_args import ArgumentParser, finite_float
 from nocs.errors import UsageError, exit_on_data_error
-from metrics.compare import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
+from metrics.compare.comparison import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
                               DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, UnknownClasses,
                               evaluate)
 from metrics.iou3d import VARIANTS
-from metrics.published import DATASETS, MODALITIES
+from metrics.compare.published import DATASETS, MODALITIES
 from nocs.atomic import check_output_folder
 from nocs.limits import check_memory_estimate
-from metrics.report_files import EVAL_COMMAND, EVAL_LEGACY_FILES, markdown_table, write_run
+from metrics.report.markdown import markdown_table
+from metrics.report.run_files import EVAL_COMMAND, EVAL_LEGACY_FILES, write_run
 
 
 POSE_BYTES_PER_CELL = 8 * 8 * 4   # (degree, cm) cell: 8 class rows, float64, a few copies

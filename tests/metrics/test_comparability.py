@@ -1,4 +1,4 @@
-from metrics.comparability import Settings, comparability, run_settings
+from metrics.compare.comparability import Settings, comparability, run_settings
 
 REF = Settings("ap", "reference", "pose-only")
 PER_AXIS = Settings("ap", "per-axis", "pose-only")

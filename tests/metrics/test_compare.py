@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from metrics.cli import main
-from metrics.compare import compare
+from metrics.compare.comparison import compare
 from metrics.testing import random_results as fixtures
 
 

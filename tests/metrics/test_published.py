@@ -1,7 +1,7 @@
 import pytest
 import yaml
 
-from metrics.published import (DATASETS, MODALITIES, PUBLISHED_PATH, load_published, select)
+from metrics.compare.published import (DATASETS, MODALITIES, PUBLISHED_PATH, load_published, select)
 from nocs.errors import DataError
 
 

@@ -14,97 +14,34 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from nocs import categories
 from nocs.atomic import publish_folder
 from nocs.type_aliases import StrPath, Array
-from metrics import plots, report_html
+from metrics.report import plots
+from metrics.report.eval_report import eval_html, eval_markdown, fmt_threshold
 from metrics.evaluate import EvaluationResult
 
-VARIANT_TEXT = {
-    "reference": "reference (the NOCS code's quirk: min/max of the 3 x 8 corner array over "
-                 "axis 0, i.e. over x, y, z of each corner; comparable with published NOCS numbers)",
-    "per-axis": "per-axis (corrected: min/max over the 8 corners for each of x, y, z)",
-}
-MODE_TEXT = {
-    "pose-only": "pose only (predictions and GTs first matched at 3D IoU > {thr:g}; GTs missed by "
-                 "detection leave the denominator)",
-    "with-detection": "pose with detection (no 3D IoU pre-filter; every GT counts)",
-}
 SUMMARY_CSV = "summary.csv"
 REPORT_MD = "report.md"
 REPORT_HTML = "report.html"
 RUN_JSON = "evaluation.json"
 
 
-def _fmt(x: float) -> str:
-    """A threshold as the reference's '{}'.format writes it (ints stay ints)."""
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    return str(float(x))
-
-
 def iou_pickle_name(result: EvaluationResult) -> str:
     t = result.iou_thresholds
-    return f"IoU_3D_AP_{_fmt(t[0])}-{_fmt(t[-1])}.pkl"
+    return f"IoU_3D_AP_{fmt_threshold(t[0])}-{fmt_threshold(t[-1])}.pkl"
 
 
 def pose_pickle_name(result: EvaluationResult) -> str:
     prefix = "Pose_Only_" if result.pose_mode == "pose-only" else "Pose_Detection_"
     d, s = result.degree_thresholds, result.shift_thresholds
-    return f"{prefix}AP_{_fmt(d[0])}-{_fmt(d[-2])}degree_{_fmt(s[0])}-{_fmt(s[-2])}cm.pkl"
+    return (f"{prefix}AP_{fmt_threshold(d[0])}-{fmt_threshold(d[-2])}degree_"
+            f"{fmt_threshold(s[0])}-{fmt_threshold(s[-2])}cm.pkl")
 
 
 def _plain(values: Sequence[Any] | Array) -> Any:
     return [int(v) if isinstance(v, (int, np.integer)) else float(v) for v in values]
-
-
-def markdown_table(df: pd.DataFrame, digits: int = 2, na: str = "nan") -> str:
-    """DataFrame -> Markdown table (index as the first column; NaN written as `na`)."""
-    cols = [df.index.name or ""] + [str(c) for c in df.columns]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for idx, row in df.iterrows():
-        cells = [(na if np.isnan(v) else f"{v:.{digits}f}") if isinstance(v, (float, np.floating))
-                 else str(v) for v in row]
-        lines.append("| " + " | ".join([str(idx)] + cells) + " |")
-    return "\n".join(lines)
-
-
-def _range_text(values: Sequence[float] | Array, unit: str = "") -> str:
-    return f"{_fmt(values[0])}..{_fmt(values[-1])}{unit} ({len(values)} values)"
-
-
-def report_markdown(result: EvaluationResult, files: Sequence[str]) -> str:
-    """The Markdown report of a run: settings (variants used), headline table, counts, files."""
-    summary = result.summary()
-    nan_classes = [name for name in summary.index if summary.loc[name].isna().any()]
-    lines = [
-        "# NOCS-compatible evaluation",
-        "",
-        f"- Images evaluated: {result.n_images}; bad files skipped: {len(result.skipped)}",
-        f"- 3D IoU variant: {VARIANT_TEXT[result.iou_variant]}",
-        f"- Pose AP: {MODE_TEXT[result.pose_mode].format(thr=result.iou_pose_threshold)}",
-        f"- Thresholds: 3D IoU {_range_text(result.iou_thresholds)}; rotation "
-        f"{_range_text(result.degree_thresholds[:-1], ' deg')} + {_fmt(result.degree_thresholds[-1])}; "
-        f"translation {_range_text(result.shift_thresholds[:-1], ' cm')} + {_fmt(result.shift_thresholds[-1])}",
-        f"- Classes: {', '.join(summary.index[:-1])}; mean = unweighted mean over these classes",
-        "",
-        "## Headline metrics (AP, %)",
-        "",
-        markdown_table(summary),
-        "",
-    ]
-    if nan_classes:
-        lines += ["'nan': the class has predictions but no ground truth (AP undefined, as in the "
-                  "NOCS reference; the mean is then nan too). Classes concerned: "
-                  + ", ".join(n for n in nan_classes if n != "mean") + ".", ""]
-    lines += ["## Instances", "", markdown_table(result.counts, 0), "",
-              "`n_gt_pose` / `n_pred_pose`: those taking part in pose matching.", "",
-              "## Files", ""] + [f"- `{f}`" for f in files]
-    if result.skipped:
-        lines += ["", "## Skipped files", ""] + [f"- {m}" for m in result.skipped]
-    return "\n".join(lines) + "\n"
 
 
 def run_record(result: EvaluationResult) -> dict[str, Any]:
@@ -153,9 +90,8 @@ def _write_all(result: EvaluationResult, folder: StrPath, with_plots: bool) -> A
             files.append(name)
     files += [REPORT_MD, REPORT_HTML]
     with open(os.path.join(folder, REPORT_MD), "w") as f:
-        f.write(report_markdown(result, files))
-    text = report_html.eval_report_html(result, files, folder, VARIANT_TEXT[result.iou_variant],
-                                        MODE_TEXT[result.pose_mode].format(thr=result.iou_pose_threshold))
+        f.write(eval_markdown(result, files))
+    text = eval_html(result, files, folder)
     with open(os.path.join(folder, REPORT_HTML), "w", encoding="utf-8") as f:
         f.write(text)
     return files

@@ -14,7 +14,7 @@ from matplotlib.patches import Patch
 
 from nocs.metric_names import HEADLINES
 from nocs.type_aliases import StrPath
-from metrics.comparability import comparability
+from metrics.compare.comparability import comparability
 
 COLORS = {"run": "#d62728", "rgb": "#1f77b4", "rgbd": "#8c8c8c"}
 HATCH = {"yes": "", "approx": "", "unknown": "..", "no": "//"}

@@ -18,12 +18,12 @@ import pandas as pd
 
 from nocs.errors import DataError
 from nocs.metric_names import HEADLINES
-from metrics import compare_plots, compare_report
-from metrics.comparability import ALL_CLASSES, comparability, entry_settings, run_settings
-from metrics.published import DATASETS, PUBLISHED_PATH, Published, load_published, select
+from metrics.compare import plots as compare_plots, report as compare_report
+from metrics.compare.comparability import ALL_CLASSES, comparability, entry_settings, run_settings
+from metrics.compare.published import DATASETS, PUBLISHED_PATH, Published, load_published, select
 from nocs.atomic import publish_folder
 from nocs.type_aliases import StrPath
-from metrics.report_files import RUN_JSON
+from metrics.report.run_files import RUN_JSON
 
 COMMAND = "fpc-metrics compare"
 LEGACY_RUN_FILES = ("comparison.csv", "differences.csv")   # a comparison made before run markers
@@ -181,17 +181,16 @@ def compare(run_folders: Any, dataset: str = "all", out_dir: StrPath | None = No
     differences.csv, comparison.md, comparison_<dataset>.png and report.html there atomically.
     """
     comp = build_comparison(run_folders, dataset, modality, methods, path)
-    text = compare_report.markdown(comp)
+    plots = {} if out_dir is None else {ds: name for name, ds, _ in compare_plots.plot_names(comp)}
+    text = compare_report.markdown(comp, plots)
 
     def build(tmp: Any) -> None:
         comp.values.to_csv(os.path.join(tmp, "comparison.csv"), index=False)
         comp.differences.to_csv(os.path.join(tmp, "differences.csv"), index=False, float_format="%.4f")
         with open(os.path.join(tmp, "comparison.md"), "w", encoding="utf-8") as f:
             f.write(text)
-        plots = {}
         for name, ds, sides in compare_plots.plot_names(comp):
             compare_plots.plot_section(comp.runs, sides, ds, os.path.join(tmp, name))
-            plots[ds] = name
         with open(os.path.join(tmp, "report.html"), "w", encoding="utf-8") as f:
             f.write(compare_report.html(comp, tmp, plots))
 

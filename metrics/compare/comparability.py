@@ -15,7 +15,7 @@ from typing import Any
 
 from nocs.categories import NOCS
 from nocs.metric_names import HEADLINES
-from metrics.published import Published
+from metrics.compare.published import Published
 
 STATUSES = ("yes", "approx", "unknown", "no")
 MARKERS = {"yes": "", "approx": "≈", "unknown": "?", "no": "†"}
@@ -30,7 +30,7 @@ ALL_CLASSES = NOCS.names        # the class set of every published number
 @dataclass(frozen=True)
 class Settings:
     """What a number's evaluation used: metric_kind 'ap' | 'fraction'; iou_variant and pose_mode
-    as in metrics.published (with 'unknown'); classes: the class names its mean is over."""
+    as in metrics.compare.published (with 'unknown'); classes: the class names its mean is over."""
     metric_kind: str
     iou_variant: str
     pose_mode: str
@@ -48,7 +48,7 @@ def run_settings(record: dict[str, Any]) -> Settings:
 
 
 def entry_settings(entry: Published) -> Settings:
-    """A metrics.published.Published -> Settings (published means are over the six classes)."""
+    """A metrics.compare.published.Published -> Settings (published means are over the six classes)."""
     return Settings(entry.metric_kind, entry.iou_variant, entry.pose_mode)
 
 

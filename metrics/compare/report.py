@@ -1,26 +1,27 @@
 """The comparison as text: Markdown (comparison.md, printed) and a self-contained report.html.
 
-Both are rendered from the same table descriptions: a header and rows, each row a group title
-("group", text) or (css, [cells]) with cells as metrics.html_page.cell(text, status, reason).
+Both are rendered from one block list (metrics.report.blocks); a table's rows are group titles
+("group", text) or (css, [cells]) with cells as metrics.report.blocks.cell(text, status, reason).
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
 from typing import Any
 
-from metrics import html_page as hp
-from metrics.comparability import LEGEND, MARKERS, comparability
-from metrics.compare_plots import section_metrics
-from metrics.published import MODALITY_TEXT
-from metrics.report_files import MODE_TEXT, VARIANT_TEXT
+from metrics.compare.comparability import LEGEND, MARKERS, comparability
+from metrics.compare.plots import section_metrics
+from metrics.compare.published import MODALITY_TEXT
+from metrics.report import html as hp, markdown as md
+from metrics.report.blocks import Block, Bullets, Figure, Heading, Paragraph, Table, cell
+from metrics.report.eval_report import MODE_TEXT, VARIANT_TEXT
 from nocs.type_aliases import StrPath
 
 TITLE = "Comparison with the published numbers (AP, %)"
 GROUPS = ("run", "rgb", "rgbd")
 GROUP_TITLES = {"run": "Runs (this evaluation)", "rgb": "RGB input (published)",
                 "rgbd": "RGB-D input (published)"}
+PLOT_CAPTION = ("mean AP per metric; hatched bars are not comparable with the first run (// ) or "
+                "have unknown settings (..).")
 
 
 def decimals(side: Any) -> int:
@@ -42,7 +43,7 @@ def diff_cell(run: Any, other: Any, metric: str, class_name: str = "mean") -> st
     if a is None or b is None:
         return ""
     status, reason = comparability(run.settings, other.settings, metric, class_name)
-    return hp.cell(f"{a - b:+.2f}{MARKERS[status]}", status, reason)
+    return cell(f"{a - b:+.2f}{MARKERS[status]}", status, reason)
 
 
 def ref_numbers(comp: Any) -> Any:
@@ -75,7 +76,7 @@ def main_table(comp: Any, sides: Any, refs: Any) -> Any:
                 v = s.value(m)
                 status, reason = ("yes", "") if s is ref or v is None else \
                     comparability(ref.settings, s.settings, m)
-                cells.append(hp.cell(fmt_value(s, v) + (MARKERS[status] if v is not None else ""),
+                cells.append(cell(fmt_value(s, v) + (MARKERS[status] if v is not None else ""),
                                      status if v is not None else "", reason))
             rows.append(("run" if s.is_run else "", cells))
     return header, rows
@@ -169,82 +170,43 @@ def legend_lines() -> list[str]:
         "\"5°\" / \"10°\": rotation-only AP; \"2cm\" / \"10cm\": translation-only AP."]
 
 
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in rows:
-        if row[0] == "group":
-            lines.append(f"| **{row[1]}** |" + " |" * (len(header) - 1))
-            continue
-        texts = [c["text"] if isinstance(c, dict) else str(c) for c in row[1]]
-        lines.append("| " + " | ".join(texts) + " |")
-    return "\n".join(lines)
-
-
-def _sections(comp: Any, refs: Any) -> Any:
-    """[(level, title, kind, payload)]: the report's blocks in order, shared by both renderers."""
-    blocks = []
+def blocks(comp: Any, plots: dict[str, str]) -> list[Block]:
+    """The report's blocks in order, rendered to comparison.md and report.html; plots: {dataset:
+    PNG file name} of the plots written beside (none: no figures)."""
+    refs = ref_numbers(comp)
+    out: list[Block] = [Heading(2, "Runs"), Bullets(run_lines(comp)),
+                        Heading(2, "Legend"), Bullets(legend_lines())]
+    if comp.notes:
+        out += [Heading(2, "Class sets"), Bullets(list(comp.notes))]
     for ds, sides in comp.sections():
-        name = ds or "Runs"
-        blocks.append((2, name if ds else "Runs (no published entry selected)", "plot", ds))
-        blocks.append((3, "Mean over classes", "table", main_table(comp, sides, refs)))
+        out.append(Heading(2, ds if ds else "Runs (no published entry selected)"))
+        if ds in plots:
+            out.append(Figure(plots[ds], PLOT_CAPTION))
+        out += [Heading(3, "Mean over classes"), Table(*main_table(comp, sides, refs), text_columns=2)]
         if sides:
             for run in comp.runs:
-                blocks.append((3, f"Differences: {run.label} minus each", "table",
-                               diff_table(comp, run, sides, refs)))
+                out += [Heading(3, f"Differences: {run.label} minus each"),
+                        Table(*diff_table(comp, run, sides, refs), text_columns=2)]
             ct = class_table(comp, sides)
             if ct:
-                blocks.append((3, "Class-wise (where the sources give class values)", "table", ct))
+                out += [Heading(3, "Class-wise (where the sources give class values)"),
+                        Table(*ct, text_columns=2)]
     rt = runs_table(comp)
     if rt:
-        blocks.append((2, "Runs side by side", "table", rt))
-    return blocks
-
-
-def markdown(comp: Any) -> str:
-    """The Markdown page (comparison.md; also printed by the CLI)."""
-    refs = ref_numbers(comp)
-    lines = [f"# {TITLE}", "", "Runs:", ""] + [f"- {t}" for t in run_lines(comp)] + [""]
-    lines += ["Legend:", ""] + [f"- {t}" for t in legend_lines()] + [""]
-    if comp.notes:
-        lines += ["Class sets:", ""] + [f"- {t}" for t in comp.notes] + [""]
-    for level, title, kind, payload in _sections(comp, refs):
-        lines.append(f"{'#' * level} {title}")
-        lines.append("")
-        if kind == "table":
-            lines += [_md_table(*payload), ""]
-    lines += ["## Sources", ""]
-    for n, heading, details in source_lines(comp, refs):
-        lines.append(f"[{n}] {heading}")
-        lines += [f"    - {d}" for d in details]
+        out += [Heading(2, "Runs side by side"), Table(*rt, text_columns=2)]
+    sources = [(f"[{n}] {heading}", details) for n, heading, details in source_lines(comp, refs)]
+    out += [Heading(2, "Sources"), Bullets(sources) if sources else Paragraph("No published entry selected.")]
     if comp.not_recorded:
-        lines += ["", "## Asked for but not recorded", ""]
-        lines += [f"- {n['source']}: {n['reason']}" for n in comp.not_recorded]
-    return "\n".join(lines) + "\n"
+        out += [Heading(2, "Asked for but not recorded"),
+                Bullets([f"{n['source']}: {n['reason']}" for n in comp.not_recorded])]
+    return out
 
 
-def html(comp: Any, folder: StrPath, plots: Any) -> str:
-    """report.html: the same content with the plots (files in `folder`, by dataset) embedded."""
-    refs = ref_numbers(comp)
-    parts = ["<h2>Runs</h2>", hp.bullet_list([hp.esc(t) for t in run_lines(comp)]),
-             "<h2>Legend</h2>", hp.bullet_list([hp.esc(t) for t in legend_lines()])]
-    if comp.notes:
-        parts += ["<h2>Class sets</h2>", hp.bullet_list([hp.esc(t) for t in comp.notes])]
-    for level, title, kind, payload in _sections(comp, refs):
-        parts.append(f"<h{level}>{hp.esc(title)}</h{level}>")
-        if kind == "table":
-            header, rows = payload
-            parts.append(hp.table(header, rows, text_columns=2))
-        elif payload in plots:
-            with open(os.path.join(folder, plots[payload]), "rb") as f:
-                parts.append(hp.figure(f.read(), plots[payload],
-                                       f"{plots[payload]}: mean AP per metric; hatched bars are not "
-                                       "comparable with the first run (// ) or have unknown settings (..)."))
-    parts.append("<h2>Sources</h2>")
-    items = []
-    for n, heading, details in source_lines(comp, refs):
-        items.append(f"<b>[{n}] {hp.esc(heading)}</b>" + hp.bullet_list([hp.esc(d) for d in details]))
-    parts.append(hp.bullet_list(items) if items else "<p>No published entry selected.</p>")
-    if comp.not_recorded:
-        parts += ["<h2>Asked for but not recorded</h2>", hp.bullet_list(
-            [f"{hp.esc(n['source'])}: {hp.esc(n['reason'])}" for n in comp.not_recorded])]
-    return hp.page(TITLE, parts)
+def markdown(comp: Any, plots: dict[str, str]) -> str:
+    """comparison.md (also printed by the CLI)."""
+    return md.render(TITLE, blocks(comp, plots))
+
+
+def html(comp: Any, folder: StrPath, plots: dict[str, str]) -> str:
+    """report.html: the same blocks, the plots (files in `folder`) embedded."""
+    return hp.render(TITLE, blocks(comp, plots), folder)

@@ -1,16 +1,17 @@
-"""Self-contained HTML pages (standard library only): tables, PNGs embedded as data URIs.
+"""Blocks (metrics.report.blocks) -> a self-contained HTML page: tables, PNGs embedded as data URIs.
 
 A page opens offline in any browser: no external file, script, font or style sheet.
 """
 
 from __future__ import annotations
 
-import pandas as pd
-from collections.abc import Iterable, Sequence
-from typing import Any
 import base64
 import html
-import math
+import os
+from collections.abc import Iterable, Sequence
+
+from nocs.type_aliases import StrPath
+from metrics.report.blocks import Block, Bullets, Figure, Heading, Paragraph, Table, cell
 
 STYLE = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto;
@@ -44,23 +45,9 @@ def figure(png_bytes: bytes, alt: str, caption: str = "") -> str:
     return f'<figure><img src="{png_data_uri(png_bytes)}" alt="{esc(alt)}">{cap}</figure>'
 
 
-def fmt_number(value: Any, digits: int = 2, signed: bool = False) -> str:
-    """Float -> text ('' for None / NaN)."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return ""
-    return f"{value:+.{digits}f}" if signed else f"{value:.{digits}f}"
-
-
-def cell(text: str, css: str = "", title: str = "") -> dict[str, str]:
-    """A table cell description for `table`: text (escaped later), CSS class, tooltip."""
-    return {"text": text, "css": css, "title": title}
-
-
-def table(header: Sequence[str], rows: Sequence[Any], text_columns: int = 1) -> str:
-    """header: [str]; rows: [[str | cell()]] or ("group", label) / ("run", [cells]) tuples.
-
-    The first `text_columns` columns are left-aligned text. Returns an HTML <table>.
-    """
+def table(t: Table) -> str:
+    """A Table -> HTML <table> (cells with their CSS class and tooltip)."""
+    header, rows, text_columns = t.header, t.rows, t.text_columns
     out = ["<table><thead><tr>"]
     out += [f'<th class="{"text" if i < text_columns else ""}">{esc(h)}</th>' for i, h in enumerate(header)]
     out.append("</tr></thead><tbody>")
@@ -71,29 +58,13 @@ def table(header: Sequence[str], rows: Sequence[Any], text_columns: int = 1) -> 
         css_row, cells = (row[0], row[1]) if isinstance(row, tuple) else ("", row)
         out.append(f'<tr class="{css_row}">')
         for i, c in enumerate(cells):
-            c = c if isinstance(c, dict) else cell(c)
+            c = c if isinstance(c, dict) else cell(str(c))
             css = " ".join(x for x in ("text" if i < text_columns else "", c["css"]) if x)
             title = f' title="{esc(c["title"])}"' if c["title"] else ""
             out.append(f'<td class="{css}"{title}>{esc(c["text"])}</td>')
         out.append("</tr>")
     out.append("</tbody></table>")
     return "".join(out)
-
-
-def dataframe_table(df: pd.DataFrame, digits: int = 2, na: str = "") -> str:
-    """DataFrame -> HTML table (index as the first column, numbers with `digits` decimals)."""
-    header = [df.index.name or ""] + [str(c) for c in df.columns]
-    rows = []
-    for idx, row in df.iterrows():
-        cells = [str(idx)]
-        for v in row:
-            if isinstance(v, (float, int)) and not isinstance(v, bool):
-                text = fmt_number(float(v), digits)
-                cells.append(text if text else na)
-            else:
-                cells.append(str(v))
-        rows.append(cells)
-    return table(header, rows)
 
 
 def bullet_list(items: Iterable[str]) -> str:
@@ -106,3 +77,34 @@ def page(title: str, body_parts: Iterable[str]) -> str:
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{esc(title)}</title><style>{STYLE}</style></head><body>"
             f"<h1>{esc(title)}</h1>" + "\n".join(body_parts) + "</body></html>\n")
+
+
+def _bullets(b: Bullets) -> str:
+    items = []
+    for item in b.items:
+        if isinstance(item, tuple):
+            items.append(f"<b>{esc(item[0])}</b>" + bullet_list([esc(d) for d in item[1]]))
+        else:
+            items.append(f"<code>{esc(item)}</code>" if b.code else esc(item))
+    return bullet_list(items)
+
+
+def block(b: Block, folder: StrPath) -> str:
+    """One block -> HTML; a Figure's PNG is read from `folder` and embedded."""
+    if isinstance(b, Heading):
+        return f"<h{b.level}>{esc(b.text)}</h{b.level}>"
+    if isinstance(b, Paragraph):
+        return f'<p class="small">{esc(b.text)}</p>' if b.small else f"<p>{esc(b.text)}</p>"
+    if isinstance(b, Bullets):
+        return _bullets(b)
+    if isinstance(b, Table):
+        return table(b)
+    if isinstance(b, Figure):
+        with open(os.path.join(folder, b.file), "rb") as f:
+            return figure(f.read(), b.file, f"{b.file}: {b.caption}")
+    raise TypeError(f"not a report block: {b!r}")
+
+
+def render(title: str, blocks: Sequence[Block], folder: StrPath) -> str:
+    """The HTML document of `blocks` (Figures read from `folder`)."""
+    return page(title, [block(b, folder) for b in blocks])

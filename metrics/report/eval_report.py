@@ -1,0 +1,95 @@
+"""The report of an `fpc-metrics eval` run as one block list: settings, headline table, counts,
+plots, files; rendered to report.md and report.html (metrics.report.markdown / .html)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from nocs.type_aliases import Array, StrPath
+from metrics.evaluate import EvaluationResult
+from metrics.report import html, markdown
+from metrics.report.blocks import Block, Bullets, Figure, Heading, Paragraph, dataframe_table
+
+TITLE = "NOCS-compatible evaluation"
+VARIANT_TEXT = {
+    "reference": "reference (the NOCS code's quirk: min/max of the 3 x 8 corner array over "
+                 "axis 0, i.e. over x, y, z of each corner; comparable with published NOCS numbers)",
+    "per-axis": "per-axis (corrected: min/max over the 8 corners for each of x, y, z)",
+}
+MODE_TEXT = {
+    "pose-only": "pose only (predictions and GTs first matched at 3D IoU > {thr:g}; GTs missed by "
+                 "detection leave the denominator)",
+    "with-detection": "pose with detection (no 3D IoU pre-filter; every GT counts)",
+}
+PLOT_CAPTIONS = {
+    "Pose_AP_vs_degrees.png": "Pose AP against the rotation threshold (translation up to the appended 100 cm).",
+    "Pose_AP_vs_cm.png": "Pose AP against the translation threshold (rotation up to the appended 360 degrees).",
+    "Pose_AP_heatmaps.png": "Pose AP over degree x cm thresholds, per class and mean.",
+}
+
+
+def fmt_threshold(x: float) -> str:
+    """A threshold as the reference's '{}'.format writes it (ints stay ints): in the report and
+    in the AP pickles' names."""
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    return str(float(x))
+
+
+def _range_text(values: Sequence[float] | Array, unit: str = "") -> str:
+    return f"{fmt_threshold(values[0])}..{fmt_threshold(values[-1])}{unit} ({len(values)} values)"
+
+
+def settings_items(result: EvaluationResult) -> list[str]:
+    """The run's settings, one line each: images, IoU variant, pose mode, thresholds, classes."""
+    t = result
+    return [
+        f"Images evaluated: {t.n_images}; bad files skipped: {len(t.skipped)}",
+        f"3D IoU variant: {VARIANT_TEXT[t.iou_variant]}",
+        f"Pose AP: {MODE_TEXT[t.pose_mode].format(thr=t.iou_pose_threshold)}",
+        f"Thresholds: 3D IoU {_range_text(t.iou_thresholds)}; rotation "
+        f"{_range_text(t.degree_thresholds[:-1], ' deg')} + {fmt_threshold(t.degree_thresholds[-1])}; "
+        f"translation {_range_text(t.shift_thresholds[:-1], ' cm')} + {fmt_threshold(t.shift_thresholds[-1])}",
+        f"Classes: {', '.join(t.summary().index[:-1])}; mean = unweighted mean over these classes",
+    ]
+
+
+def eval_blocks(result: EvaluationResult, files: Sequence[str]) -> list[Block]:
+    """The report's blocks; `files`: the run's file names (the PNGs among them become Figures)."""
+    summary = result.summary()
+    nan_classes = [name for name in summary.index if summary.loc[name].isna().any()]
+    blocks: list[Block] = [
+        Heading(2, "Settings"), Bullets(settings_items(result)),
+        Heading(2, "Headline metrics (AP, %)"),
+        Paragraph('"5°" / "10°": rotation-only AP; "2cm" / "10cm": translation-only AP.', small=True),
+        dataframe_table(summary)]
+    if nan_classes:
+        blocks.append(Paragraph(
+            "'nan': the class has predictions but no ground truth (AP undefined, as in the NOCS "
+            "reference; the mean is then nan too). Classes concerned: "
+            + ", ".join(n for n in nan_classes if n != "mean") + ".", small=True))
+    blocks += [Heading(2, "Instances"), dataframe_table(result.counts, 0),
+               Paragraph("n_gt_pose / n_pred_pose: those taking part in pose matching.", small=True),
+               Heading(2, "Plots")]
+    pngs = [f for f in files if f.endswith(".png")]
+    if not pngs:
+        blocks.append(Paragraph("No plots were written (--no-plots)."))
+    for name in pngs:
+        blocks.append(Figure(name, PLOT_CAPTIONS.get(
+            name, f"AP against the 3D IoU threshold ({result.iou_variant} variant).")))
+    blocks += [Heading(2, "Files"), Bullets(list(files), code=True)]
+    if result.skipped:
+        blocks += [Heading(2, "Skipped files"), Bullets(list(result.skipped))]
+    return blocks
+
+
+def eval_markdown(result: EvaluationResult, files: Sequence[str]) -> str:
+    """report.md."""
+    return markdown.render(TITLE, eval_blocks(result, files))
+
+
+def eval_html(result: EvaluationResult, files: Sequence[str], folder: StrPath) -> str:
+    """report.html; the PNGs among `files` are read from `folder` and embedded."""
+    return html.render(TITLE, eval_blocks(result, files), folder)
