@@ -170,6 +170,11 @@ def legend_lines() -> list[str]:
         "\"5°\" / \"10°\": rotation-only AP; \"2cm\" / \"10cm\": translation-only AP."]
 
 
+def _table(header_rows: Any) -> Table:
+    header, rows = header_rows
+    return Table(header, rows, text_columns=2)
+
+
 def blocks(comp: Any, plots: dict[str, str]) -> list[Block]:
     """The report's blocks in order, rendered to comparison.md and report.html; plots: {dataset:
     PNG file name} of the plots written beside (none: no figures)."""
@@ -182,18 +187,18 @@ def blocks(comp: Any, plots: dict[str, str]) -> list[Block]:
         out.append(Heading(2, ds if ds else "Runs (no published entry selected)"))
         if ds in plots:
             out.append(Figure(plots[ds], PLOT_CAPTION))
-        out += [Heading(3, "Mean over classes"), Table(*main_table(comp, sides, refs), text_columns=2)]
+        out += [Heading(3, "Mean over classes"), _table(main_table(comp, sides, refs))]
         if sides:
             for run in comp.runs:
                 out += [Heading(3, f"Differences: {run.label} minus each"),
-                        Table(*diff_table(comp, run, sides, refs), text_columns=2)]
+                        _table(diff_table(comp, run, sides, refs))]
             ct = class_table(comp, sides)
             if ct:
                 out += [Heading(3, "Class-wise (where the sources give class values)"),
-                        Table(*ct, text_columns=2)]
+                        _table(ct)]
     rt = runs_table(comp)
     if rt:
-        out += [Heading(2, "Runs side by side"), Table(*rt, text_columns=2)]
+        out += [Heading(2, "Runs side by side"), _table(rt)]
     sources = [(f"[{n}] {heading}", details) for n, heading, details in source_lines(comp, refs)]
     out += [Heading(2, "Sources"), Bullets(sources) if sources else Paragraph("No published entry selected.")]
     if comp.not_recorded:

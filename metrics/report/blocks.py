@@ -75,9 +75,9 @@ def dataframe_table(df: pd.DataFrame, digits: int = 2, na: str = "nan") -> Table
     `na`), integers and text as they are."""
     header = [df.index.name or ""] + [str(c) for c in df.columns]
     rows = []
-    for idx, row in df.iterrows():
+    for idx, *values in df.itertuples(name=None):        # per column: ints stay ints
         cells = [str(idx)]
-        for v in row:
+        for v in values:
             if isinstance(v, (float, np.floating)):
                 cells.append(fmt_number(float(v), digits, na=na))
             else:
