@@ -60,3 +60,18 @@ def test_no_import_cycles():
     for m in sorted(edges):
         if m not in state:
             visit(m, [m])
+
+
+def test_metrics_rooms_stand_on_the_scoring_core():
+    """metrics' scoring core (ap, iou3d, matching, pose_errors, evaluate) imports neither room;
+    report/ does not import compare/ (compare renders with report's blocks); cli sits on top."""
+    graph = modules()
+    rooms = ("metrics.report", "metrics.compare")
+    core = [m for m in graph if m.startswith("metrics.") and not m.startswith(rooms + ("metrics.cli",
+                                                                                      "metrics.testing"))]
+    assert {"metrics.ap", "metrics.iou3d", "metrics.matching", "metrics.pose_errors",
+            "metrics.evaluate"} <= set(core)
+    for mod in core:
+        assert not [d for d in graph[mod] if d.startswith(rooms)], mod
+    for mod in [m for m in graph if m.startswith("metrics.report")]:
+        assert not [d for d in graph[mod] if d.startswith("metrics.compare")], mod
