@@ -6,7 +6,7 @@ benchmarks/RESULTS.md.
 
 Conditions (640x480 each): default renders; REAL275's intrinsics; fx = fy = 400 and 900; photo
 backgrounds (bench_photos.py's public-domain photos, which no training pool uses); RGB-D
-composites over rendered sensor frames (datagen.sensor_frames, frames of their own seed).
+composites over rendered sensor frames (datagen.testing.sensor_frames, frames of their own seed).
 
     python benchmarks/bench_heldout.py [--checkpoint PATH ...] [--seeds 8000 8100 8200] [--scenes 10]
 """
@@ -48,7 +48,7 @@ def backgrounds(kind, seed, out):
         if kind == "photos":
             write_photos(folder)
         else:
-            from datagen.sensor_frames import write_sensor_frames
+            from datagen.testing.sensor_frames import write_sensor_frames
             write_sensor_frames(folder + ".tmp", 30, CAMERA, seed=seed, captures=3)
             os.replace(folder + ".tmp", folder)
     return folder

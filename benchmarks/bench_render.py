@@ -17,7 +17,7 @@ and where a view's CPU time goes.
   Sub filter + ISA-L deflate at output.png_compression) beside OpenCV's encoder with the flags the
   writer used until 2026-12 (level 1, Sub filter, RLE strategy for colour), same arrays, same
   decoded pixels; and the files' mean size.
-- The RGB-D mode runs on frames made by datagen.sensor_frames (12 frames, 3 captures, at the
+- The RGB-D mode runs on frames made by datagen.testing.sensor_frames (12 frames, 3 captures, at the
   benchmark size; frames are analysed once per worker and cached, as a small capture folder is).
 
     python benchmarks/bench_render.py [--scenes 16] [--size 640x480] [--modes synthetic rgbd]
@@ -49,7 +49,7 @@ def raster_fps(cfg, scenes):
     """Frames/s of pyrender's colour + segmentation passes alone (public readback) over `scenes`."""
     import numpy as np
     import pyrender
-    from datagen.renderer import GL_FROM_CV
+    from datagen.render.renderer import GL_FROM_CV
     worker = SceneWorker(cfg, out=None)
     renderer = worker.renderer
     del renderer.renderer._renderer._read_main_framebuffer  # pyrender's own readback
@@ -139,7 +139,7 @@ def rgbd_config(cfg, frames_dir):
 
 
 def make_frames(cfg, directory):
-    from datagen.sensor_frames import write_sensor_frames
+    from datagen.testing.sensor_frames import write_sensor_frames
     w, h = cfg["image"]["width"], cfg["image"]["height"]
     write_sensor_frames(directory, 12, CAMERA.resized(w, h), seed=2024, captures=3)
 
@@ -199,7 +199,7 @@ def main(argv=None):
     best = {m: max((r for mm, w, r, _ in rows if mm == m)) for m in args.modes}
     notes = (f"{args.scenes} scenes x {cfg['scene']['views']} views = {views} views at {args.size} per run, "
              f"shading '{cfg['lighting']['shading']}', shadows {'on' if cfg['shadows']['enabled'] else 'off'}, "
-             "3-6 objects + 0-2 distractors per scene. RGB-D mode: 12 frames of datagen.sensor_frames "
+             "3-6 objects + 0-2 distractors per scene. RGB-D mode: 12 frames of datagen.testing.sensor_frames "
              "(analysed once per worker, then cached). Steady = (views of this run - views of a "
              "2-scene run) / time difference, 2 workers.\n\n"
              f"Command: `python benchmarks/bench_render.py --scenes {args.scenes} --size {args.size}`")

@@ -13,7 +13,7 @@ from typing import Any
 from datagen.config import DEFAULTS, RULES
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
-from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
+from datagen.tools.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs import categories
 from nocs.atomic import check_output_folder
 from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
@@ -195,12 +195,12 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
               f"{summary['skipped']} already there, in {args.out}")
         return 0
     if args.command == "preview":
-        from datagen.preview import write_preview
+        from datagen.tools.preview import write_preview
         path = write_preview(args.dataset, args.out, args.views, args.seed)  # refuses an input as --out
         finished()
         print(f"datagen: preview written to {path}")
         return 0
-    from datagen.verify import verify_dataset
+    from datagen.tools.verify import verify_dataset
     from nocs.atomic import atomic_write_bytes
     report = verify_dataset(args.dataset, args.max_views, intrinsics=args.intrinsics,
                             sensor_depth=args.sensor_depth, depth_tolerance_mm=args.depth_tolerance_mm,

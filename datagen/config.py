@@ -7,7 +7,7 @@ from nocs.cameras import INTRINSICS_RULE
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
 
 # the choices of a few keys, here so that this module (read by the command line before any
-# heavy import: trimesh swallows a Ctrl-C while it loads) needs neither datagen.materials nor
+# heavy import: trimesh swallows a Ctrl-C while it loads) needs neither datagen.scene.materials nor
 # datagen.meshes
 MATERIAL_SOURCES = ("mesh", "random", "mixed")
 PATTERNS = ("label", "stripes", "checks", "dots")
@@ -59,7 +59,7 @@ DEFAULTS = {
         "dir": None,                     # images or RGB-D frames; procedural images when None
         "kind": "auto",                  # 'auto' | 'images' | 'rgbd' (colour + depth frames: mixed reality)
     },
-    "rgbd": {                            # RGB-D backgrounds (datagen.rgbd_frames, datagen.mixed_reality)
+    "rgbd": {                            # RGB-D backgrounds (datagen.rgbd.frames, datagen.rgbd.mixed_reality)
         "intrinsics": None,              # 'camera' | 'real' | 'fx,fy,cx,cy'; None: manifest, intrinsics.txt, layout
         "depth_unit_mm": 1.0,            # millimetres per unit of the depth PNGs (NOCS/REAL275: 1)
         "max_depth_m": 6.0,              # farther sensor readings are ignored (plane fit)

@@ -14,7 +14,7 @@ import nocs
 from datagen.worker import (SceneWorker, background_kind, check_render_config, intrinsics_of,
                             obj_models_subset)
 from datagen.limits import check_render_budget, check_scene_count
-from datagen.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
+from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.config import check_same_settings

@@ -3,7 +3,7 @@
 A SceneWorker holds what is expensive to make (GL context, mesh source, backgrounds) and is
 created once per process; `render_scene(index)` depends only on the config and the index.
 Two background modes: images (a synthetic textured table in front of a picture) and RGB-D frames
-(objects on the real support plane of captures, datagen.mixed_reality).
+(objects on the real support plane of captures, datagen.rgbd.mixed_reality).
 """
 
 import collections
@@ -11,18 +11,18 @@ import functools
 import os
 import time
 
-from datagen.backgrounds import BackgroundSource
-from datagen.composite import compose_over_frame, over_background
+from datagen.scene.backgrounds import BackgroundSource
+from datagen.render.composite import compose_over_frame, over_background
 from datagen.interrupts import interrupts_deferred
-from datagen.labels import view_labels
+from datagen.render.labels import view_labels
 from datagen.limits import MAX_INSTANCES
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
-from datagen.mixed_reality import sample_mixed_reality_scene
-from datagen.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
-from datagen.rgbd_frames import RGBDFrameSource, is_rgbd_folder
-from datagen.sampling import sample_scene
-from datagen.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
-from datagen.writer import view_files, write_scene
+from datagen.rgbd.mixed_reality import sample_mixed_reality_scene
+from datagen.output.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
+from datagen.rgbd.frames import RGBDFrameSource, is_rgbd_folder
+from datagen.scene.sampling import sample_scene
+from datagen.render.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
+from datagen.output.writer import view_files, write_scene
 from nocs.cameras import parse_intrinsics
 from nocs.categories import NOCS
 from nocs.errors import ConfigError
@@ -32,7 +32,7 @@ BACKGROUND_KINDS = ("auto", "images", "rgbd")
 
 def background_kind(cfg):
     """'images' or 'rgbd': backgrounds.kind, with 'auto' = rgbd when the folder holds colour +
-    depth pairs (datagen.rgbd_frames layouts), else images."""
+    depth pairs (datagen.rgbd.frames layouts), else images."""
     kind, directory = cfg["backgrounds"]["kind"], cfg["backgrounds"]["dir"]
     if kind not in BACKGROUND_KINDS:
         raise ConfigError(f"backgrounds.kind {kind!r}: expected one of {', '.join(BACKGROUND_KINDS)}")
@@ -139,7 +139,7 @@ class SceneWorker:
         if self._renderer is None:
             cam = self.cfg["camera"]
             with interrupts_deferred():
-                from datagen.renderer import SceneRenderer  # imports pyrender / opens GL only here
+                from datagen.render.renderer import SceneRenderer  # imports pyrender / opens GL only here
                 self._renderer = SceneRenderer(self.cfg["image"]["width"], self.cfg["image"]["height"],
                                                self.intrinsics, cam["znear_m"], cam["zfar_m"],
                                                self.cfg["lighting"]["shading"])

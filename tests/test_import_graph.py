@@ -1,6 +1,8 @@
 """The house's one-way data flow: nocs is the ground floor, datagen and metrics stand on it alone,
 fastposecnn on nocs (and on metrics only to validate in-process), and no module imports another
-that imports it back (no cycles, lazy imports included)."""
+that imports it back (no cycles, lazy imports included). Inside datagen, each room stands on the
+rooms below it only (the command line, a run and its worker on top), and test fixtures are for
+tests alone."""
 
 import ast
 import os
@@ -8,6 +10,19 @@ import os
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGES = ("nocs", "datagen", "fastposecnn", "metrics")
 ALLOWED = {"nocs": set(), "datagen": {"nocs"}, "metrics": {"nocs"}, "fastposecnn": {"nocs", "metrics"}}
+# datagen's rooms -> the rooms each may import besides itself, limits and interrupts (and of
+# config only its constants, the choices of keys: never the resolution of a config); the top
+# modules (cli, run, worker, config) may import every room but testing
+DATAGEN_ROOMS = {
+    "meshes": {"config"},
+    "scene": {"config", "meshes"},
+    "render": {"meshes", "scene"},
+    "rgbd": {"scene"},
+    "output": {"meshes"},
+    "tools": {"output"},
+    "testing": {"scene", "render"},
+}
+DATAGEN_FLOOR = {"limits", "interrupts"}
 
 
 def modules():
@@ -41,6 +56,24 @@ def test_packages_import_only_downwards():
     uses = [m for m, deps in modules().items() if any(d.startswith("metrics") for d in deps)
             and m.startswith("fastposecnn")]
     assert uses == ["fastposecnn.training.validate"]
+
+
+def test_datagen_rooms_import_only_downwards():
+    graph = modules()
+    assert set(DATAGEN_ROOMS) <= {m.split(".")[1] for m in graph if m.count(".") >= 2}
+    for mod, deps in graph.items():
+        parts = mod.split(".")
+        if parts[0] != "datagen" or len(parts) == 1:
+            continue
+        for d in (d for d in deps if d.startswith("datagen.")):
+            other = d.split(".")
+            if parts[1] not in DATAGEN_ROOMS:                  # the top: cli, run, worker, config
+                assert other[1] != "testing", f"{mod} imports the test fixture {d}"
+            elif other[1] == "config":
+                assert len(other) == 2 or other[2].isupper(), f"{mod} imports {d} (a room reads constants only)"
+                assert "config" in DATAGEN_ROOMS[parts[1]], f"{mod} imports {d}"
+            else:
+                assert other[1] in DATAGEN_ROOMS[parts[1]] | DATAGEN_FLOOR | {parts[1]}, f"{mod} imports {d}"
 
 
 def test_no_import_cycles():

@@ -11,7 +11,7 @@
 #     --seed 1300 --backgrounds PHOTOS` (13 images of scikit-image and matplotlib that no
 #     benchmark uses: ihc, retina, color, microaneurysms, moon, page, text, cell, clock_motion,
 #     chessboard_RGB, phantom, logo, Minduka_Present_Blue_Pack); `datagen render --scenes 100
-#     --seed 1500 --backgrounds FRAMES` (FRAMES: datagen.sensor_frames.write_sensor_frames(FRAMES,
+#     --seed 1500 --backgrounds FRAMES` (FRAMES: datagen.testing.sensor_frames.write_sensor_frames(FRAMES,
 #     60, CAMERA, seed=1400, captures=3)). 3,050 views, reduced to 160x120 by fpc-infer's
 #     preprocessing (after zoom). The run was made with stage2_steps: 2000 and extended at its
 #     end by `--resume schedule.stage2_steps=3500` (a warm restart of the cosine from 5e-7 to

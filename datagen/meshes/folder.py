@@ -4,7 +4,7 @@ Layouts (the category of a file is found from its path, nearest folder first):
 - NOCS / ShapeNet: `<root>/.../<synset>/<model_id>/model.obj` (synset as in nocs.categories);
   model_name '<synset>/<model_id>'. These files hold the model with z negated relative to the NOCS
   frame, as CAMERA's release does (NOCS's and SPD's loaders negate z on reading, and so does
-  this one; datagen's own obj_models/ trees are written that way, datagen.obj_models).
+  this one; datagen's own obj_models/ trees are written that way, datagen.output.obj_models).
 - Category folders: `<root>/.../<category_name>/<anything>.<ext>`; model_name '<category>/<path>'.
 - NOCS REAL models: `<root>/.../<category_name>_<anything>.<ext>`; model_name '<file stem>'.
 Formats: .obj .ply .glb .gltf .stl .off (trimesh.load, forced to one mesh, with its materials:

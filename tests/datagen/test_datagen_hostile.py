@@ -15,7 +15,7 @@ import pytest
 
 from clitools import BIN, assert_one_line_error, run_cli, snapshot
 from datagen.interrupts import interrupts_deferred
-from datagen.writer import scene_damage
+from datagen.output.writer import scene_damage
 from nocs.label_io import load_label, save_label
 
 TINY = ["--size", "64x48", "--views-per-scene", "2", "--quiet"]

@@ -12,7 +12,7 @@ from datagen.config import DEFAULTS
 from datagen.meshes import FolderMeshSource, procedural_mesh
 from datagen.meshes.looks import look_of, mesh_look
 from datagen.meshes.orientation import Z_UP_TO_Y_UP, decide_up_axis
-from datagen.obj_models import model_files
+from datagen.output.obj_models import model_files
 from datagen.worker import SceneWorker
 from nocs.dataset_io import read_color, read_mask
 from nocs.errors import DataError

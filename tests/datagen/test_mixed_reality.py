@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.composite import compose_over_frame
+from datagen.render.composite import compose_over_frame
 from datagen.config import DEFAULTS
-from datagen.labels import view_labels
+from datagen.render.labels import view_labels
 from datagen.meshes import ProceduralMeshSource, sample_metric_scale_m
-from datagen.mixed_reality import sample_mixed_reality_scene
-from datagen.rgbd_frames import RGBDFrameSource, find_rgbd_frames
-from datagen.scene import Material, Scene, SceneObject
-from datagen.sensor_frames import write_sensor_frames
+from datagen.rgbd.mixed_reality import sample_mixed_reality_scene
+from datagen.rgbd.frames import RGBDFrameSource, find_rgbd_frames
+from datagen.scene.description import Material, Scene, SceneObject
+from datagen.testing.sensor_frames import write_sensor_frames
 from nocs.cameras import CAMERA
 from nocs.dataset_io import encode_depth, read_depth
 from nocs.errors import SkippedInput
@@ -30,7 +30,7 @@ INTR = CAMERA.resized(320, 240)
 
 @pytest.fixture(scope="module")
 def renderer():
-    from datagen.renderer import SceneRenderer
+    from datagen.render.renderer import SceneRenderer
     r = SceneRenderer(320, 240, INTR)
     yield r
     r.close()

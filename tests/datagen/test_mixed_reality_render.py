@@ -15,8 +15,8 @@ import pytest
 
 from clitools import tree_digest
 from datagen.cli import main
-from datagen.rgbd_frames import find_rgbd_frames
-from datagen.sensor_frames import write_sensor_frames
+from datagen.rgbd.frames import find_rgbd_frames
+from datagen.testing.sensor_frames import write_sensor_frames
 from nocs.cameras import CAMERA, REAL
 from nocs.dataset_io import read_depth, read_mask, read_meta
 from nocs.label_io import load_label

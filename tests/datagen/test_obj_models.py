@@ -5,8 +5,8 @@ import trimesh
 
 from datagen.meshes import FolderMeshSource, procedural_mesh
 from datagen.meshes.primitives import signed_volume
-from datagen.obj_models import model_dir, model_files, obj_text, write_obj_models
-from datagen.scene import SceneObject
+from datagen.output.obj_models import model_dir, model_files, obj_text, write_obj_models
+from datagen.scene.description import SceneObject
 
 
 def _camera():

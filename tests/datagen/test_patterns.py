@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from datagen.config import DEFAULTS
-from datagen.materials import (PATTERNS, cylindrical_uv, object_materials, pattern_texture,
+from datagen.scene.materials import (PATTERNS, cylindrical_uv, object_materials, pattern_texture,
                                sample_object_material, wrapped_uv)
 from datagen.meshes import procedural_mesh
 from datagen.worker import SceneWorker

@@ -3,7 +3,7 @@
 object standing behind it, and a render on it verifies with --sensor-depth.
 
 The floor truth is a plane fitted here, by SVD, to the ground-truth depth of hand-picked bare floor
-(FLOOR_BOXES_PX) at the capture's own size, independently of datagen.plane_fit.
+(FLOOR_BOXES_PX) at the capture's own size, independently of datagen.rgbd.plane_fit.
 """
 
 import copy
@@ -15,14 +15,14 @@ import trimesh
 pytest.importorskip("skimage.data")  # a pinned dependency: skips only where it cannot be installed
 
 from datagen.cli import main  # noqa: E402
-from datagen.composite import compose_over_frame  # noqa: E402
+from datagen.render.composite import compose_over_frame  # noqa: E402
 from datagen.config import DEFAULTS  # noqa: E402
-from datagen.labels import view_labels  # noqa: E402
+from datagen.render.labels import view_labels  # noqa: E402
 from datagen.meshes import ProceduralMeshSource, sample_metric_scale_m  # noqa: E402
-from datagen.mixed_reality import UNIT_FOOTPRINT, ray_plane_xz, sample_mixed_reality_scene  # noqa: E402
-from datagen.rgbd_frames import RGBDFrameSource  # noqa: E402
-from datagen.sampling import footprint_radius_m  # noqa: E402
-from datagen.scene import Material, Scene, SceneObject  # noqa: E402
+from datagen.rgbd.mixed_reality import UNIT_FOOTPRINT, ray_plane_xz, sample_mixed_reality_scene  # noqa: E402
+from datagen.rgbd.frames import RGBDFrameSource  # noqa: E402
+from datagen.scene.sampling import footprint_radius_m  # noqa: E402
+from datagen.scene.description import Material, Scene, SceneObject  # noqa: E402
 from datagen.testing.real_capture import (floor_mask, motorcycle_rgbd,  # noqa: E402
                                           write_motorcycle_frames)
 from nocs.dataset_io import read_depth  # noqa: E402
@@ -166,7 +166,7 @@ def _box_behind_the_motorcycle(frame, K, native_uv, height_m):
 
 
 def test_the_motorcycle_hides_an_object_standing_behind_it(capture, cfg):
-    from datagen.renderer import SceneRenderer
+    from datagen.render.renderer import SceneRenderer
     root, _, _, _, floor = capture
     source = RGBDFrameSource(str(root), *SIZE, DEFAULTS["rgbd"])
     frame, K = source.analyse(0), source.intrinsics.K

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.labels import view_labels
-from datagen.materials import sample_table_material, table_texture
-from datagen.renderer import SceneRenderer
-from datagen.sampling import look_at_cam2world
-from datagen.scene import Light, Material, Scene, SceneObject
+from datagen.render.labels import view_labels
+from datagen.scene.materials import sample_table_material, table_texture
+from datagen.render.renderer import SceneRenderer
+from datagen.scene.sampling import look_at_cam2world
+from datagen.scene.description import Light, Material, Scene, SceneObject
 from nocs.cameras import CAMERA
 from nocs.pose import project
 
@@ -103,9 +103,9 @@ def test_mug_handle_visibility_follows_what_the_camera_sees(renderer):
 
 
 def test_fast_readback_equals_pyrenders_own(renderer):
-    """datagen.framebuffer reads what each pass needs; values equal pyrender's public readback."""
+    """datagen.render.framebuffer reads what each pass needs; values equal pyrender's public readback."""
     import pyrender
-    from datagen.renderer import GL_FROM_CV
+    from datagen.render.renderer import GL_FROM_CV
     obj = _object(1, 3, _box_parts([0.5, 0.6, 0.62]), t=[0.0, 0.1, 0.0])
     scene = _scene([obj], eye=[0.25, 0.45, 0.55])
     assert renderer.reader.active

@@ -1,8 +1,8 @@
 import numpy as np
 
-from datagen.backgrounds import BackgroundSource
+from datagen.scene.backgrounds import BackgroundSource
 from datagen.meshes import ProceduralMeshSource, sample_metric_scale_m
-from datagen.sampling import centres_in_view, footprint_radius_m, place_on_table, sample_scene
+from datagen.scene.sampling import centres_in_view, footprint_radius_m, place_on_table, sample_scene
 from nocs.cameras import CAMERA
 
 

@@ -8,13 +8,13 @@ import pytest
 import trimesh
 
 from clitools import tree_digest
-from datagen.composite import over_background
+from datagen.render.composite import over_background
 from datagen.config import DEFAULTS
-from datagen.materials import sample_table_material
+from datagen.scene.materials import sample_table_material
 from datagen.run import render_dataset
-from datagen.sampling import look_at_cam2world
-from datagen.scene import Light, Material, Scene, SceneObject
-from datagen.shadows import apply_contact_shadows, shadow_occlusion, shadow_stamp
+from datagen.scene.sampling import look_at_cam2world
+from datagen.scene.description import Light, Material, Scene, SceneObject
+from datagen.render.shadows import apply_contact_shadows, shadow_occlusion, shadow_stamp
 from nocs.cameras import CAMERA
 
 INTR = CAMERA.resized(320, 240)
@@ -41,7 +41,7 @@ def test_stamp_is_darkest_under_the_object_and_zero_beyond_it():
 
 
 def test_shadows_darken_the_table_around_the_base_only():
-    from datagen.renderer import SceneRenderer
+    from datagen.render.renderer import SceneRenderer
     obj = _can((0.0, 0.0))
     rng = np.random.default_rng(0)
     pose = look_at_cam2world(np.array([0.0, 0.45, 0.5]), np.array([0.0, 0.03, 0.0]), 0.0)

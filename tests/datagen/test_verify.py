@@ -10,7 +10,7 @@ import pytest
 from datagen.cli import main
 from datagen.config import DEFAULTS
 from datagen.run import render_dataset
-from datagen.verify import verify_dataset
+from datagen.tools.verify import verify_dataset
 from nocs.dataset_io import encode_depth, read_depth
 from nocs.label_io import load_label, save_label
 

@@ -14,10 +14,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from clitools import tree_digest
-from datagen import writer
+from datagen.output import writer
 from datagen.config import DEFAULTS
 from datagen.run import render_dataset, shard_indices
-from datagen.verify import verify_dataset
+from datagen.tools.verify import verify_dataset
 from nocs.dataset_io import read_coord, read_depth, read_mask, read_meta
 from nocs.errors import DataError
 from nocs.label_io import load_label, save_label

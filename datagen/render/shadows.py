@@ -4,7 +4,7 @@ Each object gets a "stamp" once per scene: its silhouette seen from above (the c
 vertices projected on its base plane), grown by the blur's sigma and blurred (sigma = softness x
 its footprint radius), as occlusion in [0, strength] on a square of the plane around it, in the
 object's own frame. A view warps each stamp into the image with the
-homography of the plane y = 0 (datagen.shadows.stamp_to_image) and darkens every surface pixel by
+homography of the plane y = 0 (datagen.render.shadows.stamp_to_image) and darkens every surface pixel by
 1 - prod(1 - occlusion).
 Objects and labels are untouched: only surface pixels change, in the synthetic-table mode (the
 table) and the RGB-D mode (the real plane's visible pixels), and for any shading.

@@ -14,11 +14,11 @@ import cv2
 import numpy as np
 import trimesh
 
-from datagen.backgrounds import procedural_background
-from datagen.composite import over_background
-from datagen.materials import random_color, sample_table_material, table_texture
-from datagen.sampling import look_at_cam2world
-from datagen.scene import Light, Material, Scene, SceneObject
+from datagen.scene.backgrounds import procedural_background
+from datagen.render.composite import over_background
+from datagen.scene.materials import random_color, sample_table_material, table_texture
+from datagen.scene.sampling import look_at_cam2world
+from datagen.scene.description import Light, Material, Scene, SceneObject
 from nocs.atomic import atomic_write_bytes
 from nocs.dataset_io import INTRINSICS_FILE_NAME, encode_color, encode_depth
 from nocs.pose import rotation_y
@@ -91,7 +91,7 @@ def write_sensor_frames(out, n_frames, intrinsics, seed=0, captures=1, renderer=
     """Render `n_frames` frames into `out` (split over `captures` folders `capture_<k>`), write
     `intrinsics.txt`, and return the list of SensorFrameTruth. options: sample_sensor_scene's and
     sensor_depth's keywords."""
-    from datagen.renderer import SceneRenderer  # pyrender only here
+    from datagen.render.renderer import SceneRenderer  # pyrender only here
     own = renderer is None
     renderer = renderer or SceneRenderer(intrinsics.width, intrinsics.height, intrinsics)
     scene_keys = ("elevation_deg", "roll_deg", "clutter")

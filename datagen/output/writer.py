@@ -69,7 +69,7 @@ def _placement_record(o):
 
 def scene_record(scene, frames_root=None):
     """JSON-able description of a scene: seed entropy and objects (for provenance); for a scene on
-    RGB-D frames (datagen.mixed_reality) also each view's frame, plane and placements."""
+    RGB-D frames (datagen.rgbd.mixed_reality) also each view's frame, plane and placements."""
     record = {"scene": scene.index, "seed": list(scene.seed), "views": len(scene.cam2world)}
     if hasattr(scene, "views"):
         record["objects"] = [_object_record(o) for o in scene.objects]

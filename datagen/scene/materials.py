@@ -9,7 +9,7 @@ import numpy as np
 
 from datagen.config import MATERIAL_SOURCES, PATTERNS
 from datagen.meshes.looks import look_of
-from datagen.scene import Material
+from datagen.scene.description import Material
 
 
 def random_color(rng, saturation=(0.0, 0.9), value=(0.15, 0.95)):

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.photo_lighting import estimate_photo_lighting
-from datagen.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
+from datagen.rgbd.photo_lighting import estimate_photo_lighting
+from datagen.rgbd.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
 from nocs.dataset_io import dataset_intrinsics, image_size, read_color, read_depth, walk_folders
 from nocs.errors import DataError
 from nocs.load_cache import LoadCache
@@ -43,12 +43,12 @@ class FrameAnalysis:
     entry: FrameEntry
     rgb: np.ndarray          # (H, W, 3) uint8
     depth_m: np.ndarray      # (H, W) float32, 0 = hole
-    plane: object            # datagen.plane_fit.Plane (camera frame)
+    plane: object            # datagen.rgbd.plane_fit.Plane (camera frame)
     region: np.ndarray       # (H, W) bool: the plane's visible pixels (valid depth on the plane)
     region_pixels: np.ndarray  # (N,) flat indices of the region's pixels
     surface: np.ndarray      # (H, W) bool: where the plane shows, sensor holes included (shadows)
     cam2world: np.ndarray    # (4, 4) camera pose in the plane frame (world +y = plane normal)
-    lighting: object         # datagen.photo_lighting.PhotoLighting
+    lighting: object         # datagen.rgbd.photo_lighting.PhotoLighting
 
 
 def find_rgbd_frames(root):
@@ -82,7 +82,7 @@ def is_rgbd_folder(root):
 class RGBDFrameSource:
     """The frames of a folder at a fixed render size, analysed on first use and kept (LRU).
 
-    A frame is unusable when it has no support plane (datagen.plane_fit); such a frame is reported
+    A frame is unusable when it has no support plane (datagen.rgbd.plane_fit); such a frame is reported
     once (a nocs.errors.SkippedInput warning naming it: one line in a command) and never drawn again.
     """
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.scene import Light
+from datagen.scene.description import Light
 from nocs.pose import rotation_x, rotation_y
 
 TYPICAL_ALBEDO = 0.5         # the plane's luminance is read as this albedo under the light level
@@ -43,7 +43,7 @@ def estimate_photo_lighting(rgb, region, points_world_m):
 @dataclass(frozen=True)
 class PhotoLightShape:
     """What a scene's views share: the ambient share of the light, the key light's elevation and
-    colour (so an object keeps its baked shading from view to view; datagen.renderer)."""
+    colour (so an object keeps its baked shading from view to view; datagen.render.renderer)."""
 
     ambient_share: float
     elevation_rad: float

@@ -6,7 +6,7 @@ frame's support plane: upright (+y along the plane normal), resting on it, insid
 visible region (the footprint circle lands on visible plane pixels inside the image), without
 overlap. An instance that does not fit in a frame is absent from that view (its meta line stays).
 Each view is lit from the direction and at the level estimated from its photo
-(datagen.photo_lighting); an instance keeps its heading relative to that key light from view to
+(datagen.rgbd.photo_lighting); an instance keeps its heading relative to that key light from view to
 view (its yaw is the light's azimuth plus a per-scene offset), so its baked shading is shared by
 the scene's views. Everything is drawn from the scene's Generator, so a scene depends on
 (run seed, scene index) and the frames only.
@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.materials import object_materials
-from datagen.photo_lighting import photo_lights, sample_light_shape, sample_view_light
-from datagen.sampling import footprint_radius_m, resting_pose, sample_candidates, scene_rng
-from datagen.scene import Scene, SceneObject
+from datagen.scene.materials import object_materials
+from datagen.rgbd.photo_lighting import photo_lights, sample_light_shape, sample_view_light
+from datagen.scene.sampling import footprint_radius_m, resting_pose, sample_candidates, scene_rng
+from datagen.scene.description import Scene, SceneObject
 
 FOOTPRINT_SAMPLES = 12  # points checked on a footprint's circle (plus its centre)
 
@@ -28,7 +28,7 @@ FOOTPRINT_SAMPLES = 12  # points checked on a footprint's circle (plus its centr
 class FrameView:
     """One view: the frame it is composited on and the Scene the renderer draws (one camera)."""
 
-    frame: object   # datagen.rgbd_frames.FrameAnalysis
+    frame: object   # datagen.rgbd.frames.FrameAnalysis
     scene: Scene
 
 
@@ -113,7 +113,7 @@ def place_on_frame(instances, frame, rng, K, gap_m, tries, yaw_rad):
 
 
 def sample_mixed_reality_scene(index, cfg, mesh_source, scale_sampler, frames):
-    """Sample scene `index` on the RGB-D frames of `frames` (datagen.rgbd_frames.RGBDFrameSource)."""
+    """Sample scene `index` on the RGB-D frames of `frames` (datagen.rgbd.frames.RGBDFrameSource)."""
     rng = scene_rng(cfg["seed"], index)
     sc = cfg["scene"]
     instances = []

@@ -6,7 +6,7 @@ import os
 import cv2
 import numpy as np
 
-from datagen.materials import random_color
+from datagen.scene.materials import random_color
 from nocs.errors import DataError
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")

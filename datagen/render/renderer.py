@@ -2,7 +2,7 @@
 
 Passes of a view (H x W):
 - "rgba":     (H, W, 4) uint8, objects and table (4x multisampled), colour premultiplied by the
-              coverage alpha (0 where nothing was drawn): datagen.composite puts it over a background
+              coverage alpha (0 where nothing was drawn): datagen.render.composite puts it over a background
 - "depth_m":  (H, W) float32 metres along the optical axis, objects and table, 0 where none
               (from the single-sampled segmentation pass, so it is exact at object edges)
 - "instance": (H, W) uint8 instance id, 0 where no object (table and background)
@@ -10,7 +10,7 @@ Passes of a view (H x W):
 - "table":    (H, W) bool, table pixels (none when the scene has no table: RGB-D backgrounds)
 pyrender puts pixel centres at u + 0.5, NOCS at integers: the principal point passed to it is
 shifted by +0.5 px. It uses OpenGL camera axes: the OpenCV pose is right-multiplied by
-diag(1, -1, -1, 1). Readback goes through datagen.framebuffer (no depth for the colour pass; the
+diag(1, -1, -1, 1). Readback goes through datagen.render.framebuffer (no depth for the colour pass; the
 segmentation pass drawn straight into the single-sampled framebuffer).
 """
 
@@ -22,11 +22,11 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
 
-from datagen.framebuffer import FramebufferReader  # noqa: E402
-from datagen.materials import pattern_texture, vertex_colors, wrapped_uv  # noqa: E402
+from datagen.render.framebuffer import FramebufferReader  # noqa: E402
+from datagen.scene.materials import pattern_texture, vertex_colors, wrapped_uv  # noqa: E402
 from datagen.meshes.looks import MeshLook, look_of  # noqa: E402
-from datagen.scene import Light, Material  # noqa: E402
-from datagen.shading import baked_colors, light_irradiance  # noqa: E402
+from datagen.scene.description import Light, Material  # noqa: E402
+from datagen.render.shading import baked_colors, light_irradiance  # noqa: E402
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 _TABLE_CODE = (0, 0, 255)

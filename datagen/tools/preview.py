@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from datagen.limits import MAX_PREVIEW_VIEWS  # noqa: E402
-from datagen.verify import check_output_not_an_input  # noqa: E402
+from datagen.tools.verify import check_output_not_an_input  # noqa: E402
 from nocs import categories  # noqa: E402
 from nocs.atomic import atomic_path  # noqa: E402
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, dataset_table, find_views, folder_intrinsics,  # noqa: E402
@@ -34,7 +34,7 @@ def annotated_color(prefix, K, table=categories.NOCS):
 def write_preview(root, out=None, n_views=6, seed=0):
     """Write a PNG contact sheet of `n_views` (1..MAX_PREVIEW_VIEWS) random views of `root`
     (`seed` >= 0 picks them); returns its path. An `out` that is one of the folder's files
-    (datagen.verify.dataset_files) is refused before anything is read."""
+    (datagen.tools.verify.dataset_files) is refused before anything is read."""
     if not 1 <= int(n_views) <= MAX_PREVIEW_VIEWS or int(seed) < 0:
         raise ValueError(f"n_views {n_views}, seed {seed}: expected 1..{MAX_PREVIEW_VIEWS} views and "
                          "a seed >= 0")

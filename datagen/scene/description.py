@@ -1,7 +1,7 @@
 """A scene as plain data: what the sampler produces and the renderer consumes (no GL here).
 
 World frame: metres, +y up, the table top is the plane y = 0 centred at the origin (with an RGB-D
-background: the fitted real plane, datagen.plane_fit.plane_frame_cam2world).
+background: the fitted real plane, datagen.rgbd.plane_fit.plane_frame_cam2world).
 Camera poses are camera-to-world in OpenCV axes (x right, y down, z forward).
 """
 
@@ -17,7 +17,7 @@ class Material:
     `vertex_bands` optionally paints horizontal bands: tuple of (y_low, y_high, rgb) in the
     part's NOCS-centred coordinates. `from_mesh`: the part is drawn with its mesh's own look
     (datagen.meshes.looks: texture or vertex colours, times base_color). `pattern`: () or
-    (kind, seed) of a procedural texture wrapped around the part (datagen.materials.PATTERNS).
+    (kind, seed) of a procedural texture wrapped around the part (datagen.scene.materials.PATTERNS).
     """
 
     base_color: tuple
@@ -66,5 +66,5 @@ class Scene:
     ambient: float
     background: np.ndarray       # (H, W, 3) uint8 RGB
     cam2world: tuple = field(default_factory=tuple)  # one (4, 4) OpenCV camera-to-world per view
-    shadow_strength: float = 0.0  # contact-shadow darkening under the objects (datagen.shadows)
+    shadow_strength: float = 0.0  # contact-shadow darkening under the objects (datagen.render.shadows)
     light_gain: float = 1.0      # scales the lights' effect on the objects (RGB-D views: the photo's level)

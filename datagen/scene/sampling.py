@@ -6,9 +6,9 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 
 import numpy as np
 
-from datagen.distractors import DISTRACTOR_SYNSET, sample_distractor
-from datagen.materials import object_materials, sample_table_material, table_texture
-from datagen.scene import Light, Scene, SceneObject
+from datagen.scene.distractors import DISTRACTOR_SYNSET, sample_distractor
+from datagen.scene.materials import object_materials, sample_table_material, table_texture
+from datagen.scene.description import Light, Scene, SceneObject
 from nocs.pose import project, rotation_x, rotation_y
 
 
