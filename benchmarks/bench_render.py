@@ -36,7 +36,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.results_md import update_section  # noqa: E402
-from datagen.config import DEFAULTS  # noqa: E402
+from datagen.config import DEFAULTS, render_setup  # noqa: E402
 from datagen.run import render_dataset  # noqa: E402
 from datagen.worker import SceneWorker  # noqa: E402
 from nocs.cameras import CAMERA  # noqa: E402
@@ -50,7 +50,7 @@ def raster_fps(cfg, scenes):
     import numpy as np
     import pyrender
     from datagen.render.renderer import GL_FROM_CV
-    worker = SceneWorker(cfg, out=None)
+    worker = SceneWorker(render_setup(cfg, "."), out=None)   # draws, writes nothing
     renderer = worker.renderer
     del renderer.renderer._renderer._read_main_framebuffer  # pyrender's own readback
     built = [(renderer._build(s), s.cam2world) for s in (worker.sample(i) for i in scenes)]
@@ -117,7 +117,7 @@ def stage_split(cfg, n_scenes):
     """({stage: CPU ms per view}, encode_times) of one in-process worker (LP_NUM_THREADS=1)."""
     out = tempfile.mkdtemp(prefix="bench_stages_")
     try:
-        worker = SceneWorker(cfg, os.path.join(out, "train"))
+        worker = SceneWorker(render_setup(cfg, os.path.join(out, "train")), os.path.join(out, "train"))
         worker.render_scene(n_scenes)  # warm-up scene (GL context, shaders), not counted
         worker.clock.seconds.clear()
         process0 = time.process_time()

@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from datagen.config import DEFAULTS, RULES
+from datagen.config import DEFAULTS, RULES, check_render_config, mesh_folder_spec
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.tools.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
@@ -139,7 +139,6 @@ def render_config(args: argparse.Namespace,
         flags.append(f"rgbd.depth_unit_mm={args.background_depth_unit_mm}")
     if args.meshes:
         flags.append(f"meshes.dir={os.path.abspath(args.meshes)}")
-    from datagen.worker import check_render_config
     return check_render_config(resolve_config(defaults, args.config, list(args.overrides) + flags, RULES),
                                table)
 
@@ -185,7 +184,7 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
                             reuse=True)   # resumable: a folder with finished scenes is used
         if cfg["meshes"]["dir"]:
             from datagen.worker import mesh_source_of
-            for line in mesh_source_of(cfg, table).describe():
+            for line in mesh_source_of(mesh_folder_spec(cfg), table).describe():
                 print(f"datagen: {line}", flush=True)
         shard, n_shards = args.shard
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, shard, n_shards,

@@ -1,9 +1,18 @@
 """Default configuration of `datagen render` (a YAML file and key=value overrides update it),
-and the rules its values must meet."""
+the rules its values must meet, the checks of values that must agree, and the RenderSetup: a
+run's config resolved once (render_setup), which run.py makes and hands to its workers."""
 
-from datagen.limits import MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from collections.abc import Mapping
+from typing import Any
+
+from datagen.limits import MAX_INSTANCES, MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
 from nocs import categories
-from nocs.cameras import INTRINSICS_RULE
+from nocs.cameras import INTRINSICS_RULE, Intrinsics, parse_intrinsics
+from nocs.errors import ConfigError
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
 
 # the choices of a few keys, here so that this module (read by the command line before any
@@ -139,3 +148,172 @@ RULES = {
     "output.obj_models_subset": optional(text()),
 }
 """What each value must be (nocs.config rules); the defaults' types are checked too."""
+
+
+BACKGROUND_KINDS = ("auto", "images", "rgbd")
+FOCAL_RANGE = (0.1, 10.0)  # fx / width and fy / height: fields of view of about 157 to 6 degrees
+
+
+def background_kind(cfg: Mapping[str, Any]) -> str:
+    """'images' or 'rgbd': backgrounds.kind, with 'auto' = rgbd when the folder holds colour +
+    depth pairs (datagen.rgbd.frames layouts), else images."""
+    kind, directory = cfg["backgrounds"]["kind"], cfg["backgrounds"]["dir"]
+    if kind not in BACKGROUND_KINDS:
+        raise ConfigError(f"backgrounds.kind {kind!r}: expected one of {', '.join(BACKGROUND_KINDS)}")
+    if kind == "rgbd" and not directory:
+        raise ConfigError("backgrounds.kind 'rgbd' needs a folder (--backgrounds DIR)")
+    if kind == "auto":
+        from datagen.rgbd.frames import is_rgbd_folder
+        return "rgbd" if directory and is_rgbd_folder(directory) else "images"
+    return kind
+
+
+def check_render_intrinsics(intrinsics: Intrinsics, source: str) -> Intrinsics:
+    """ConfigError unless fx and fy are FOCAL_RANGE x the image's width and height and the principal
+    point lies inside the image (pixel centres at integers: -0.5 .. W - 0.5)."""
+    k, (lo, hi) = intrinsics, FOCAL_RANGE
+    w, h = k.width, k.height
+    if not (lo * w <= k.fx <= hi * w and lo * h <= k.fy <= hi * h
+            and -0.5 <= k.cx <= w - 0.5 and -0.5 <= k.cy <= h - 0.5):
+        raise ConfigError(f"{source} {k.text()} at {w}x{h}: expected fx in {lo * w:g}..{hi * w:g} and fy "
+                          f"in {lo * h:g}..{hi * h:g} px ({lo:g}-{hi:g} x the image width and height) "
+                          f"and the principal point inside the image (cx in -0.5..{w - 0.5:g}, cy in "
+                          f"-0.5..{h - 0.5:g})")
+    return intrinsics
+
+
+def camera_intrinsics(cfg: Mapping[str, Any]) -> Intrinsics:
+    """The checked Intrinsics of camera.intrinsics at the image size (the images mode's)."""
+    return check_render_intrinsics(
+        parse_intrinsics(str(cfg["camera"]["intrinsics"]), cfg["image"]["width"], cfg["image"]["height"]),
+        "camera.intrinsics")
+
+
+def check_clip_planes(cfg: Mapping[str, Any], kind: str) -> None:
+    """ConfigError unless camera.znear_m < camera.zfar_m and the scene lies between them: the
+    look-at point beyond znear and the far table corner (images) or the farthest depth used for
+    the plane fit (rgbd.max_depth_m) within zfar; zfar at most the 65.535 m of uint16 mm depth."""
+    cam = cfg["camera"]
+    znear, zfar = cam["znear_m"], cam["zfar_m"]
+    if kind == "rgbd":
+        farthest, what = cfg["rgbd"]["max_depth_m"], "rgbd.max_depth_m"
+    else:
+        farthest = cam["distance_m"][1] + cam["look_at_jitter_m"] + cfg["scene"]["table_size_m"][1] / 2 ** 0.5
+        what = "camera.distance_m[1] + camera.look_at_jitter_m + the table's half diagonal"
+    problem = None
+    if not znear < zfar:
+        problem = "znear_m must be below zfar_m"
+    elif kind != "rgbd" and not znear < cam["distance_m"][0]:
+        problem = ("znear_m must be below the nearest camera distance camera.distance_m[0] = "
+                   f"{cam['distance_m'][0]:g} m")
+    elif not zfar > farthest:
+        problem = f"zfar_m must exceed the farthest scene point, {what} = {farthest:g} m"
+    elif zfar > 65.535:
+        problem = "zfar_m must be at most 65.535 m (depth is written as uint16 millimetres)"
+    if problem:
+        raise ConfigError(f"camera.znear_m {znear:g} and camera.zfar_m {zfar:g}: {problem}")
+
+
+def _check_together(cfg: Mapping[str, Any], table: categories.CategoryTable, kind: str) -> None:
+    unknown = [c for c in cfg["scene"]["classes"] if c not in table.ids]
+    if unknown:
+        raise ConfigError(f"scene.classes = {cfg['scene']['classes']}: expected ids of the category "
+                          f"table (1..{table.num_classes}: {', '.join(table.names)})")
+    if not cfg["meshes"]["dir"]:
+        missing = [table.by_id(c).name for c in cfg["scene"]["classes"] if table.by_id(c).generator is None]
+        if missing:
+            raise ConfigError(f"categories {', '.join(missing)}: no procedural generator; give their "
+                              "meshes with --meshes DIR (DIR/<name>/<file>) or a generator in the table")
+    check_clip_planes(cfg, kind)
+    most = cfg["scene"]["objects"][1] + cfg["scene"]["distractors"][1]
+    if most > MAX_INSTANCES:
+        raise ConfigError(f"scene.objects {cfg['scene']['objects']} and scene.distractors "
+                          f"{cfg['scene']['distractors']}: at most {MAX_INSTANCES} instances per scene "
+                          f"(up to {most} asked; the mask holds ids 1..254, 255 is the background)")
+
+
+def check_render_config(cfg: dict[str, Any],
+                        table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
+    """Raise ConfigError for settings that cannot make a dataset together (before any file); each
+    value on its own is checked by RULES when the config is resolved. `table`: the category table
+    (scene.classes are its ids; each class has a generator or a mesh folder). Returns cfg."""
+    kind = background_kind(cfg)
+    _check_together(cfg, table, kind)
+    if kind == "images":
+        camera_intrinsics(cfg)       # RGB-D frames' intrinsics are checked when the folder is read
+    return cfg
+
+
+@dataclass(frozen=True)
+class MeshFolderSpec:
+    """A user's mesh folder and how to read it (meshes.*; datagen.meshes.FolderMeshSource)."""
+
+    directory: str
+    on_error: str             # 'skip' | 'raise'
+    up_axis: str              # 'y' | 'z' | 'auto'
+    units: str                # 'm' | 'cm' | 'mm' | 'auto'
+
+
+def mesh_folder_spec(cfg: Mapping[str, Any]) -> MeshFolderSpec | None:
+    """The MeshFolderSpec of meshes.*, or None when meshes.dir is not set (procedural meshes)."""
+    m = cfg["meshes"]
+    return MeshFolderSpec(m["dir"], m["on_error"], m["up_axis"], m["units"]) if m["dir"] else None
+
+
+@dataclass(frozen=True)
+class RenderSetup:
+    """One run's settings, resolved once from its checked config (render_setup): plain data, handed
+    to every worker process, which builds its mesh, background and frame sources from it."""
+
+    config: dict[str, Any]    # the resolved config (the manifest records it; the samplers read it)
+    table: categories.CategoryTable
+    seed: int
+    views_per_scene: int
+    width_px: int
+    height_px: int
+    intrinsics: Intrinsics    # of the rendered images (the RGB-D frames' at the render size)
+    background_kind: str      # 'images' | 'rgbd'
+    backgrounds_dir: str | None  # images: a folder of pictures (None: procedural); rgbd: the frames'
+    frames: Any               # rgbd: the datagen.rgbd.frames.FrameFolder; images: None
+    meshes: MeshFolderSpec | None  # None: the procedural meshes of the table's categories
+    shading: str              # 'baked' | 'pbr'
+    znear_m: float
+    zfar_m: float
+    shadows: bool
+    shadow_softness: float
+    occlusion_margin_m: float  # rgbd: real geometry hides an object only when this much nearer
+    min_handle_pixels: int
+    png_compression: int
+    obj_models_subset: str | None  # the obj_models/<subset>/ folder, None: no models written
+
+
+def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
+                 table: categories.CategoryTable = categories.NOCS) -> RenderSetup:
+    """The RenderSetup of a resolved config (ConfigError / DataError for settings that cannot make
+    a dataset together, before any file): the RGB-D folder is read here, once per run."""
+    kind = background_kind(cfg)
+    _check_together(cfg, table, kind)
+    width, height = int(cfg["image"]["width"]), int(cfg["image"]["height"])
+    frames = None
+    if kind == "rgbd":
+        from datagen.rgbd.frames import find_frame_folder
+        frames = find_frame_folder(cfg["backgrounds"]["dir"], width, height, cfg["rgbd"]["intrinsics"])
+        intrinsics = check_render_intrinsics(frames.intrinsics,
+                                             "the RGB-D frames' intrinsics (rgbd.intrinsics)")
+    else:
+        intrinsics = camera_intrinsics(cfg)
+    out_cfg = cfg["output"]
+    subset = None
+    if out_cfg["obj_models"]:
+        subset = out_cfg["obj_models_subset"] or os.path.basename(os.path.normpath(os.path.abspath(out)))
+    return RenderSetup(
+        config=cfg, table=table, seed=int(cfg["seed"]), views_per_scene=int(cfg["scene"]["views"]),
+        width_px=width, height_px=height, intrinsics=intrinsics,
+        background_kind=kind, backgrounds_dir=cfg["backgrounds"]["dir"], frames=frames,
+        meshes=mesh_folder_spec(cfg),
+        shading=cfg["lighting"]["shading"], znear_m=cfg["camera"]["znear_m"],
+        zfar_m=cfg["camera"]["zfar_m"], shadows=bool(cfg["shadows"]["enabled"]),
+        shadow_softness=cfg["shadows"]["softness"],
+        occlusion_margin_m=cfg["rgbd"]["occlusion_margin_m"],
+        min_handle_pixels=cfg["labels"]["min_handle_pixels"],
+        png_compression=out_cfg["png_compression"], obj_models_subset=subset)

@@ -62,10 +62,9 @@ def free_disk_bytes(path):
     return shutil.disk_usage(existing).free
 
 
-def check_render_budget(cfg, out, n_pending_scenes, workers):
-    """ConfigError when `workers` render processes at the config's size cannot fit in the available
+def check_render_budget(width, height, views_per_scene, out, n_pending_scenes, workers):
+    """ConfigError when `workers` render processes at width x height px cannot fit in the available
     memory, DataError when the pending scenes' files cannot fit on out's disk (estimates stated)."""
-    width, height = cfg["image"]["width"], cfg["image"]["height"]
     need = render_memory_bytes(width, height) * max(1, int(workers))
     have = available_memory_bytes()
     if have is not None and need > have:
@@ -73,14 +72,14 @@ def check_render_budget(cfg, out, n_pending_scenes, workers):
                           f"least {_gb(need)} of memory ({MEMORY_BYTES_PER_PIXEL} bytes per pixel per "
                           f"worker), this machine has {_gb(have)} available: use a smaller --size or "
                           "fewer --workers")
-    views = int(n_pending_scenes) * int(cfg["scene"]["views"])
+    views = int(n_pending_scenes) * int(views_per_scene)
     need = views * view_file_bytes(width, height)
     try:
         have = free_disk_bytes(out)
     except OSError:
         return                      # the output's own checks name the path and the reason
     if need > have:
-        raise DataError(out, f"{n_pending_scenes} scenes x {cfg['scene']['views']} views at {width}x{height} "
+        raise DataError(out, f"{n_pending_scenes} scenes x {views_per_scene} views at {width}x{height} "
                              f"need at least {_gb(need)} ({_gb(view_file_bytes(width, height))} per view), "
                              f"and the disk has {_gb(have)} free: render fewer scenes or views, or "
                              "free some space")

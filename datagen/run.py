@@ -11,9 +11,9 @@ import cv2
 from tqdm import tqdm
 
 import nocs
-from datagen.worker import (SceneWorker, background_kind, check_render_config, intrinsics_of,
-                            obj_models_subset)
+from datagen.config import render_setup
 from datagen.limits import check_render_budget, check_scene_count
+from datagen.worker import SceneWorker
 from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
@@ -30,22 +30,23 @@ def shard_indices(n_scenes, shard, n_shards):
     return list(range(shard * per, min(n_scenes, (shard + 1) * per)))
 
 
-def manifest_of(cfg, n_scenes, out=".", table=categories.NOCS):
-    """The dataset manifest: resolved config, seed, intrinsics, categories, version (no run
-    details such as workers or shards, so every way of making the same data writes the same)."""
+def manifest_of(setup, n_scenes):
+    """The dataset manifest of a run's datagen.config.RenderSetup: resolved config, seed,
+    intrinsics, categories, version (no run details such as workers or shards, so every way of
+    making the same data writes the same)."""
     return {
         "format": "NOCS layout (CAMERA style): <scene:05d>/<view:04d>_{color,mask,coord,depth}.png, _meta.txt, _label.pkl",
         "generator": f"datagen {nocs.__version__}",
         "scenes": int(n_scenes),
-        "views_per_scene": int(cfg["scene"]["views"]),
-        "seed": int(cfg["seed"]),
-        "intrinsics": intrinsics_of(cfg).as_dict(),
-        "backgrounds": background_kind(cfg),
+        "views_per_scene": setup.views_per_scene,
+        "seed": setup.seed,
+        "intrinsics": setup.intrinsics.as_dict(),
+        "backgrounds": setup.background_kind,
         "depth_unit": "mm",
-        "obj_models": (f"obj_models/{obj_models_subset(cfg, out)}" if cfg["output"]["obj_models"]
-                       else None),
-        "categories": table.manifest_entries(),
-        "config": cfg,
+        "obj_models": (None if setup.obj_models_subset is None
+                       else f"obj_models/{setup.obj_models_subset}"),
+        "categories": setup.table.manifest_entries(),
+        "config": setup.config,
     }
 
 
@@ -55,7 +56,7 @@ def has_scenes(out):
                for name in os.listdir(out))
 
 
-def write_or_check_manifest(out, cfg, n_scenes, table=categories.NOCS):
+def write_or_check_manifest(out, setup, n_scenes):
     """Create the manifest, or check that an existing one was made with the same settings.
 
     The check applies once the folder holds a finished scene: a manifest left by a run that
@@ -64,7 +65,7 @@ def write_or_check_manifest(out, cfg, n_scenes, table=categories.NOCS):
     count.
     """
     path = os.path.join(out, MANIFEST_NAME)
-    new = manifest_of(cfg, n_scenes, out, table)  # may raise (e.g. unreadable frames): before any write
+    new = manifest_of(setup, n_scenes)
     os.makedirs(out, exist_ok=True)
     if os.path.exists(path) and has_scenes(out):
         try:
@@ -83,7 +84,7 @@ def write_or_check_manifest(out, cfg, n_scenes, table=categories.NOCS):
 _WORKER = None
 
 
-def _init_worker(cfg, out, workers, table):
+def _init_worker(setup, out, workers):
     global _WORKER
     # Mesa's llvmpipe rasterises with one thread per core in every process, and OpenCV runs its
     # own pool: share the cores between the workers instead of oversubscribing them (unless the
@@ -91,7 +92,7 @@ def _init_worker(cfg, out, workers, table):
     share = max(1, (os.cpu_count() or 1) // workers)
     os.environ.setdefault("LP_NUM_THREADS", str(share))
     cv2.setNumThreads(share)
-    _WORKER = SceneWorker(cfg, out, table)
+    _WORKER = SceneWorker(setup, out)
 
 
 def _render_one(index):
@@ -113,24 +114,24 @@ def set_damaged_aside(out, index):
         os.remove(path)
 
 
-def _pool_without_sigint(ctx, n_proc, cfg, out, table):
+def _pool_without_sigint(ctx, n_proc, setup, out):
     """A spawn Pool whose workers ignore SIGINT (its disposition at their start, which they keep):
     Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers). A
     Ctrl-C while the pool starts stays pending (blocked) and is raised once it has started."""
     old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     old_handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        return ctx.Pool(n_proc, initializer=_init_worker, initargs=(cfg, out, n_proc, table))
+        return ctx.Pool(n_proc, initializer=_init_worker, initargs=(setup, out, n_proc))
     finally:
         signal.signal(signal.SIGINT, old_handler)
         signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def _render_pending(cfg, out, pending, workers, bar, table):
+def _render_pending(setup, out, pending, workers, bar):
     """Render the scenes `pending` (one process, or a pool of `workers`) -> views made."""
     made = 0
     if workers <= 1 or len(pending) <= 1:
-        worker = SceneWorker(cfg, out, table)
+        worker = SceneWorker(setup, out)
         try:
             for i in pending:
                 n = worker.render_scene(i)
@@ -141,7 +142,7 @@ def _render_pending(cfg, out, pending, workers, bar, table):
         return made
     ctx = mp.get_context("spawn")
     n_proc = min(workers, len(pending))
-    with _pool_without_sigint(ctx, n_proc, cfg, out, table) as pool:
+    with _pool_without_sigint(ctx, n_proc, setup, out) as pool:
         try:
             for n in pool.imap_unordered(_render_one, pending):
                 made += n
@@ -169,12 +170,12 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     if int(workers) < 1:
         raise ValueError(f"workers {workers}: must be at least 1")
     check_scene_count(n_scenes)
-    check_render_config(cfg, table)
+    setup = render_setup(cfg, out, table)       # the config resolved once (frames read here)
     indices = shard_indices(n_scenes, shard, n_shards)
-    views = int(cfg["scene"]["views"])
+    views = setup.views_per_scene
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
-    check_render_budget(cfg, out, n_new, min(workers, max(1, n_new)))
-    write_or_check_manifest(out, cfg, n_scenes, table)
+    check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
+    write_or_check_manifest(out, setup, n_scenes)
     remove_stale_temporaries(out, indices)
     finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
     repaired = [(i, why) for i in finished if (why := scene_damage(out, i, views))]
@@ -186,6 +187,6 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     bar = tqdm(total=len(indices) * views, initial=(len(indices) - len(pending)) * views, unit="view",
                desc=f"render {out}", disable=not progress, smoothing=0.1)
     with bar:                                    # closed (its last line drawn) before any error
-        made = _render_pending(cfg, out, pending, workers, bar, table)
+        made = _render_pending(setup, out, pending, workers, bar)
     return {"rendered": len(pending), "skipped": len(indices) - len(pending), "views": made,
             "repaired": repaired}

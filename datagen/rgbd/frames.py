@@ -19,6 +19,7 @@ import numpy as np
 
 from datagen.rgbd.photo_lighting import estimate_photo_lighting
 from datagen.rgbd.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
+from nocs.cameras import Intrinsics
 from nocs.dataset_io import dataset_intrinsics, image_size, read_color, read_depth, walk_folders
 from nocs.errors import DataError
 from nocs.load_cache import LoadCache
@@ -79,25 +80,48 @@ def is_rgbd_folder(root):
     return os.path.isdir(root) and bool(find_rgbd_frames(root))
 
 
-class RGBDFrameSource:
-    """The frames of a folder at a fixed render size, analysed on first use and kept (LRU).
+@dataclass(frozen=True)
+class FrameFolder:
+    """The RGB-D frames of a folder, found once (plain data: a run resolves it in its main process
+    and hands it to its workers): the pairs, their size and the intrinsics at the render size."""
 
-    A frame is unusable when it has no support plane (datagen.rgbd.plane_fit); such a frame is reported
-    once (a nocs.errors.SkippedInput warning naming it: one line in a command) and never drawn again.
+    root: str
+    entries: tuple            # FrameEntry per frame, sorted by path
+    native_size: tuple        # (width, height) px of the frames (all of them: checked when read)
+    width: int                # the render size, px
+    height: int
+    intrinsics: Intrinsics    # at the render size
+
+
+def find_frame_folder(root, width, height, intrinsics=None):
+    """The FrameFolder of `root` at the render size width x height; `intrinsics`: 'camera' |
+    'real' | 'fx,fy,cx,cy' at the frames' size, or None (nocs.dataset_io.dataset_intrinsics:
+    the manifest, intrinsics.txt, the layout rule). DataError for a missing folder or none."""
+    root = os.fspath(root)
+    if not os.path.isdir(root):
+        raise DataError(root, "background folder not found")
+    entries = tuple(find_rgbd_frames(root))
+    if not entries:
+        raise DataError(root, "no RGB-D frames (<name>_color.png + <name>_depth.png, or "
+                              "color/ + depth/ folders)")
+    native_size = image_size(entries[0].color_path, strict=True)
+    native = dataset_intrinsics(root, intrinsics, native_size)
+    return FrameFolder(root, entries, native_size, int(width), int(height),
+                       native.at_size(*native_size).at_size(int(width), int(height)))
+
+
+class RGBDFrameSource:
+    """The frames of a FrameFolder at its render size, analysed on first use and kept (LRU).
+
+    A frame is unusable when it has no support plane (datagen.rgbd.plane_fit); such a frame is
+    reported once (a nocs.errors.SkippedInput warning naming it: one line in a command) and never
+    drawn again. cfg_rgbd: the config's rgbd section (depth unit, plane fit).
     """
 
-    def __init__(self, root, width, height, cfg_rgbd, cache_size=24):
-        self.root = os.fspath(root)
-        if not os.path.isdir(self.root):
-            raise DataError(self.root, "background folder not found")
-        self.entries = find_rgbd_frames(self.root)
-        if not self.entries:
-            raise DataError(self.root, "no RGB-D frames (<name>_color.png + <name>_depth.png, or "
-                                       "color/ + depth/ folders)")
-        self.width, self.height, self.cfg = int(width), int(height), cfg_rgbd
-        self.native_size = image_size(self.entries[0].color_path, strict=True)
-        native = dataset_intrinsics(self.root, cfg_rgbd["intrinsics"], self.native_size)
-        self.intrinsics = native.at_size(*self.native_size).at_size(self.width, self.height)
+    def __init__(self, folder, cfg_rgbd, cache_size=24):
+        self.root, self.entries, self.native_size = folder.root, folder.entries, folder.native_size
+        self.width, self.height, self.intrinsics = folder.width, folder.height, folder.intrinsics
+        self.cfg = cfg_rgbd
         captures = sorted({e.capture for e in self.entries})
         self.captures = [[i for i, e in enumerate(self.entries) if e.capture == c] for c in captures]
         self._cache = LoadCache(cache_size)   # index -> FrameAnalysis; .skipped: index -> problem

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from PIL import Image
 
-from datagen.config import DEFAULTS
+from datagen.config import DEFAULTS, render_setup
 from datagen.meshes import FolderMeshSource, procedural_mesh
 from datagen.meshes.looks import look_of, mesh_look
 from datagen.meshes.orientation import Z_UP_TO_Y_UP, decide_up_axis
@@ -136,7 +136,7 @@ def _render_one_view(meshes_dir, out, source, shading="baked", class_id=3):
     cfg["camera"]["distance_m"] = [0.35, 0.4]
     cfg["meshes"]["dir"], cfg["materials"]["source"] = str(meshes_dir), source
     cfg["lighting"]["shading"] = shading
-    SceneWorker(cfg, str(out)).render_scene(0)
+    SceneWorker(render_setup(cfg, str(out)), str(out)).render_scene(0)
     rgb, mask = read_color(str(out / "00000" / "0000_color.png")), read_mask(str(out / "00000" / "0000_mask.png"))
     return rgb[mask == 1].astype(int)
 

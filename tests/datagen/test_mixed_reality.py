@@ -18,7 +18,7 @@ from datagen.config import DEFAULTS
 from datagen.render.labels import view_labels
 from datagen.meshes import ProceduralMeshSource, sample_metric_scale_m
 from datagen.rgbd.mixed_reality import sample_mixed_reality_scene
-from datagen.rgbd.frames import RGBDFrameSource, find_rgbd_frames
+from datagen.rgbd.frames import RGBDFrameSource, find_frame_folder, find_rgbd_frames
 from datagen.scene.description import Material, Scene, SceneObject
 from datagen.testing.sensor_frames import write_sensor_frames
 from nocs.cameras import CAMERA
@@ -54,7 +54,7 @@ def cfg():
 
 
 def _source(root, cfg):
-    return RGBDFrameSource(str(root), 320, 240, cfg["rgbd"])
+    return RGBDFrameSource(find_frame_folder(str(root), 320, 240, cfg["rgbd"]["intrinsics"]), cfg["rgbd"])
 
 
 def _index(source, truth):
@@ -76,7 +76,7 @@ def test_layouts_are_found_and_the_intrinsics_file_is_read(frames, cfg, tmp_path
     assert [(os.path.basename(e.color_path), e.capture) for e in found] == [("f1.png", "kitchen")]
     quarter = copy.deepcopy(cfg["rgbd"])
     quarter.update(depth_unit_mm=0.25, intrinsics=f"{INTR.fx},{INTR.fy},{INTR.cx},{INTR.cy}")
-    other = RGBDFrameSource(str(tmp_path / "plain"), 320, 240, quarter)
+    other = RGBDFrameSource(find_frame_folder(str(tmp_path / "plain"), 320, 240, quarter["intrinsics"]), quarter)
     np.testing.assert_allclose(other.read(0)[1], source.read(0)[1], atol=1e-6)
     assert other.intrinsics == INTR
 

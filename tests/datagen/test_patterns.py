@@ -4,7 +4,7 @@ visible in the rendered pixels when on."""
 import numpy as np
 import pytest
 
-from datagen.config import DEFAULTS
+from datagen.config import DEFAULTS, render_setup
 from datagen.scene.materials import (PATTERNS, cylindrical_uv, object_materials, pattern_texture,
                                sample_object_material, wrapped_uv)
 from datagen.meshes import procedural_mesh
@@ -57,7 +57,7 @@ def test_a_checked_can_shows_both_colours_of_its_checks(tmp_path, small_cfg, sha
     cfg["camera"]["distance_m"] = [0.35, 0.4]
     cfg["lighting"]["shading"] = shading
     cfg["materials"].update(pattern_probability=1.0, patterns=["checks"])
-    worker = SceneWorker(cfg, str(tmp_path))
+    worker = SceneWorker(render_setup(cfg, str(tmp_path)), str(tmp_path))
     material = worker.sample(0).objects[0].materials[0]
     colours = np.unique(pattern_texture(material.pattern, material.base_color).reshape(-1, 3), axis=0)
     assert len(colours) == 2

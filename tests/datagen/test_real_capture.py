@@ -20,7 +20,7 @@ from datagen.config import DEFAULTS  # noqa: E402
 from datagen.render.labels import view_labels  # noqa: E402
 from datagen.meshes import ProceduralMeshSource, sample_metric_scale_m  # noqa: E402
 from datagen.rgbd.mixed_reality import UNIT_FOOTPRINT, ray_plane_xz, sample_mixed_reality_scene  # noqa: E402
-from datagen.rgbd.frames import RGBDFrameSource  # noqa: E402
+from datagen.rgbd.frames import RGBDFrameSource, find_frame_folder  # noqa: E402
 from datagen.scene.sampling import footprint_radius_m  # noqa: E402
 from datagen.scene.description import Material, Scene, SceneObject  # noqa: E402
 from datagen.testing.real_capture import (floor_mask, motorcycle_rgbd,  # noqa: E402
@@ -81,14 +81,14 @@ def test_the_capture_is_metric_depth_of_a_planar_floor_and_upright_walls(capture
     # the frame folder holds the depth in whole mm, 0 where unknown, and the capture's intrinsics
     written = read_depth(str(root / "motorcycle" / "0000_depth.png"))
     np.testing.assert_array_equal(written, np.rint(depth_m * 1000))
-    source = RGBDFrameSource(str(root), 741, 500, DEFAULTS["rgbd"])
+    source = RGBDFrameSource(find_frame_folder(str(root), 741, 500, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"])
     assert source.intrinsics == k and len(source.entries) == 1
 
 
 @pytest.mark.parametrize("size", [(741, 500), SIZE, (160, 108)])
 def test_the_support_plane_found_is_the_floor(capture, size):
     root, _, _, _, floor = capture
-    source = RGBDFrameSource(str(root), *size, DEFAULTS["rgbd"])
+    source = RGBDFrameSource(find_frame_folder(str(root), *size, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"])
     frame = source.analyse(0)
     normal, offset = floor
     angle_deg = np.degrees(np.arccos(np.clip(frame.plane.normal @ normal, -1, 1)))
@@ -113,7 +113,7 @@ def test_depth_resized_to_the_render_size_samples_the_pixel_centres(capture):
     root, _, depth_m, _, _ = capture
     native = np.rint(depth_m * 1000) / 1000
     for width, height in (SIZE, (1482, 1000)):
-        _, depth = RGBDFrameSource(str(root), width, height, DEFAULTS["rgbd"]).read(0)
+        _, depth = RGBDFrameSource(find_frame_folder(str(root), width, height, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"]).read(0)
         rows = ((np.arange(height) + 0.5) * 500 / height).astype(int)
         cols = ((np.arange(width) + 0.5) * 741 / width).astype(int)
         np.testing.assert_allclose(depth, native[rows][:, cols], atol=1e-6)
@@ -121,7 +121,7 @@ def test_depth_resized_to_the_render_size_samples_the_pixel_centres(capture):
 
 def test_objects_stand_upright_on_the_real_floor(capture, cfg):
     root, _, _, _, floor = capture
-    source = RGBDFrameSource(str(root), *SIZE, DEFAULTS["rgbd"])
+    source = RGBDFrameSource(find_frame_folder(str(root), *SIZE, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"])
     K = source.intrinsics.K
     placed = 0
     for index in range(2):
@@ -168,7 +168,7 @@ def _box_behind_the_motorcycle(frame, K, native_uv, height_m):
 def test_the_motorcycle_hides_an_object_standing_behind_it(capture, cfg):
     from datagen.render.renderer import SceneRenderer
     root, _, _, _, floor = capture
-    source = RGBDFrameSource(str(root), *SIZE, DEFAULTS["rgbd"])
+    source = RGBDFrameSource(find_frame_folder(str(root), *SIZE, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"])
     frame, K = source.analyse(0), source.intrinsics.K
     obj = _box_behind_the_motorcycle(frame, K, (400, 330), 0.8)   # behind the engine, 3.3 m away
     scene = Scene(0, (0, 0), (obj,), None, None, None, (), 0.8, frame.rgb, (frame.cam2world,))
@@ -215,5 +215,5 @@ def test_a_render_on_the_capture_verifies_with_sensor_depth(capture, tmp_path, c
     text = capsys.readouterr()
     assert "skipping" not in text.err
     depth = read_depth(str(out / "00000" / "0000_depth.png"))
-    _, real = RGBDFrameSource(str(root), *SIZE, DEFAULTS["rgbd"]).read(0)
+    _, real = RGBDFrameSource(find_frame_folder(str(root), *SIZE, DEFAULTS["rgbd"]["intrinsics"]), DEFAULTS["rgbd"]).read(0)
     assert np.mean(depth == np.rint(real * 1000)) > 0.9          # the capture's depth around the objects
