@@ -11,7 +11,9 @@ Passes of a view (H x W):
 pyrender puts pixel centres at u + 0.5, NOCS at integers: the principal point passed to it is
 shifted by +0.5 px. It uses OpenGL camera axes: the OpenCV pose is right-multiplied by
 diag(1, -1, -1, 1). Readback goes through datagen.render.framebuffer (no depth for the colour pass; the
-segmentation pass drawn straight into the single-sampled framebuffer).
+segmentation pass drawn straight into the single-sampled framebuffer). Meshes are drawn in
+pyrender's order with its ties (the parts of one object share a pose) broken by the order they
+were added, not by memory addresses, so a view's pixels do not depend on the process.
 """
 
 import dataclasses
@@ -72,6 +74,8 @@ class SceneRenderer:
             znear=znear_m, zfar=zfar_m)
         self.renderer = pyrender.OffscreenRenderer(self.width, self.height)
         self.reader = FramebufferReader(self.renderer, znear_m, zfar_m)
+        self._added = {}          # node -> the order _build added it (ties of the draw order)
+        self.renderer._renderer._sorted_mesh_nodes = self._draw_order
         # One dataset scene's pyrender meshes, reused by its views (the views of an RGB-D scene
         # are separate Scenes with the same parts): keyed by part, material and the lights as the
         # object sees them, emptied when another dataset scene starts (so what is reused never
@@ -82,6 +86,16 @@ class SceneRenderer:
 
     def close(self):
         self.renderer.delete()
+
+    def _draw_order(self, gl):
+        """The mesh nodes in pyrender's draw order (opaque ones, then transparent ones, each far
+        to near by their pose's origin), ties in the order they were added: pyrender leaves ties
+        in its node set's order, which follows memory addresses, and the parts of one object share
+        one pose; where two of them meet at equal depth the first drawn wins the pixel."""
+        cam = gl.get_pose(gl.main_camera_node)[:3, 3]
+        return sorted(gl.mesh_nodes, key=lambda n: (bool(n.mesh.is_transparent),
+                                                    -np.linalg.norm(gl.get_pose(n)[:3, 3] - cam),
+                                                    self._added[n]))
 
     def _pbr_material(self, material):
         key = ("material", material)
@@ -198,6 +212,7 @@ class SceneRenderer:
                 node = gl.add(cls(color=np.asarray(light.color), intensity=np.pi * light.intensity * gain))
                 gl.set_pose(node, light.pose_world)
         cam_node = gl.add(self.camera)
+        self._added = {node: i for i, node in enumerate(seg)}
         return gl, seg, cam_node
 
     def render(self, scene):

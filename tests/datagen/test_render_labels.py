@@ -6,7 +6,7 @@ import trimesh
 
 from datagen.render.labels import view_labels
 from datagen.scene.materials import sample_table_material, table_texture
-from datagen.render.renderer import SceneRenderer
+from datagen.render.renderer import GL_FROM_CV, SceneRenderer
 from datagen.scene.sampling import look_at_cam2world
 from datagen.scene.description import Light, Material, Scene, SceneObject
 from nocs.cameras import CAMERA
@@ -138,3 +138,29 @@ def test_every_instance_has_a_meta_line_even_when_hidden(renderer):
     assert [(m.inst_id, m.class_id) for m in labels["meta"]] == [(1, 1), (2, 4), (3, 0)]
     assert set(np.unique(labels["mask"])) == {1, 3, 255}
     assert labels["label"]["instance_ids"] == [1]
+
+
+def test_parts_meeting_at_equal_depth_draw_in_the_order_they_were_added(renderer):
+    """Two parts of one object share its pose; where they meet at equal depth the first drawn
+    wins the pixel. The draw order breaks such ties by the order the parts were added, whatever
+    the order of pyrender's node set (which follows memory addresses)."""
+    import pyrender
+    box = trimesh.creation.box(extents=[0.6, 0.6, 0.6])
+    first, second = Material((0.9, 0.1, 0.1, 1.0), 0.0, 0.6), Material((0.1, 0.1, 0.9, 1.0), 0.0, 0.6)
+    obj = _object(1, 3, [("body", box), ("label", box.copy())], t=[0.0, 0.09, 0.0])
+    obj = SceneObject(*[getattr(obj, f) for f in ("inst_id", "class_id", "synset", "model_id", "parts",
+                                                  "extents", "scale_m", "R_obj2world", "t_obj2world_m")],
+                      (first, second))
+    scene = _scene([obj], eye=[0.3, 0.5, 0.6])
+    pixels = []
+    for order in (list, lambda nodes: list(reversed(list(nodes)))):
+        gl, _, cam_node = renderer._build(scene)
+        gl._mesh_nodes = order(gl._mesh_nodes)     # what pyrender iterates to draw
+        gl.set_pose(cam_node, np.asarray(scene.cam2world[0]) @ GL_FROM_CV)
+        rgba, _ = renderer.renderer.render(gl, flags=pyrender.RenderFlags.RGBA | pyrender.RenderFlags.FLAT)
+        pixels.append(rgba.copy())
+    np.testing.assert_array_equal(pixels[0], pixels[1])
+    on_object = next(renderer.render(scene))["instance"] == 1
+    assert on_object.sum() > 1000
+    red, blue = (pixels[0][on_object][:, c].astype(int) for c in (0, 2))
+    assert np.all(red > blue)                       # the body (added first) everywhere
