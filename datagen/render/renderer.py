@@ -17,7 +17,10 @@ were added, not by memory addresses, so a view's pixels do not depend on the pro
 """
 
 import dataclasses
+import functools
+import itertools
 import os
+import weakref
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
@@ -55,6 +58,18 @@ def _table_grid(size_xz, cells=24):
     return vertices, uv, faces
 
 
+def draw_order(added, gl):
+    """The mesh nodes of pyrender Scene `gl` in pyrender's draw order (opaque ones, then
+    transparent ones, each far to near by their pose's origin), ties in the order `added` ({node:
+    a number growing as nodes are added}) gives: pyrender leaves ties in its node set's order, which follows memory addresses,
+    and the parts of one object share one pose; where two meet at equal depth the first drawn
+    wins the pixel."""
+    cam = gl.get_pose(gl.main_camera_node)[:3, 3]
+    return sorted(gl.mesh_nodes, key=lambda n: (bool(n.mesh.is_transparent),
+                                                -np.linalg.norm(gl.get_pose(n)[:3, 3] - cam),
+                                                added[n]))
+
+
 class SceneRenderer:
     """Owns one offscreen GL context; renders any number of scenes at a fixed image size.
 
@@ -74,8 +89,11 @@ class SceneRenderer:
             znear=znear_m, zfar=zfar_m)
         self.renderer = pyrender.OffscreenRenderer(self.width, self.height)
         self.reader = FramebufferReader(self.renderer, znear_m, zfar_m)
-        self._added = {}          # node -> the order _build added it (ties of the draw order)
-        self.renderer._renderer._sorted_mesh_nodes = self._draw_order
+        # node -> when _build added it (weakly: nodes go with their scene); the draw order holds
+        # this mapping, not the renderer (no reference cycle: an unclosed renderer is freed, its
+        # GL context with it, at once)
+        self._added, self._count = weakref.WeakKeyDictionary(), itertools.count()
+        self.renderer._renderer._sorted_mesh_nodes = functools.partial(draw_order, self._added)
         # One dataset scene's pyrender meshes, reused by its views (the views of an RGB-D scene
         # are separate Scenes with the same parts): keyed by part, material and the lights as the
         # object sees them, emptied when another dataset scene starts (so what is reused never
@@ -86,16 +104,6 @@ class SceneRenderer:
 
     def close(self):
         self.renderer.delete()
-
-    def _draw_order(self, gl):
-        """The mesh nodes in pyrender's draw order (opaque ones, then transparent ones, each far
-        to near by their pose's origin), ties in the order they were added: pyrender leaves ties
-        in its node set's order, which follows memory addresses, and the parts of one object share
-        one pose; where two of them meet at equal depth the first drawn wins the pixel."""
-        cam = gl.get_pose(gl.main_camera_node)[:3, 3]
-        return sorted(gl.mesh_nodes, key=lambda n: (bool(n.mesh.is_transparent),
-                                                    -np.linalg.norm(gl.get_pose(n)[:3, 3] - cam),
-                                                    self._added[n]))
 
     def _pbr_material(self, material):
         key = ("material", material)
@@ -212,7 +220,8 @@ class SceneRenderer:
                 node = gl.add(cls(color=np.asarray(light.color), intensity=np.pi * light.intensity * gain))
                 gl.set_pose(node, light.pose_world)
         cam_node = gl.add(self.camera)
-        self._added = {node: i for i, node in enumerate(seg)}
+        for node in seg:
+            self._added[node] = next(self._count)
         return gl, seg, cam_node
 
     def render(self, scene):
