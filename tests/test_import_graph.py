@@ -22,7 +22,7 @@ DATAGEN_ROOMS = {
     "tools": {"output"},
     "testing": {"scene", "render"},
 }
-DATAGEN_FLOOR = {"limits", "interrupts"}
+DATAGEN_FLOOR = {"limits", "interrupts"}   # import no other datagen module but each other
 
 
 def modules():
@@ -67,7 +67,9 @@ def test_datagen_rooms_import_only_downwards():
             continue
         for d in (d for d in deps if d.startswith("datagen.")):
             other = d.split(".")
-            if parts[1] not in DATAGEN_ROOMS:                  # the top: cli, run, worker, config
+            if parts[1] in DATAGEN_FLOOR:
+                assert other[1] in DATAGEN_FLOOR, f"{mod} imports {d}"
+            elif parts[1] not in DATAGEN_ROOMS:                # the top: cli, run, worker, config
                 assert other[1] != "testing", f"{mod} imports the test fixture {d}"
             elif other[1] == "config":
                 assert len(other) == 2 or other[2].isupper(), f"{mod} imports {d} (a room reads constants only)"
