@@ -10,10 +10,10 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from datagen.config import DEFAULTS, RULES
+from datagen.config import DEFAULTS, RULES, check_render_config, mesh_folder_spec
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
-from datagen.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
+from datagen.tools.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs import categories
 from nocs.atomic import check_output_folder
 from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
@@ -139,7 +139,6 @@ def render_config(args: argparse.Namespace,
         flags.append(f"rgbd.depth_unit_mm={args.background_depth_unit_mm}")
     if args.meshes:
         flags.append(f"meshes.dir={os.path.abspath(args.meshes)}")
-    from datagen.worker import check_render_config
     return check_render_config(resolve_config(defaults, args.config, list(args.overrides) + flags, RULES),
                                table)
 
@@ -185,7 +184,7 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
                             reuse=True)   # resumable: a folder with finished scenes is used
         if cfg["meshes"]["dir"]:
             from datagen.worker import mesh_source_of
-            for line in mesh_source_of(cfg, table).describe():
+            for line in mesh_source_of(mesh_folder_spec(cfg), table).describe():
                 print(f"datagen: {line}", flush=True)
         shard, n_shards = args.shard
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, shard, n_shards,
@@ -195,12 +194,12 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
               f"{summary['skipped']} already there, in {args.out}")
         return 0
     if args.command == "preview":
-        from datagen.preview import write_preview
+        from datagen.tools.preview import write_preview
         path = write_preview(args.dataset, args.out, args.views, args.seed)  # refuses an input as --out
         finished()
         print(f"datagen: preview written to {path}")
         return 0
-    from datagen.verify import verify_dataset
+    from datagen.tools.verify import verify_dataset
     from nocs.atomic import atomic_write_bytes
     report = verify_dataset(args.dataset, args.max_views, intrinsics=args.intrinsics,
                             sensor_depth=args.sensor_depth, depth_tolerance_mm=args.depth_tolerance_mm,

@@ -2,7 +2,7 @@
 
 Passes of a view (H x W):
 - "rgba":     (H, W, 4) uint8, objects and table (4x multisampled), colour premultiplied by the
-              coverage alpha (0 where nothing was drawn): datagen.composite puts it over a background
+              coverage alpha (0 where nothing was drawn): datagen.render.composite puts it over a background
 - "depth_m":  (H, W) float32 metres along the optical axis, objects and table, 0 where none
               (from the single-sampled segmentation pass, so it is exact at object edges)
 - "instance": (H, W) uint8 instance id, 0 where no object (table and background)
@@ -10,23 +10,28 @@ Passes of a view (H x W):
 - "table":    (H, W) bool, table pixels (none when the scene has no table: RGB-D backgrounds)
 pyrender puts pixel centres at u + 0.5, NOCS at integers: the principal point passed to it is
 shifted by +0.5 px. It uses OpenGL camera axes: the OpenCV pose is right-multiplied by
-diag(1, -1, -1, 1). Readback goes through datagen.framebuffer (no depth for the colour pass; the
-segmentation pass drawn straight into the single-sampled framebuffer).
+diag(1, -1, -1, 1). Readback goes through datagen.render.framebuffer (no depth for the colour pass; the
+segmentation pass drawn straight into the single-sampled framebuffer). Meshes are drawn in
+pyrender's order with its ties (the parts of one object share a pose) broken by the order they
+were added, not by memory addresses, so a view's pixels do not depend on the process.
 """
 
 import dataclasses
+import functools
+import itertools
 import os
+import weakref
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
 
-from datagen.framebuffer import FramebufferReader  # noqa: E402
-from datagen.materials import pattern_texture, vertex_colors, wrapped_uv  # noqa: E402
+from datagen.render.framebuffer import FramebufferReader  # noqa: E402
+from datagen.scene.materials import pattern_texture, vertex_colors, wrapped_uv  # noqa: E402
 from datagen.meshes.looks import MeshLook, look_of  # noqa: E402
-from datagen.scene import Light, Material  # noqa: E402
-from datagen.shading import baked_colors, light_irradiance  # noqa: E402
+from datagen.scene.description import Light, Material  # noqa: E402
+from datagen.render.shading import baked_colors, light_irradiance  # noqa: E402
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 _TABLE_CODE = (0, 0, 255)
@@ -53,6 +58,18 @@ def _table_grid(size_xz, cells=24):
     return vertices, uv, faces
 
 
+def draw_order(added, gl):
+    """The mesh nodes of pyrender Scene `gl` in pyrender's draw order (opaque ones, then
+    transparent ones, each far to near by their pose's origin), ties in the order `added` ({node:
+    a number growing as nodes are added}) gives: pyrender leaves ties in its node set's order, which follows memory addresses,
+    and the parts of one object share one pose; where two meet at equal depth the first drawn
+    wins the pixel."""
+    cam = gl.get_pose(gl.main_camera_node)[:3, 3]
+    return sorted(gl.mesh_nodes, key=lambda n: (bool(n.mesh.is_transparent),
+                                                -np.linalg.norm(gl.get_pose(n)[:3, 3] - cam),
+                                                added[n]))
+
+
 class SceneRenderer:
     """Owns one offscreen GL context; renders any number of scenes at a fixed image size.
 
@@ -72,6 +89,11 @@ class SceneRenderer:
             znear=znear_m, zfar=zfar_m)
         self.renderer = pyrender.OffscreenRenderer(self.width, self.height)
         self.reader = FramebufferReader(self.renderer, znear_m, zfar_m)
+        # node -> when _build added it (weakly: nodes go with their scene); the draw order holds
+        # this mapping, not the renderer (no reference cycle: an unclosed renderer is freed, its
+        # GL context with it, at once)
+        self._added, self._count = weakref.WeakKeyDictionary(), itertools.count()
+        self.renderer._renderer._sorted_mesh_nodes = functools.partial(draw_order, self._added)
         # One dataset scene's pyrender meshes, reused by its views (the views of an RGB-D scene
         # are separate Scenes with the same parts): keyed by part, material and the lights as the
         # object sees them, emptied when another dataset scene starts (so what is reused never
@@ -198,6 +220,8 @@ class SceneRenderer:
                 node = gl.add(cls(color=np.asarray(light.color), intensity=np.pi * light.intensity * gain))
                 gl.set_pose(node, light.pose_world)
         cam_node = gl.add(self.camera)
+        for node in seg:
+            self._added[node] = next(self._count)
         return gl, seg, cam_node
 
     def render(self, scene):
