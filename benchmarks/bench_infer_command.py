@@ -3,6 +3,7 @@ checkpoint, its size, overlays on), and where its time goes -> the section "fpc-
 (bench_infer_command.py)" of benchmarks/RESULTS.md.
 
     python benchmarks/bench_infer_command.py [--images 100] [--threads N] [--checkpoint CKPT]
+        [--batches 1 8]
 
 Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
 start to exit, and, in one process, the same run's start-up (imports, checkpoint) and the busy
@@ -35,13 +36,13 @@ def image_folder(out, count):
     return folder
 
 
-def in_process_split(folder, out, threads, checkpoint):
-    """Seconds per stage of one run inside this process."""
+def in_process_split(folder, out, threads, checkpoint, batch):
+    """Seconds per stage of one run inside this process (the command's decoding defaults)."""
     t0 = time.perf_counter()
     import torch
     from fastposecnn.checkpoint import load_checkpoint
     from fastposecnn.cli import SHIPPED_CHECKPOINT
-    from fastposecnn.config import DECODE
+    from fastposecnn.config import DECODE, checkpoint_decode
     from fastposecnn.inference import collect_inputs, network_source, run_geometry, run_inference
     from fastposecnn.model.fuse import prepare_for_inference
     if threads:
@@ -59,7 +60,8 @@ def in_process_split(folder, out, threads, checkpoint):
 
     t_run = time.perf_counter()
     run_inference(collect_inputs([folder]), source, out, run_geometry(None, None, tuple(size)),
-                  decode_kwargs=dict(DECODE), force=True, progress=False, timings=timings)
+                  decode_kwargs=checkpoint_decode(DECODE, ckpt), batch_size=batch, force=True,
+                  progress=False, timings=timings)
     timings["run wall (stages overlapped)"] = time.perf_counter() - t_run
     timings["decode"] = timings.pop("infer") - timings["network"]
     timings["read and resize"] = timings.pop("read")
@@ -73,16 +75,23 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: one per core)")
     p.add_argument("--checkpoint", default=None)
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_infer_command"))
+    p.add_argument("--batches", nargs="+", type=int, default=[1, 8],
+                   help="--batch values timed (the first is the default's split)")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     folder = image_folder(args.out, args.images)
     cmd = [os.path.join(lr.BIN, "fpc-infer"), "--images", folder, "--out", os.path.join(args.out, "run"), "--force"]
     cmd += ["--checkpoint", args.checkpoint] if args.checkpoint else []
     cmd += ["--threads", str(args.threads)] if args.threads else []
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    wall = time.perf_counter() - t0
-    split = in_process_split(folder, os.path.join(args.out, "run_split"), args.threads, args.checkpoint)
+    walls = {}
+    for batch in args.batches:
+        t0 = time.perf_counter()
+        subprocess.run(cmd + (["--batch", str(batch)] if batch != 1 else []), check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        walls[batch] = time.perf_counter() - t0
+    wall = walls[args.batches[0]]
+    split = in_process_split(folder, os.path.join(args.out, "run_split"), args.threads, args.checkpoint,
+                             args.batches[0])
     run_wall = split.pop("run wall (stages overlapped)")
     total = split["start-up (imports, checkpoint)"] + run_wall
     rows = ["| stage | busy s | ms / image |", "|---|---|---|"]
@@ -92,7 +101,10 @@ def main(argv=None):
     body = (f"`{' '.join(['fpc-infer', '--images', 'DIR', '--out', 'OUT'] + cmd[6:])}` on {args.images} "
             f"640x480 colour images of fresh renders (the shipped checkpoint unless stated, its size, "
             f"overlays on), torch threads {args.threads or 'default'}: **{wall:.1f} s wall, "
-            f"{args.images / wall:.1f} images/s** for the whole command (start to exit). The same run "
+            f"{args.images / wall:.1f} images/s** for the whole command (start to exit)"
+            + "".join(f"; with `--batch {b}`: {w:.1f} s, {args.images / w:.1f} images/s"
+                      for b, w in walls.items() if b != args.batches[0])
+            + f". The `--batch {args.batches[0]}` run "
             f"in one process ({total:.1f} s: start-up, then the images with reading and writing on "
             f"their own threads beside the network), busy time by stage:\n\n" + "\n".join(rows))
     print(body)

@@ -1,11 +1,11 @@
 seed: 0
-output_dir: /work/ship/run
+output_dir: /work/s23/run
 device: cpu
 amp: bf16
 deterministic: true
 threads: 1
 data:
-  train: /work/data16/pool
+  train: /work/data16/pool2
   val: /work/data16/held640
   size:
   - 160
@@ -14,7 +14,7 @@ data:
   zoom:
   - 1.0
   - 1.6
-  intrinsics: camera
+  intrinsics: null
   augment:
     brightness: 0.25
     contrast: 0.25
@@ -43,10 +43,10 @@ model:
   depth: canonical
   canonical_focal_px: 150.0
 backbone_weights: null
-init_weights: /work/levers/mnv2_canonical_zoom/run/checkpoints/best.pt
+init_weights: /work/ship/stageB_3500.pt
 optim:
   batch_size: 8
-  lr: 0.0005
+  lr: 0.00025
   weight_decay: 0.0003
   grad_clip_norm: 10.0
   lr_schedule: cosine
@@ -58,7 +58,7 @@ schedule:
   stage1_epochs: 50.0
   stage2_epochs: 50.0
   stage1_steps: 0
-  stage2_steps: 3500
+  stage2_steps: 1500
   log_every_steps: 10
   val_every_steps: 500
   ckpt_every_steps: 100

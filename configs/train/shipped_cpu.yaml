@@ -1,24 +1,29 @@
 # The recipe of the shipped checkpoint (fastposecnn/weights/fastposecnn_cpu.pt, 2026-12-17),
-# trained by this project on two CPU cores shared with other work, 1 torch thread, in two stages:
+# trained by this project on two CPU cores shared with other work, 1 torch thread, in three stages:
 #  A. `fpc-train --config configs/train/cpu_small.yaml data.train=TRAIN data.val=VAL
 #     data.max_train_views=1000 schedule.stage2_steps=800 schedule.val_every_steps=400
 #     data.max_val_views=100 threads=1`: MobileNetV2 from the packaged ImageNet weights,
 #     canonical depth, zoom [1, 1.6], 800 steps (TRAIN: `datagen render --scenes 250 --size
 #     640x480 --seed 1000`, its first 1,000 views; VAL: `--scenes 20 --seed 2000`);
-#  B. this file: 3,500 steps started from stage A's best.pt (init_weights) on a pool that mixes
-#     the three background modes, all 640x480 at CAMERA's intrinsics (a folder of symlinks:
-#     fpc-train reads every view below data.train): TRAIN above; `datagen render --scenes 100
-#     --seed 1300 --backgrounds PHOTOS` (13 images of scikit-image and matplotlib that no
-#     benchmark uses: ihc, retina, color, microaneurysms, moon, page, text, cell, clock_motion,
-#     chessboard_RGB, phantom, logo, Minduka_Present_Blue_Pack); `datagen render --scenes 100
-#     --seed 1500 --backgrounds FRAMES` (FRAMES: datagen.sensor_frames.write_sensor_frames(FRAMES,
-#     60, CAMERA, seed=1400, captures=3)). 3,050 views, reduced to 160x120 by fpc-infer's
-#     preprocessing (after zoom). The run was made with stage2_steps: 2000 and extended at its
-#     end by `--resume schedule.stage2_steps=3500` (a warm restart of the cosine from 5e-7 to
-#     about 2e-4); run from scratch, this file gives one cosine over 3,500 steps instead.
-# See benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
+#  B. 3,500 steps from stage A's best.pt with this file's settings except data.intrinsics:
+#     camera, optim.lr: 5.0e-4, schedule.stage2_steps: 3500, on POOL_B, a folder of symlinks
+#     (fpc-train reads every view below data.train) to three 640x480 renders at CAMERA's
+#     intrinsics: TRAIN above; `datagen render --scenes 100 --seed 1300 --backgrounds PHOTOS`
+#     (13 images of scikit-image and matplotlib that no benchmark uses: ihc, retina, color,
+#     microaneurysms, moon, page, text, cell, clock_motion, chessboard_RGB, phantom, logo,
+#     Minduka_Present_Blue_Pack); `datagen render --scenes 100 --seed 1500 --backgrounds FRAMES`
+#     (FRAMES: datagen.testing.sensor_frames.write_sensor_frames(FRAMES, 60, CAMERA, seed=1400,
+#     captures=3)). Run as 2,000 steps, then extended by `--resume schedule.stage2_steps=3500`
+#     (a warm restart of the cosine). This was the checkpoint shipped at 16:00 UTC that day;
+#  C. this file: 1,500 steps from stage B's last.pt (init_weights) on POOL_C = POOL_B plus two
+#     renders at shorter focal lengths, `datagen render --scenes 50 --size 640x480 --seed 1700
+#     camera.intrinsics=430,430,319.5,239.5` and `--scenes 50 --seed 1750 --backgrounds PHOTOS
+#     camera.intrinsics=500,500,319.5,239.5` (4,050 views; data.intrinsics null: each view is
+#     read with its own render's camera), then zoom [1, 1.6] covers fx 430-924 at 640x480.
+# Views are reduced to 160x120 by fpc-infer's preprocessing (after zoom). See
+# benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
 # held-out scores, and scripts/ship_checkpoint.py.
-# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL data.val=VAL init_weights=STAGE_A/checkpoints/best.pt
+# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL_C data.val=VAL init_weights=STAGE_B/checkpoints/last.pt
 output_dir: out/train_shipped
 device: cpu
 threads: 1
@@ -27,7 +32,7 @@ data:
   train: null
   val: null
   size: [160, 120]
-  intrinsics: camera
+  intrinsics: null
   workers: 1
   max_val_views: 100
   zoom: [1.0, 1.6]
@@ -39,14 +44,14 @@ model:
   dropout: 0.0
 optim:
   batch_size: 8
-  lr: 5.0e-4
+  lr: 2.5e-4
   weight_decay: 3.0e-4
   grad_clip_norm: 10.0
   lr_schedule: cosine
   warmup_steps: 50
 schedule:
   stage1_steps: 0
-  stage2_steps: 3500
+  stage2_steps: 1500
   log_every_steps: 10
   val_every_steps: 500
   ckpt_every_steps: 100
