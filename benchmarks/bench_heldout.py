@@ -13,7 +13,6 @@ composites over rendered sensor frames (datagen.testing.sensor_frames, frames of
 
 import argparse
 import glob
-import hashlib
 import os
 import subprocess
 import sys
@@ -26,6 +25,7 @@ from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.bench_photos import write_photos  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
 from fastposecnn.cli import SHIPPED_CHECKPOINT  # noqa: E402
+from fastposecnn.model.backbones import file_sha256  # noqa: E402
 from metrics.evaluate import evaluate  # noqa: E402
 from nocs.cameras import CAMERA  # noqa: E402
 
@@ -62,11 +62,6 @@ def render_condition(name, seed, scenes, out):
         extra = ["--backgrounds", backgrounds(kind, seed + offset + 5, out)] + extra
     lr.render(folder, scenes, (640, 480), seed + offset, overrides=extra)
     return folder
-
-
-def file_digest(path):
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()[:12]
 
 
 def score_checkpoint(checkpoint, folder, infer_dir):
@@ -116,13 +111,14 @@ def main(argv=None):
         return 0
     parts = []
     for ckpt in args.checkpoint:
-        runs = os.path.join(args.out, "infer_" + file_digest(ckpt))
+        runs = os.path.join(args.out, "infer_" + file_sha256(ckpt)[:12])
         tables = {c: [score_checkpoint(ckpt, folders[c, s], os.path.join(runs, os.path.basename(folders[c, s])))
                       for s in args.seeds] for c in args.conditions}
         parts.append(section(ckpt, tables, args.seeds, args.scenes))
         print(parts[-1], flush=True)
-    body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT` (no other flag: the "
-            "checkpoint's size, the folder's intrinsics), results at 640x480, reference 3D IoU, "
+    body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT --batch 8 --no-overlays "
+            "--threads 1` (no other flag: the checkpoint's size and decoding defaults, the folder's "
+            "intrinsics; the batch changes only the voting draws), results at 640x480, reference 3D IoU, "
             "pose-only AP. Conditions: " + ", ".join(args.conditions) + " (RGB-D: composites over "
             "rendered sensor frames, 30 frames of their own seed per seed; photos: bench_photos.py's "
             "11 public-domain photos).\n\n" + "\n\n".join(parts))

@@ -9,7 +9,6 @@ Loading rebuilds the model and refuses a checkpoint whose class names, table and
 disagree, or with non-finite weights.
 """
 
-import hashlib
 import io
 import os
 
@@ -19,6 +18,7 @@ from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import ConfigError, DataError
 from fastposecnn.config import model_kwargs
+from fastposecnn.model.backbones import file_sha256
 from fastposecnn.model.fastposecnn import FastPoseCNN
 from fastposecnn.torch_files import load_torch_file
 
@@ -107,16 +107,14 @@ def init_from_checkpoint(model, path):
     the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start"} (the
     checkpoint's own record of its encoder's start, or None)."""
     source, ckpt = load_checkpoint(path)
-    mine = {k: v for k, v in model.config.items()}
-    theirs = model_kwargs(ckpt["model_config"])
+    mine, theirs = model.config, model_kwargs(ckpt["model_config"])
     differ = sorted(k for k in mine if mine[k] != theirs.get(k))
     if differ:
         key = differ[0]
         raise DataError(path, f"made with another model config (model.{key}: {theirs.get(key)!r} "
                               f"there, {mine[key]!r} here)")
     model.load_state_dict(source.state_dict())
-    with open(path, "rb") as f:
-        sha = hashlib.sha256(f.read()).hexdigest()
+    sha = file_sha256(path)
     extra = ckpt.get("extra") or {}
     return {"file": os.path.basename(path), "sha256": sha, "step": extra.get("step"),
             "backbone_start": extra.get("backbone_start")}
