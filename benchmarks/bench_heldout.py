@@ -69,7 +69,7 @@ def score_checkpoint(checkpoint, folder, infer_dir):
     in infer_dir, kept: a finished inference is not rerun)."""
     if not os.path.isfile(os.path.join(infer_dir, "detections.json")):
         subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--dataset", folder, "--checkpoint", checkpoint,
-                        "--out", infer_dir, "--force", "--batch", "8", "--no-overlays", "--threads", "1"],
+                        "--out", infer_dir, "--force", "--no-overlays", "--threads", "1"],
                        check=True, stdout=subprocess.DEVNULL)
     return evaluate(sorted(glob.glob(os.path.join(infer_dir, "results_*.pkl")))).summary()
 
@@ -116,9 +116,9 @@ def main(argv=None):
                       for s in args.seeds] for c in args.conditions}
         parts.append(section(ckpt, tables, args.seeds, args.scenes))
         print(parts[-1], flush=True)
-    body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT --batch 8 --no-overlays "
-            "--threads 1` (no other flag: the checkpoint's size and decoding defaults, the folder's "
-            "intrinsics; the batch changes only the voting draws), results at 640x480, reference 3D IoU, "
+    body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT --no-overlays --threads 1` "
+            "(no other flag: the checkpoint's size and decoding defaults, the folder's intrinsics), "
+            "results at 640x480, reference 3D IoU, "
             "pose-only AP. Conditions: " + ", ".join(args.conditions) + " (RGB-D: composites over "
             "rendered sensor frames, 30 frames of their own seed per seed; photos: bench_photos.py's "
             "11 public-domain photos).\n\n" + "\n\n".join(parts))

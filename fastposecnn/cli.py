@@ -24,6 +24,7 @@ from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkp
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
+DEFAULT_BATCH = 8   # fpc-infer's --batch at the checkpoint's size (e.g. 160x120): 1.4x the images/s of 1
 
 
 # ----------------------------------------------------------------------------- fpc-train
@@ -118,7 +119,9 @@ def build_infer_parser() -> ArgumentParser:
                         "image's size (default: a --dataset's manifest or intrinsics file, else "
                         "camera)")
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
-    p.add_argument("--batch", type=int_at_least(1), default=1, help="images per forward pass")
+    p.add_argument("--batch", type=int_at_least(1), default=None,
+                   help="images per forward pass (default: 8 at the checkpoint's size, else 1; "
+                        "the detections do not depend on it)")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
                    help="size the network sees: WxH (every input resized to it), 'checkpoint' "
                         "(default: the size it was trained at; an input of another aspect ratio "
@@ -192,6 +195,8 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size, table, ckpt = make_source(args, device)
     decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
+    if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
+        args.batch = DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1
     batch = min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),

@@ -32,7 +32,7 @@ from nocs.label_io import load_view_label
 from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
 from fastposecnn.inference.overlay import draw_detections
-from fastposecnn.postprocess.decode import decode, make_generator
+from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.preprocess import network_input
 
 
@@ -199,11 +199,15 @@ def to_input_frame(det, geometry):
     return out
 
 
-def decode_batch(source, batch, geometries, decode_kwargs, generator):
-    """Stage 2: raw outputs of the batch -> detections (numpy dicts) in input-image pixels."""
+def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu"):
+    """Stage 2: raw outputs of the batch of `items` -> detections (numpy dicts) in input-image
+    pixels. Each image votes with its own generator (decode.image_generator of the seed and its
+    output name), so its detections depend neither on the batch size nor on the other inputs."""
     outputs = source(batch)
+    seed = decode_kwargs.get("seed", 0)
+    generators = [image_generator(device, seed, item.name) for item in items]
     dets = decode(outputs, torch.as_tensor(batch["K"], dtype=torch.float32),
-                  **{**decode_kwargs, "masks": False}, generator=generator)
+                  **{**decode_kwargs, "masks": False}, generator=generators)
     return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
 
 
@@ -256,7 +260,6 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
     Returns the JSON dict. timings: a dict that gets the seconds each stage was busy ("read",
     "infer", "write"; they overlap, so their sum exceeds the wall time) added. table: the
     category table of the class ids (the checkpoint's)."""
-    generator = make_generator(device, decode_kwargs.get("seed", 0))
     timings = {} if timings is None else timings
 
     @contextlib.contextmanager
@@ -291,7 +294,7 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                         break
                     ahead = reader.submit(read_next, stream)
                     with timed("infer"):
-                        dets = decode_batch(source, batch, geoms, decode_kwargs, generator)
+                        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device)
                     for geometry in geoms:
                         sizes[geometry] = sizes.get(geometry, 0) + 1
                     written.append(writer.submit(write_chunk, tmp, chunk, colors, dets, geoms))

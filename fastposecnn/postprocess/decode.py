@@ -1,7 +1,9 @@
 """The whole post-processing chain: raw network outputs -> per-image detections."""
 
+import zlib
 from dataclasses import dataclass, fields
 
+import numpy as np
 import torch
 
 from fastposecnn.config import DECODE, DECODE_FALLBACK
@@ -55,6 +57,14 @@ def make_generator(device, seed):
     return g
 
 
+def image_generator(device, seed, key):
+    """torch.Generator on `device` for one image, seeded from (seed, key), key a str naming the
+    image: its voting draws then depend neither on the batch it is decoded in nor on the other
+    images of the run."""
+    state = np.random.SeedSequence([int(seed), zlib.crc32(key.encode())]).generate_state(1, np.uint64)
+    return make_generator(device, int(state[0]))
+
+
 def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score):
     """Per-instance tensors of the batch -> list of Detections, one per image."""
     B = instances.labels.shape[0]
@@ -85,7 +95,8 @@ def decode(outputs, K, *, min_area=DECODE_FALLBACK["min_area"], num_hypotheses=D
     outputs: the model's dict (full resolution, or stride form, see fastposecnn.model.outputs);
     K (B, 3, 3) intrinsics of the images at the outputs' resolution (tensor or array). Keyword
     settings: fastposecnn.config.DECODE (min_area, min_score None: DECODE_FALLBACK's; generator:
-    a torch.Generator for voting; None = a new one seeded with `seed`). Stages (STAGES): class_compression -> break_masks ->
+    a torch.Generator for voting, or a list of one per image (image_generator); None = a new one
+    seeded with `seed`). Stages (STAGES): class_compression -> break_masks ->
     vote_centroids -> aggregate -> recover_pose; on_stage(name), when given, is called as each
     stage ends (benchmarks time them).
     """

@@ -16,9 +16,22 @@ def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _sample(offsets, areas, n, generator):
-    """(M,) group starts and sizes -> (M, n) random indices into the grouped pixel list."""
-    r = torch.rand(offsets.numel(), n, generator=generator, device=offsets.device)
+def _uniforms(instances, widths, generator):
+    """Uniform [0, 1) draws, one (M, n) tensor per n in `widths`, drawn in that order: from one
+    generator for the whole batch, or, with a list of B generators, the rows of image b's
+    instances from generator[b] (so an image's draws do not depend on the batch it is in)."""
+    M, device = instances.count, instances.offsets.device
+    if not isinstance(generator, (list, tuple)):
+        return [torch.rand(M, n, generator=generator, device=device) for n in widths]
+    counts = torch.bincount(instances.batch_index, minlength=len(generator)).tolist()
+    per_image = [[torch.rand(c, n, generator=g, device=device) for n in widths]
+                 for g, c in zip(generator, counts)]
+    return [torch.cat([draws[k] for draws in per_image]) for k in range(len(widths))]
+
+
+def _sample(offsets, areas, r):
+    """(M,) group starts and sizes, (M, n) uniforms -> (M, n) random indices into the grouped
+    pixel list."""
     return offsets[:, None] + torch.minimum((r * areas[:, None]).long(), areas[:, None] - 1)
 
 
@@ -81,8 +94,8 @@ def vote_centroids(xy, instances, num_hypotheses=128, num_voters=256, cos_thresh
     the sorted flat pixel indices `pixels` (class compression's "xy" and "pixels"; pixels=None
     for instances that break_masks made from the same class map);
     instances: fastposecnn.postprocess.instances.Instances. num_hypotheses pairs and num_voters
-    voting pixels are drawn per instance (with replacement) from `generator` (a torch.Generator
-    on xy's device; None = torch's default).
+    voting pixels are drawn per instance (with replacement) from `generator`: a torch.Generator
+    on xy's device for the batch (None = torch's default), or a list of one per image.
     Returns dict: centroids (M, 2) (u, v) pixels (differentiable in xy), inlier_fraction (M,)
     of the instance's pixels that agree with the best hypothesis.
     """
@@ -95,10 +108,9 @@ def vote_centroids(xy, instances, num_hypotheses=128, num_voters=256, cos_thresh
     d_all = instances.gather(xy, pixels)
     off, areas = instances.offsets, instances.areas
     with torch.no_grad():
-        ia = _sample(off, areas, num_hypotheses, generator)
-        ib = _sample(off, areas, num_hypotheses, generator)
+        r_a, r_b, r_v = _uniforms(instances, (num_hypotheses, num_hypotheses, num_voters), generator)
+        ia, ib, iv = _sample(off, areas, r_a), _sample(off, areas, r_b), _sample(off, areas, r_v)
         hyp, valid = intersect(p_all[ia], d_all[ia], p_all[ib], d_all[ib])   # (M, Hn, 2)
-        iv = _sample(off, areas, num_voters, generator)
         # centred on each instance's voters (float32 precision); a centroid farther than twice
         # the image size from its pixels is not a hypothesis
         p_v = p_all[iv]

@@ -274,3 +274,22 @@ def test_the_default_min_area_is_the_one_the_checkpoint_was_validated_with(datas
                      *extra]) == 0
         used.append(json.loads((out / "detections.json").read_text())["run"]["decode"]["min_area"])
     assert used == [64, 7, 9]
+
+
+def test_detections_do_not_depend_on_the_batch_size(dataset, tmp_path):
+    """Each image votes with its own generator: batch 1 and batch 2 give the same detections
+    (with one generator for the run, the second image's draws would shift with the batch)."""
+    def source(batch):          # noisy outputs of each image's own, from its own rng
+        outs = []
+        for prefix, (w, h) in zip(batch["prefixes"], batch["sizes_wh"]):
+            m = cv2.resize(read_mask(prefix + "_mask.png"), (w, h), interpolation=cv2.INTER_NEAREST)
+            rng = np.random.default_rng(int(os.path.basename(os.path.dirname(prefix))))
+            outs.append(raw_outputs_from_instances(np.where(m == 255, 0, m)[None].astype(np.int64),
+                                                   [np.array([2, 5])], rng, noise=0.4)[0])
+        return {k: torch.cat([o[k] for o in outs]) for k in outs[0]}
+
+    items = collect_inputs(dataset=dataset)
+    runs = [run_inference(items, source, tmp_path / f"batch{b}", run_geometry(None, None, (160, 120)),
+                          decode_kwargs=DECODE, batch_size=b, overlays=False)["images"] for b in (1, 2)]
+    assert [len(im["detections"]) for im in runs[0]] == [2, 2]
+    assert runs[0] == runs[1]
