@@ -3,7 +3,7 @@ checkpoint, its size, overlays on), and where its time goes -> the section "fpc-
 (bench_infer_command.py)" of benchmarks/RESULTS.md.
 
     python benchmarks/bench_infer_command.py [--images 100] [--threads N] [--checkpoint CKPT]
-        [--batches 1 8]
+        [--batches 8 1]
 
 Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
 start to exit, and, in one process, the same run's start-up (imports, checkpoint) and the busy
@@ -75,8 +75,8 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: one per core)")
     p.add_argument("--checkpoint", default=None)
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_infer_command"))
-    p.add_argument("--batches", nargs="+", type=int, default=[1, 8],
-                   help="--batch values timed (the first is the default's split)")
+    p.add_argument("--batches", nargs="+", type=int, default=[8, 1],
+                   help="--batch values timed (the first one is also split by stage; 8 is the default)")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     folder = image_folder(args.out, args.images)
@@ -86,7 +86,7 @@ def main(argv=None):
     walls = {}
     for batch in args.batches:
         t0 = time.perf_counter()
-        subprocess.run(cmd + (["--batch", str(batch)] if batch != 1 else []), check=True,
+        subprocess.run(cmd + ["--batch", str(batch)], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         walls[batch] = time.perf_counter() - t0
     wall = walls[args.batches[0]]
@@ -100,7 +100,8 @@ def main(argv=None):
     rows.append(f"| images, wall (stages overlapped) | {run_wall:.2f} | {1000 * run_wall / args.images:.1f} |")
     body = (f"`{' '.join(['fpc-infer', '--images', 'DIR', '--out', 'OUT'] + cmd[6:])}` on {args.images} "
             f"640x480 colour images of fresh renders (the shipped checkpoint unless stated, its size, "
-            f"overlays on), torch threads {args.threads or 'default'}: **{wall:.1f} s wall, "
+            f"overlays on), torch threads {args.threads or 'default'}, `--batch {args.batches[0]}`: "
+            f"**{wall:.1f} s wall, "
             f"{args.images / wall:.1f} images/s** for the whole command (start to exit)"
             + "".join(f"; with `--batch {b}`: {w:.1f} s, {args.images / w:.1f} images/s"
                       for b, w in walls.items() if b != args.batches[0])
