@@ -75,12 +75,14 @@ class NocsViews(torch.utils.data.Dataset):
                                f"{self.skipped[0][1]}" if self.skipped else ""))
         size = self._stored_size()
         self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, size)
-        self._folder_intrinsics = {}   # describing folder -> its Intrinsics (intrinsics None)
+        self._view_intrinsics = {}     # prefix -> its render's Intrinsics (intrinsics None only)
         if intrinsics is None:
+            by_folder = {}
             for prefix in self.prefixes:
                 folder = dataset_io.describing_folder(prefix, self.root)
-                if folder not in self._folder_intrinsics:
-                    self._folder_intrinsics[folder] = dataset_io.dataset_intrinsics(folder, None, size)
+                if folder not in by_folder:
+                    by_folder[folder] = dataset_io.dataset_intrinsics(folder, None, size)
+                self._view_intrinsics[prefix] = by_folder[folder]
         self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
 
     def _stored_size(self):
@@ -101,10 +103,9 @@ class NocsViews(torch.utils.data.Dataset):
 
     def view_intrinsics(self, prefix):
         """The stored Intrinsics of view `prefix`: the given `intrinsics` for all views, else those
-        of the nearest render folder above it (dataset_io.describing_folder)."""
-        if not self._folder_intrinsics:
-            return self.intrinsics
-        return self._folder_intrinsics[dataset_io.describing_folder(prefix, self.root)]
+        of the nearest render folder above it (dataset_io.describing_folder, resolved once at
+        construction)."""
+        return self._view_intrinsics.get(prefix, self.intrinsics)
 
     def set_epoch(self, epoch):
         """Select the crop and augmentation draws of `epoch`."""
