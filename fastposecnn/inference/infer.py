@@ -286,6 +286,11 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
         written = collections.deque()    # write futures, in input order (at most 3 batches held)
         try:
             with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
+                def collect_oldest():
+                    done = written.popleft().result()
+                    report["images"].extend(done)
+                    bar.update(len(done))
+
                 stream = batches(items, geometry_of, batch_size, device)
                 ahead = reader.submit(read_next, stream)   # one batch in flight: next() is serial
                 while True:
@@ -299,13 +304,9 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                         sizes[geometry] = sizes.get(geometry, 0) + 1
                     written.append(writer.submit(write_chunk, tmp, chunk, colors, dets, geoms))
                     while written and (len(written) > 2 or written[0].done()):
-                        done = written.popleft().result()
-                        report["images"].extend(done)
-                        bar.update(len(done))
+                        collect_oldest()
                 while written:
-                    done = written.popleft().result()
-                    report["images"].extend(done)
-                    bar.update(len(done))
+                    collect_oldest()
         finally:                         # an error or Ctrl-C: finish the write in progress, drop the rest
             reader.shutdown(wait=True, cancel_futures=True)
             writer.shutdown(wait=True, cancel_futures=True)
