@@ -8,12 +8,13 @@ import sys
 BIN = os.path.dirname(sys.executable)
 
 
-def run_cli(*argv, env=None, user=None, timeout=300):
+def run_cli(*argv, env=None, bound_by_permissions=False, timeout=300):
     """Run a console script of this project (`datagen`, `fpc-train`, `fpc-infer`, `fpc-metrics`)
-    as a subprocess -> CompletedProcess (text). user: run as that user (needs root)."""
+    as a subprocess -> CompletedProcess (text). bound_by_permissions: as root, without the
+    capabilities that let root ignore file modes, so a mode-0555 folder refuses it too."""
     cmd = [os.path.join(BIN, str(argv[0]))] + [str(a) for a in argv[1:]]
-    if user is not None:
-        cmd = ["setpriv", f"--reuid={user}", f"--regid={user}", "--clear-groups", "--"] + cmd
+    if bound_by_permissions:
+        cmd = without_permission_override() + cmd
     full_env = dict(os.environ, PYOPENGL_PLATFORM="egl", OMP_NUM_THREADS="1", **(env or {}))
     return subprocess.run(cmd, capture_output=True, text=True, env=full_env, timeout=timeout)
 
@@ -47,17 +48,14 @@ def tree_digest(folder):
     return {name: hashlib.sha256(data).hexdigest() for name, data in snapshot(folder).items()}
 
 
-def other_user():
-    """A uid/gid that is not ours (to provoke 'Permission denied' as root), or None."""
-    if os.geteuid() != 0 or not os.path.exists("/usr/bin/setpriv"):
-        return None
-    nobody = 65534
-    # that user must be able to run this project's commands (a checkout under a 0700 folder,
-    # e.g. one made by mktemp -d, is closed to it)
-    probe = subprocess.run(["setpriv", f"--reuid={nobody}", f"--regid={nobody}", "--clear-groups", "--",
-                            sys.executable, "-c", f"open({os.path.join(BIN, 'fpc-infer')!r}).close()"],
-                           capture_output=True)
-    return nobody if probe.returncode == 0 else None
+def without_permission_override():
+    """argv prefix that runs a command bound by file modes: [] for a user other than root; for
+    root, setpriv dropping CAP_DAC_OVERRIDE and CAP_DAC_READ_SEARCH (root still owns the checkout,
+    so it reads it wherever it lies, even under a mode-0700 folder)."""
+    if os.geteuid() != 0:
+        return []
+    caps = "-dac_override,-dac_read_search"
+    return ["setpriv", f"--inh-caps={caps}", f"--bounding-set={caps}", "--"]
 
 
 def declared_entry_argv(name):

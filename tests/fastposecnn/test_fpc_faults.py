@@ -4,14 +4,12 @@ leave earlier outputs byte-identical."""
 
 import os
 import re
-import shutil
-import tempfile
 
 import numpy as np
 import pytest
 import torch
 
-from clitools import assert_one_line_error, other_user, run_cli, snapshot
+from clitools import assert_one_line_error, run_cli, snapshot
 from fastposecnn.checkpoint import checkpoint_dict, load_checkpoint, save_checkpoint
 from fastposecnn.model import FastPoseCNN
 from fastposecnn.testing.toy_views import write_toy_dataset
@@ -148,23 +146,12 @@ def test_read_only_and_permission_denied_output_folders(data, small_disk, tmp_pa
     proc = run_cli("fpc-infer", "--checkpoint", data / "tiny.pt", "--dataset", data / "val",
                    "--out", ro / "out", "--no-overlays")
     assert_one_line_error(proc, "Read-only file system")
-    user = other_user()
-    if user is None:
-        pytest.skip("needs root, and a checkout another user may read, to run as another user")
-    shared = tempfile.mkdtemp(prefix="fpc_shared_")     # readable by the other user
-    try:
-        os.chmod(shared, 0o755)
-        shutil.copytree(data / "val", os.path.join(shared, "val"))
-        shutil.copy(data / "tiny.pt", shared)
-        locked = os.path.join(shared, "locked")
-        os.mkdir(locked, 0o755)                          # root's: the other user may not write
-        proc = run_cli("fpc-infer", "--checkpoint", os.path.join(shared, "tiny.pt"), "--dataset",
-                       os.path.join(shared, "val"), "--out", os.path.join(locked, "out"),
-                       "--no-overlays", user=user, env={"HOME": shared, "MPLCONFIGDIR": shared})
-        assert_one_line_error(proc, "locked", "Permission denied")
-        assert os.listdir(locked) == []
-    finally:
-        shutil.rmtree(shared)
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o555)                 # nobody may write, root included once bound by modes
+    proc = run_cli("fpc-infer", "--checkpoint", data / "tiny.pt", "--dataset", data / "val",
+                   "--out", locked / "out", "--no-overlays", bound_by_permissions=True)
+    assert_one_line_error(proc, "locked", "Permission denied")
+    assert os.listdir(locked) == []
 
 
 def test_fpc_infer_reruns_replace_as_a_whole_or_are_refused(data, tmp_path):
