@@ -9,6 +9,7 @@ Loading rebuilds the model and refuses a checkpoint whose class names, table and
 disagree, or with non-finite weights.
 """
 
+import hashlib
 import io
 import os
 
@@ -18,9 +19,8 @@ from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import ConfigError, DataError
 from fastposecnn.config import model_kwargs
-from fastposecnn.model.backbones import file_sha256
 from fastposecnn.model.fastposecnn import FastPoseCNN
-from fastposecnn.torch_files import load_torch_file
+from fastposecnn.torch_files import load_torch_bytes, read_file_bytes
 
 FORMAT = "fastposecnn-checkpoint"
 VERSION = 1
@@ -62,9 +62,12 @@ def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
     atomic_write_bytes(path, buf.getvalue())
 
 
-def read_checkpoint(path):
-    """Read and check a checkpoint file -> its dict (DataError on anything wrong)."""
-    ckpt = load_torch_file(path, "checkpoint file", missing="checkpoint not found")
+def read_checkpoint(path, data=None):
+    """Read and check a checkpoint file -> its dict (DataError on anything wrong). data: the
+    file's bytes when the caller has read them already."""
+    if data is None:
+        data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
+    ckpt = load_torch_bytes(data, path, "checkpoint file")
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise DataError(path, f"not a {FORMAT} file")
     if ckpt.get("version") != VERSION:
@@ -85,9 +88,10 @@ def checkpoint_table(ckpt, path="<checkpoint>"):
         raise DataError(path, f"bad category table ({err})") from None
 
 
-def load_checkpoint(path, device="cpu"):
-    """Rebuild the model of a checkpoint -> (FastPoseCNN in eval mode on `device`, checkpoint dict)."""
-    ckpt = read_checkpoint(path)
+def load_checkpoint(path, device="cpu", data=None):
+    """Rebuild the model of a checkpoint -> (FastPoseCNN in eval mode on `device`, checkpoint dict).
+    data: the file's bytes when the caller has read them already."""
+    ckpt = read_checkpoint(path, data)
     try:
         model = FastPoseCNN(**model_kwargs(ckpt["model_config"]))
         state = {k: v.float() if v.dtype == torch.float16 else v for k, v in ckpt["state_dict"].items()}
@@ -106,7 +110,8 @@ def init_from_checkpoint(model, path):
     """Start `model` from the weights of the checkpoint at `path`, which must have been made with
     the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start"} (the
     checkpoint's own record of its encoder's start, or None)."""
-    source, ckpt = load_checkpoint(path)
+    data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
+    source, ckpt = load_checkpoint(path, data=data)
     mine, theirs = model.config, model_kwargs(ckpt["model_config"])
     differ = sorted(k for k in mine if mine[k] != theirs.get(k))
     if differ:
@@ -114,7 +119,7 @@ def init_from_checkpoint(model, path):
         raise DataError(path, f"made with another model config (model.{key}: {theirs.get(key)!r} "
                               f"there, {mine[key]!r} here)")
     model.load_state_dict(source.state_dict())
-    sha = file_sha256(path)
+    sha = hashlib.sha256(data).hexdigest()
     extra = ckpt.get("extra") or {}
     return {"file": os.path.basename(path), "sha256": sha, "step": extra.get("step"),
             "backbone_start": extra.get("backbone_start")}

@@ -20,7 +20,7 @@ from nocs.errors import DataError
 from fastposecnn.model.mobilenet import MobileNetV2Encoder
 from fastposecnn.model.pretrained import packaged_weights
 from fastposecnn.model.resnet import ResNetEncoder
-from fastposecnn.torch_files import load_torch_file
+from fastposecnn.torch_files import load_torch_bytes, read_file_bytes
 
 ENCODERS = {"resnet18": lambda: ResNetEncoder("resnet18"), "resnet34": lambda: ResNetEncoder("resnet34"),
             "mobilenet_v2": MobileNetV2Encoder}
@@ -73,18 +73,14 @@ def read_weights_file(path, expected_sha256=None):
     """torch-load a weights file (weights only) after checking its hash -> (object, sha256 hex).
 
     expected_sha256: the full hash it must have; else a `-<hex>.pth` name must match its prefix."""
-    try:
-        sha = file_sha256(path)
-    except FileNotFoundError:
-        raise DataError(path, "file not found") from None
-    except IsADirectoryError:
-        raise DataError(path, "is a directory, not a weights file") from None
+    data = read_file_bytes(path, "weights file")
+    sha = hashlib.sha256(data).hexdigest()
     named = _HASH_IN_NAME.search(os.path.basename(path))
     if expected_sha256 is not None and sha != expected_sha256:
         raise DataError(path, f"sha256 {sha[:16]}... is not the expected {expected_sha256[:16]}...")
     if named and not sha.startswith(named.group(1)):
         raise DataError(path, f"sha256 {sha[:16]}... does not match the {named.group(1)} in its name")
-    return load_torch_file(path, "weights file"), sha
+    return load_torch_bytes(data, path, "weights file"), sha
 
 
 def _resolve(source, backbone):

@@ -61,6 +61,8 @@ def test_the_one_torch_file_reader_names_the_file_and_refuses_code(tmp_path, cap
     assert "ran" not in capsys.readouterr().out
     with pytest.raises(DataError, match=r"none.pt: nothing here$"):
         load_torch_file(str(tmp_path / "none.pt"), "checkpoint", missing="nothing here")
+    with pytest.raises(DataError, match=r"evil.pt/x.pt: unreadable checkpoint \(Not a directory\)$"):
+        load_torch_file(str(path / "x.pt"), "checkpoint")    # any other OSError: one line too
 
 
 def test_foreign_torch_file_and_mismatched_weights(tmp_path):
