@@ -1,11 +1,11 @@
 seed: 0
-output_dir: /work/s23/run
+output_dir: /work/s24/run
 device: cpu
 amp: bf16
 deterministic: true
 threads: 1
 data:
-  train: /work/data16/pool2
+  train: /work/data16/pool3
   val: /work/data16/held640
   size:
   - 160
@@ -43,10 +43,10 @@ model:
   depth: canonical
   canonical_focal_px: 150.0
 backbone_weights: null
-init_weights: /work/ship/stageB_3500.pt
+init_weights: /work/s23/ft_1500.pt
 optim:
   batch_size: 8
-  lr: 0.00025
+  lr: 0.0002
   weight_decay: 0.0003
   grad_clip_norm: 10.0
   lr_schedule: cosine

@@ -6,12 +6,14 @@
 # depth) at equal steps on 640x480 renders; what won is kept here (RESULTS.md "Learning levers").
 # The 2026-12-15 recipe's own changes stay: no mask-only stage, depth and size losses weighted
 # 1.0, warm-up + cosine learning rate. benchmarks/bench_learning.py runs it end to end.
-# threads: null (one per core) suits an idle machine; where other jobs share the cores, threads: 1
-# is faster (two torch threads on a shared pair of cores slow down 2-10x).
+# The "20-minute recipe": 1,000 steps of batch 8 are 20 minutes of a quiet 2-core machine.
+# threads: 1, even on an idle 2-core machine: beside the loader worker (which decodes and reduces
+# the 640x480 views) 1 torch thread trained 7.1 images/s where 2 threads trained 6.0 (2026-12-17,
+# AMD EPYC); on more cores, threads: null takes one per core.
 # fpc-train --config configs/train/cpu_small.yaml data.train=out/render_train data.val=out/render_val
 output_dir: out/train_cpu_small
 device: cpu
-threads: null
+threads: 1
 data:
   train: null
   val: null
@@ -36,9 +38,9 @@ optim:
   warmup_steps: 100
 schedule:
   stage1_steps: 0
-  stage2_steps: 2400
+  stage2_steps: 1000
   log_every_steps: 10
-  val_every_steps: 300
+  val_every_steps: 500
   ckpt_every_steps: 100
 loss:
   weights:

@@ -1,5 +1,6 @@
 # The recipe of the shipped checkpoint (fastposecnn/weights/fastposecnn_cpu.pt, 2026-12-17),
-# trained by this project on two CPU cores shared with other work, 1 torch thread, in three stages:
+# trained by this project on two CPU cores (mostly shared with other work), 1 torch thread, in
+# four stages:
 #  A. `fpc-train --config configs/train/cpu_small.yaml data.train=TRAIN data.val=VAL
 #     data.max_train_views=1000 schedule.stage2_steps=800 schedule.val_every_steps=400
 #     data.max_val_views=100 threads=1`: MobileNetV2 from the packaged ImageNet weights,
@@ -15,15 +16,20 @@
 #     (FRAMES: datagen.testing.sensor_frames.write_sensor_frames(FRAMES, 60, CAMERA, seed=1400,
 #     captures=3)). Run as 2,000 steps, then extended by `--resume schedule.stage2_steps=3500`
 #     (a warm restart of the cosine). This was the checkpoint shipped at 16:00 UTC that day;
-#  C. this file: 1,500 steps from stage B's last.pt (init_weights) on POOL_C = POOL_B plus two
-#     renders at shorter focal lengths, `datagen render --scenes 50 --size 640x480 --seed 1700
-#     camera.intrinsics=430,430,319.5,239.5` and `--scenes 50 --seed 1750 --backgrounds PHOTOS
-#     camera.intrinsics=500,500,319.5,239.5` (4,050 views; data.intrinsics null: each view is
-#     read with its own render's camera), then zoom [1, 1.6] covers fx 430-924 at 640x480.
+#  C. 1,500 steps from stage B's last.pt (init_weights) with this file's settings except
+#     optim.lr: 2.5e-4, on POOL_C = POOL_B plus two renders at shorter focal lengths,
+#     `datagen render --scenes 50 --size 640x480 --seed 1700 camera.intrinsics=430,430,319.5,239.5`
+#     and `--scenes 50 --seed 1750 --backgrounds PHOTOS camera.intrinsics=500,500,319.5,239.5`
+#     (4,050 views; data.intrinsics null: each view is read with its own render's camera). This
+#     was the checkpoint shipped at 18:00 UTC that day;
+#  D. this file: 1,500 steps from stage C's last.pt on POOL_D = POOL_C plus `datagen render
+#     --scenes 60 --size 640x480 --seed 1800 camera.intrinsics=400,400,319.5,239.5` and
+#     `--scenes 40 --seed 1850 --backgrounds PHOTOS camera.intrinsics=360,360,319.5,239.5`
+#     (5,050 views); zoom [1, 1.6] then covers fx 360-924 at 640x480.
 # Views are reduced to 160x120 by fpc-infer's preprocessing (after zoom). See
 # benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
 # held-out scores, and scripts/ship_checkpoint.py.
-# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL_C data.val=VAL init_weights=STAGE_B/checkpoints/last.pt
+# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL_D data.val=VAL init_weights=STAGE_C/checkpoints/last.pt
 output_dir: out/train_shipped
 device: cpu
 threads: 1
@@ -44,7 +50,7 @@ model:
   dropout: 0.0
 optim:
   batch_size: 8
-  lr: 2.5e-4
+  lr: 2.0e-4
   weight_decay: 3.0e-4
   grad_clip_norm: 10.0
   lr_schedule: cosine
