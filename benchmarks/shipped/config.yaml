@@ -1,5 +1,5 @@
 seed: 0
-output_dir: /work/s24/run
+output_dir: /work/s24/runE
 device: cpu
 amp: bf16
 deterministic: true
@@ -43,10 +43,10 @@ model:
   depth: canonical
   canonical_focal_px: 150.0
 backbone_weights: null
-init_weights: /work/s23/ft_1500.pt
+init_weights: /work/s24/run/checkpoints/last.pt
 optim:
   batch_size: 8
-  lr: 0.0002
+  lr: 0.00015
   weight_decay: 0.0003
   grad_clip_norm: 10.0
   lr_schedule: cosine

@@ -1,6 +1,6 @@
 # The recipe of the shipped checkpoint (fastposecnn/weights/fastposecnn_cpu.pt, 2026-12-17),
 # trained by this project on two CPU cores (mostly shared with other work), 1 torch thread, in
-# four stages:
+# five stages:
 #  A. `fpc-train --config configs/train/cpu_small.yaml data.train=TRAIN data.val=VAL
 #     data.max_train_views=1000 schedule.stage2_steps=800 schedule.val_every_steps=400
 #     data.max_val_views=100 threads=1`: MobileNetV2 from the packaged ImageNet weights,
@@ -22,14 +22,17 @@
 #     and `--scenes 50 --seed 1750 --backgrounds PHOTOS camera.intrinsics=500,500,319.5,239.5`
 #     (4,050 views; data.intrinsics null: each view is read with its own render's camera). This
 #     was the checkpoint shipped at 18:00 UTC that day;
-#  D. this file: 1,500 steps from stage C's last.pt on POOL_D = POOL_C plus `datagen render
-#     --scenes 60 --size 640x480 --seed 1800 camera.intrinsics=400,400,319.5,239.5` and
-#     `--scenes 40 --seed 1850 --backgrounds PHOTOS camera.intrinsics=360,360,319.5,239.5`
-#     (5,050 views); zoom [1, 1.6] then covers fx 360-924 at 640x480.
+#  D. 1,500 steps from stage C's last.pt with this file's settings except optim.lr: 2.0e-4, on
+#     POOL_D = POOL_C plus `datagen render --scenes 60 --size 640x480 --seed 1800
+#     camera.intrinsics=400,400,319.5,239.5` and `--scenes 40 --seed 1850 --backgrounds PHOTOS
+#     camera.intrinsics=360,360,319.5,239.5` (5,050 views); zoom [1, 1.6] then covers fx 360-924
+#     at 640x480;
+#  E. this file: 1,500 more steps from stage D's last.pt on POOL_D (a warm restart of the cosine
+#     at a lower peak).
 # Views are reduced to 160x120 by fpc-infer's preprocessing (after zoom). See
 # benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
 # held-out scores, and scripts/ship_checkpoint.py.
-# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL_D data.val=VAL init_weights=STAGE_C/checkpoints/last.pt
+# fpc-train --config configs/train/shipped_cpu.yaml data.train=POOL_D data.val=VAL init_weights=STAGE_D/checkpoints/last.pt
 output_dir: out/train_shipped
 device: cpu
 threads: 1
@@ -50,7 +53,7 @@ model:
   dropout: 0.0
 optim:
   batch_size: 8
-  lr: 2.0e-4
+  lr: 1.5e-4
   weight_decay: 3.0e-4
   grad_clip_norm: 10.0
   lr_schedule: cosine

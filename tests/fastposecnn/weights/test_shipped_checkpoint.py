@@ -38,6 +38,6 @@ def test_fpc_infer_uses_it_by_default_on_a_640x480_render(tmp_path):
     assert boxes.max() > 200 and boxes[:, [0, 2]].max() <= 480 and boxes[:, [1, 3]].max() <= 640
     summary = evaluate(results).summary()
     # results are at the input's size and the network finds the objects: an untrained or broken
-    # network scores 0 here (measured on this scene: 64.5 over the four classes present)
+    # network scores 0 here (measured on this scene: 67.4 over the four classes present)
     present = summary.drop(index="mean")["3D25"].dropna()
     assert len(present) >= 3 and present.mean() >= 25
