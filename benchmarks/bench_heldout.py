@@ -64,9 +64,15 @@ def render_condition(name, seed, scenes, out):
     return folder
 
 
-def score_checkpoint(checkpoint, folder, infer_dir):
+def checkpoint_runs(out, checkpoint):
+    """The folder under `out` that keeps a checkpoint's fpc-infer runs, named by its sha256."""
+    return os.path.join(out, "infer_" + file_sha256(checkpoint)[:12])
+
+
+def score_checkpoint(checkpoint, folder, runs):
     """Per-class AP table (%) of `fpc-infer --dataset folder --checkpoint checkpoint` (its results
-    in infer_dir, kept: a finished inference is not rerun)."""
+    in runs/<folder's name>, kept: a finished inference is not rerun)."""
+    infer_dir = os.path.join(runs, os.path.basename(folder))
     if not os.path.isfile(os.path.join(infer_dir, "detections.json")):
         subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--dataset", folder, "--checkpoint", checkpoint,
                         "--out", infer_dir, "--force", "--no-overlays", "--threads", "1"],
@@ -111,9 +117,8 @@ def main(argv=None):
         return 0
     parts = []
     for ckpt in args.checkpoint:
-        runs = os.path.join(args.out, "infer_" + file_sha256(ckpt)[:12])
-        tables = {c: [score_checkpoint(ckpt, folders[c, s], os.path.join(runs, os.path.basename(folders[c, s])))
-                      for s in args.seeds] for c in args.conditions}
+        runs = checkpoint_runs(args.out, ckpt)
+        tables = {c: [score_checkpoint(ckpt, folders[c, s], runs) for s in args.seeds] for c in args.conditions}
         parts.append(section(ckpt, tables, args.seeds, args.scenes))
         print(parts[-1], flush=True)
     body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT --no-overlays --threads 1` "

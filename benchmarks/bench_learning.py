@@ -32,11 +32,10 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
-from benchmarks.bench_heldout import render_condition, score_checkpoint, spread  # noqa: E402
+from benchmarks.bench_heldout import checkpoint_runs, render_condition, score_checkpoint, spread  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
 from fastposecnn.config import model_kwargs, train_config  # noqa: E402
 from fastposecnn.model import build_model  # noqa: E402
-from fastposecnn.model.backbones import file_sha256  # noqa: E402
 
 RENDER_SIZE = (640, 480)  # what users feed fpc-infer; the recipe reduces it to its training size
 
@@ -109,12 +108,8 @@ def encoder_words(cfg):
 
 def heldout_tables(checkpoint, seeds, scenes, out):
     """Per-seed AP tables of `fpc-infer` with `checkpoint` on bench_heldout.py's default renders."""
-    runs = os.path.join(out, "infer_" + file_sha256(checkpoint)[:12])
-    tables = []
-    for seed in seeds:
-        folder = render_condition("default", seed, scenes, out)
-        tables.append(score_checkpoint(checkpoint, folder, os.path.join(runs, os.path.basename(folder))))
-    return tables
+    runs = checkpoint_runs(out, checkpoint)
+    return [score_checkpoint(checkpoint, render_condition("default", seed, scenes, out), runs) for seed in seeds]
 
 
 def main(argv=None):
