@@ -85,7 +85,14 @@ def spread(values):
     return f"{np.nanmean(v):.1f} ± {np.nanstd(v, ddof=1) if len(v) > 1 else 0.0:.1f}"
 
 
-def section(checkpoint, tables, seeds, scenes):
+def checkpoint_label(checkpoint, name=None):
+    """How RESULTS.md names a checkpoint: `name` (e.g. where an earlier shipped one lives in git)
+    or its path in the repository, with its sha256 prefix."""
+    where = name or f"`{os.path.relpath(checkpoint, lr.ROOT)}`"
+    return f"{where} (sha256 {file_sha256(checkpoint)[:12]})"
+
+
+def section(label, tables, seeds, scenes):
     """Markdown for one checkpoint: a row per condition (mean ± sd over seeds), the ratio of its
     3D25 to the default's, and the default's per-class 3D50."""
     rows = ["| condition | " + " | ".join(METRICS) + " | 3D25 / default |", "|---" * (len(METRICS) + 2) + "|"]
@@ -96,7 +103,7 @@ def section(checkpoint, tables, seeds, scenes):
         rows.append(f"| {name} | " + " | ".join(cells) + f" | {ratio:.2f} |")
     classes = pd.concat([t["3D50"] for t in tables["default"]], axis=1).mean(axis=1).drop("mean")
     per_class = ", ".join(f"{c} {v:.1f}" for c, v in classes.items())
-    return (f"`{os.path.relpath(checkpoint, lr.ROOT)}`: {len(seeds)} seeds ({', '.join(map(str, seeds))} + "
+    return (f"{label}: {len(seeds)} seeds ({', '.join(map(str, seeds))} + "
             f"the condition's offset) x {scenes * 10} views per condition; mean over classes, %, mean ± "
             "standard deviation over seeds.\n\n" + "\n".join(rows)
             + f"\n\nDefault renders, 3D50 per class (mean over seeds): {per_class}.")
@@ -105,6 +112,9 @@ def section(checkpoint, tables, seeds, scenes):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", nargs="+", default=[SHIPPED_CHECKPOINT])
+    p.add_argument("--names", nargs="+", default=[],
+                   help="how RESULTS.md names each --checkpoint, in order (default: its path), e.g. "
+                        "'stage E, shipped in 0b5a4ba' for a copy of an earlier shipped file")
     p.add_argument("--seeds", nargs="+", type=int, default=[8000, 8100, 8200])
     p.add_argument("--scenes", type=int, default=10, help="scenes per seed and condition (10 views each)")
     p.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
@@ -112,14 +122,17 @@ def main(argv=None):
     p.add_argument("--no-write", action="store_true")
     p.add_argument("--render-only", action="store_true", help="make the renders, score nothing")
     args = p.parse_args(argv)
+    if len(args.names) > len(args.checkpoint):
+        p.error("more --names than --checkpoint files")
     folders = {(c, s): render_condition(c, s, args.scenes, args.out) for s in args.seeds for c in args.conditions}
     if args.render_only:
         return 0
     parts = []
-    for ckpt in args.checkpoint:
+    for i, ckpt in enumerate(args.checkpoint):
         runs = checkpoint_runs(args.out, ckpt)
         tables = {c: [score_checkpoint(ckpt, folders[c, s], runs) for s in args.seeds] for c in args.conditions}
-        parts.append(section(ckpt, tables, args.seeds, args.scenes))
+        label = checkpoint_label(ckpt, args.names[i] if i < len(args.names) else None)
+        parts.append(section(label, tables, args.seeds, args.scenes))
         print(parts[-1], flush=True)
     body = ("Each checkpoint through `fpc-infer --dataset DIR --checkpoint CKPT --no-overlays --threads 1` "
             "(no other flag: the checkpoint's size and decoding defaults, the folder's intrinsics), "

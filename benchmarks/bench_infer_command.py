@@ -3,12 +3,13 @@ checkpoint, its size, overlays on), and where its time goes -> the section "fpc-
 (bench_infer_command.py)" of benchmarks/RESULTS.md.
 
     python benchmarks/bench_infer_command.py [--images 100] [--threads N] [--checkpoint CKPT]
-        [--batches 8 1]
+        [--batches 8 1] [--repeats 3]
 
 Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
-start to exit, and, in one process, the same run's start-up (imports, checkpoint) and the busy
-time of each stage: reading and resizing (reader thread), the network and decoding (main
-thread), writing (pickles, overlays, JSON; writer thread). The stages overlap (fastposecnn.
+start to exit (median of --repeats runs, the --batch values interleaved), and, in one process,
+the same run's start-up (checkpoint) and the busy time of each stage: reading and resizing
+(reader thread), the network and decoding (main thread), writing (pickles, overlays, JSON;
+writer thread). The stages overlap (fastposecnn.
 inference.infer), so the busy times add up to more than the run's wall time.
 """
 
@@ -19,6 +20,8 @@ import shutil
 import subprocess
 import sys
 import time
+
+import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
@@ -77,18 +80,23 @@ def main(argv=None):
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_infer_command"))
     p.add_argument("--batches", nargs="+", type=int, default=[8, 1],
                    help="--batch values timed (the first one is also split by stage; 8 is the default)")
+    p.add_argument("--repeats", type=int, default=3, help="whole-command runs per --batch value (median)")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
     folder = image_folder(args.out, args.images)
     cmd = [os.path.join(lr.BIN, "fpc-infer"), "--images", folder, "--out", os.path.join(args.out, "run"), "--force"]
     cmd += ["--checkpoint", args.checkpoint] if args.checkpoint else []
     cmd += ["--threads", str(args.threads)] if args.threads else []
-    walls = {}
-    for batch in args.batches:
-        t0 = time.perf_counter()
-        subprocess.run(cmd + ["--batch", str(batch)], check=True,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        walls[batch] = time.perf_counter() - t0
+    load_before = os.getloadavg()[0]
+    runs = {batch: [] for batch in args.batches}
+    for _ in range(args.repeats):                  # interleaved: slow spells hit every setting
+        for batch in args.batches:
+            t0 = time.perf_counter()
+            subprocess.run(cmd + ["--batch", str(batch)], check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            runs[batch].append(time.perf_counter() - t0)
+    walls = {batch: float(np.median(w)) for batch, w in runs.items()}
+    spans = {batch: f"{min(w):.1f}-{max(w):.1f} s" for batch, w in runs.items()}
     wall = walls[args.batches[0]]
     split = in_process_split(folder, os.path.join(args.out, "run_split"), args.threads, args.checkpoint,
                              args.batches[0])
@@ -102,12 +110,16 @@ def main(argv=None):
             f"640x480 colour images of fresh renders (the shipped checkpoint unless stated, its size, "
             f"overlays on), torch threads {args.threads or 'default'}, `--batch {args.batches[0]}`: "
             f"**{wall:.1f} s wall, "
-            f"{args.images / wall:.1f} images/s** for the whole command (start to exit)"
-            + "".join(f"; with `--batch {b}`: {w:.1f} s, {args.images / w:.1f} images/s"
+            f"{args.images / wall:.1f} images/s** for the whole command (start to exit; median of "
+            f"{args.repeats} runs, {spans[args.batches[0]]})"
+            + "".join(f"; with `--batch {b}`: {w:.1f} s ({spans[b]}), {args.images / w:.1f} images/s"
                       for b, w in walls.items() if b != args.batches[0])
-            + f". The `--batch {args.batches[0]}` run "
+            + f". 1-minute load average {load_before:.1f} before the runs. The `--batch {args.batches[0]}` run "
             f"in one process ({total:.1f} s: start-up, then the images with reading and writing on "
-            f"their own threads beside the network), busy time by stage:\n\n" + "\n".join(rows))
+            f"their own threads beside the network), busy time by stage:\n\n" + "\n".join(rows)
+            + f"\n\nThe rest of the command's {wall:.1f} s, {wall - total:.1f} s, is the process's own "
+            "start and end: Python, importing torch (the first `import torch` of a process), "
+            "and torch's teardown at exit.")
     print(body)
     if not args.no_write:
         update_section("fpc-infer command (bench_infer_command.py)", body)

@@ -36,8 +36,10 @@ from benchmarks.bench_heldout import checkpoint_runs, render_condition, score_ch
 from benchmarks.results_md import update_section  # noqa: E402
 from fastposecnn.config import model_kwargs, train_config  # noqa: E402
 from fastposecnn.model import build_model  # noqa: E402
+from fastposecnn.training.log import copy_run_record  # noqa: E402
 
 RENDER_SIZE = (640, 480)  # what users feed fpc-infer; the recipe reduces it to its training size
+RECORD_DIR = os.path.join(lr.ROOT, "benchmarks", "learning")  # the measured run's log, curves, config
 
 
 def paper_recipe_throughput(steps=3, device="cpu"):
@@ -179,7 +181,7 @@ def main(argv=None):
         f"Untrained network (same initialisation), the same validation views in-process: 3D25 "
         f"{untrained.loc['mean', '3D25']:.1f}, 10°10cm {untrained.loc['mean', '10°10cm']:.1f}.\n\n"
         f"Aim (held-out 3D25 >= 40 and 10°10cm >= 20 within 20 minutes of training): "
-        f"{'met' if aims else 'not met'}. Curves: `{os.path.relpath(os.path.join(run, 'curves.png'), lr.ROOT)}`.")
+        f"{'met' if aims else 'not met'}. Log, curves and config: `{os.path.relpath(RECORD_DIR, lr.ROOT)}/`.")
     paper_cpu = paper_recipe_throughput()
     body += (f"\n\nTraining throughput of the paper's recipe (`configs/train/camera.yaml`: 640x480, batch 2, "
              f"pyramid 256 / segmentation 128 channels) on this CPU: {paper_cpu:.2f} images/s "
@@ -190,6 +192,7 @@ def main(argv=None):
     else:
         body += "; no GPU was available to this run, so the GPU figure is not measured."
     if not args.no_write:
+        copy_run_record(run, RECORD_DIR)
         update_section("Learning (bench_learning.py)", body)
     else:
         print(body)

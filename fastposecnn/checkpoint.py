@@ -13,6 +13,7 @@ import hashlib
 import io
 import os
 
+import numpy as np
 import torch
 
 from nocs import categories
@@ -26,10 +27,23 @@ FORMAT = "fastposecnn-checkpoint"
 VERSION = 1
 
 
+NUMPY_FLOATS = (torch.float16, torch.float32, torch.float64)
+
+
+def all_finite(t):
+    """True when the floating tensor `t` holds no NaN or infinity. CPU tensors are checked in
+    numpy: over the shipped checkpoint's 464 tensors on 2 cores, 10 ms against torch's 18 ms,
+    and 6 ms against 0.7 s beside a busy process (torch hands each small call to its threads)."""
+    t = t.detach()
+    if t.device.type == "cpu" and t.dtype in NUMPY_FLOATS:
+        return bool(np.isfinite(t.numpy()).all())
+    return bool(torch.isfinite(t).all())
+
+
 def non_finite_parameters(model):
     """Names of the parameters and buffers of `model` holding NaN or infinity."""
     return [name for name, t in model.state_dict().items()
-            if t.is_floating_point() and not bool(torch.isfinite(t).all())]
+            if t.is_floating_point() and not all_finite(t)]
 
 
 def checkpoint_dict(model, extra=None, half=False, table=categories.NOCS):

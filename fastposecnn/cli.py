@@ -161,7 +161,7 @@ def make_source(args: argparse.Namespace, device: torch.device
                                       f"checkpoint's ({', '.join(table.names)}, {path})")
     size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network"}
-    return network_source(prepare_for_inference(model), device, AMP[args.amp]), info, size, table, ckpt
+    return network_source(prepare_for_inference(model, inplace=True), device, AMP[args.amp]), info, size, table, ckpt
 
 
 def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | None) -> tuple[int, int] | None:

@@ -223,7 +223,7 @@ def _check_size(img: Array, path: StrPath, size: tuple[int, int] | None) -> Arra
 def read_color(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W, 3) uint8 RGB. `size` (W, H) checks the image size."""
     img = read_image(path, cv2.IMREAD_COLOR)
-    return _check_size(np.ascontiguousarray(img[:, :, ::-1]), path, size)
+    return _check_size(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), path, size)  # ~7x faster than [..., ::-1]
 
 
 def read_mask(path: StrPath, size: tuple[int, int] | None = None) -> Array:

@@ -5,6 +5,7 @@ run time only: nocs itself depends on nothing above it."""
 
 from __future__ import annotations
 
+import gc
 import importlib
 
 from nocs.errors import TYPE_CHECKING, run_console
@@ -13,8 +14,21 @@ if TYPE_CHECKING:
     from typing import Any
 
 
+def import_command(module: str, name: str) -> Any:
+    """`module.name`, imported with the cyclic garbage collector paused; the objects the import
+    made (torch's ~1,100 modules) are then frozen out of its scans (gc.freeze), for the process's
+    life. Measured on 2 cores with torch 2.13: `import torch` 0.2-0.4 s faster, and Python's
+    exit, which collects while it unloads modules, 0.2 s instead of 0.6."""
+    gc.disable()
+    try:
+        return getattr(importlib.import_module(module), name)
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
 def _command(module: str, name: str) -> Any:
-    return run_console(lambda: getattr(importlib.import_module(module), name))
+    return run_console(lambda: import_command(module, name))
 
 
 def datagen() -> Any:

@@ -8,7 +8,6 @@ log and curves under benchmarks/shipped/ (RESULTS.md's "Shipped checkpoint" sect
 
 import argparse
 import os
-import shutil
 import sys
 from datetime import datetime, timezone
 
@@ -16,6 +15,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from fastposecnn.checkpoint import checkpoint_table, load_checkpoint, save_checkpoint  # noqa: E402
 from fastposecnn.cli import SHIPPED_CHECKPOINT  # noqa: E402
+from fastposecnn.training.log import copy_run_record  # noqa: E402
 from nocs.errors import exit_on_data_error  # noqa: E402
 
 SHIPPED_LOG_DIR = os.path.join(ROOT, "benchmarks", "shipped")
@@ -44,9 +44,7 @@ def main(argv=None):
     size = os.path.getsize(args.out)
     if size > MAX_BYTES:
         raise SystemExit(f"error: {args.out}: {size / 2**20:.1f} MB, over the 25 MB the repository takes")
-    os.makedirs(SHIPPED_LOG_DIR, exist_ok=True)
-    for name in ("log.csv", "curves.png", "config.yaml"):
-        shutil.copy(os.path.join(args.run, name), os.path.join(SHIPPED_LOG_DIR, name))
+    copy_run_record(args.run, SHIPPED_LOG_DIR)
     print(f"shipped step {extra.get('step')} of {args.run} -> {args.out} ({size / 2**20:.1f} MB); "
           f"log, curves and config -> {os.path.relpath(SHIPPED_LOG_DIR, ROOT)}/")
     return 0

@@ -29,6 +29,9 @@
 #     at 640x480;
 #  E. this file: 1,500 more steps from stage D's last.pt on POOL_D (a warm restart of the cosine
 #     at a lower peak).
+# A sixth stage (1,500 steps from E's last.pt, optim.lr: 1.0e-4, same pool) was trained and not
+# shipped: the rule set before it ran shipped it only if its last validation 3D25 beat E's 55.5,
+# and it ended at 54.5 (2026-12-17 23:25 UTC).
 # Views are reduced to 160x120 by fpc-infer's preprocessing (after zoom). See
 # benchmarks/RESULTS.md ("Shipped checkpoint", "Held-out conditions") for its log, curve and
 # held-out scores, and scripts/ship_checkpoint.py.

@@ -18,13 +18,14 @@ def fold_batchnorm(conv, bn):
         conv.bias = nn.Parameter(new_bias)
 
 
-def fuse_batchnorm(model):
-    """Return a copy of `model` (a FastPoseCNN, eval mode) with every BatchNorm folded away.
+def fuse_batchnorm(model, inplace=False):
+    """Return a copy of `model` (a FastPoseCNN, eval mode) with every BatchNorm folded away
+    (`model` itself, changed, when inplace).
 
-    The copy computes the same outputs (to float rounding) and is for inference only: its
+    The result computes the same outputs (to float rounding) and is for inference only: its
     parameter names differ from the original, so save checkpoints from the original.
     """
-    fused = copy.deepcopy(model).eval()
+    fused = (model if inplace else copy.deepcopy(model)).eval()
     for m in list(fused.modules()):
         if isinstance(m, (ResNetEncoder, BasicBlock)):
             fold_batchnorm(m.conv1, m.bn1)
@@ -40,9 +41,10 @@ def fuse_batchnorm(model):
     return fused
 
 
-def prepare_for_inference(model, fuse=True, channels_last=True):
-    """Eval-mode copy of `model` for fast inference: BatchNorm folded, channels_last weights."""
-    out = fuse_batchnorm(model) if fuse else copy.deepcopy(model).eval()
+def prepare_for_inference(model, fuse=True, channels_last=True, inplace=False):
+    """Eval-mode copy of `model` (`model` itself, changed, when inplace: a model loaded for
+    inference only) for fast inference: BatchNorm folded, channels_last weights."""
+    out = fuse_batchnorm(model, inplace) if fuse else (model if inplace else copy.deepcopy(model)).eval()
     if channels_last:
         out = out.to(memory_format=torch.channels_last)
     return out

@@ -5,6 +5,7 @@ import csv
 import io
 import math
 import os
+import shutil
 
 import matplotlib
 
@@ -15,6 +16,16 @@ from nocs.atomic import atomic_path, atomic_write_bytes  # noqa: E402
 from fastposecnn.config import TRAIN  # noqa: E402
 
 LOSS_PLOT_KEYS = ("loss", "mask_ce", "quaternion", "xy_voted", "log_z", "sizes_m")
+RUN_RECORD = ("log.csv", "curves.png", "config.yaml")
+
+
+def copy_run_record(run_dir, dest):
+    """Copy a training run's record (RUN_RECORD: its log, curves and config) into `dest`, e.g.
+    a folder of the repository that RESULTS.md names -> dest."""
+    os.makedirs(dest, exist_ok=True)
+    for name in RUN_RECORD:
+        shutil.copy(os.path.join(run_dir, name), os.path.join(dest, name))
+    return dest
 
 
 class TrainLog:

@@ -2,7 +2,8 @@ import pytest
 import torch
 
 from nocs.errors import DataError
-from fastposecnn.checkpoint import FORMAT, checkpoint_dict, load_checkpoint, save_checkpoint
+from fastposecnn.checkpoint import (FORMAT, checkpoint_dict, load_checkpoint, non_finite_parameters,
+                                   save_checkpoint)
 from fastposecnn.model import FastPoseCNN
 
 TINY = {"pyramid_channels": 8, "segmentation_channels": 8, "separable": True}
@@ -75,3 +76,14 @@ def test_foreign_torch_file_and_mismatched_weights(tmp_path):
     torch.save(ckpt, path)
     with pytest.raises(DataError, match="does not rebuild its model"):
         load_checkpoint(path)
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.float32, torch.float64, torch.bfloat16])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_parameters_names_each_bad_tensor_in_every_float_type(dtype, bad):
+    model = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 1), torch.nn.BatchNorm2d(4)).to(dtype)
+    assert non_finite_parameters(model) == []
+    with torch.no_grad():
+        model[0].weight[2, 1, 0, 0] = bad
+        model[1].running_var[3] = bad
+    assert non_finite_parameters(model) == ["0.weight", "1.running_var"]

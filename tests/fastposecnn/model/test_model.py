@@ -137,6 +137,11 @@ def test_fused_batchnorm_and_channels_last_give_the_same_outputs():
             for k in ref:
                 assert torch.allclose(out[k], ref[k], atol=1e-4, rtol=1e-4), k
     assert any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())  # original kept
+    same = prepare_for_inference(model, inplace=True)       # inference-only: no copy
+    assert same is model and not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+    with torch.no_grad():
+        out = same(x.contiguous(memory_format=torch.channels_last))
+    assert all(torch.allclose(out[k], ref[k], atol=1e-4, rtol=1e-4) for k in ref)
 
 
 def test_network_input_normalises():
