@@ -12,6 +12,7 @@ from tqdm import tqdm
 
 import nocs
 from datagen.config import render_setup
+from datagen.interrupts import interrupts_remembered, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.worker import SceneWorker
 from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
@@ -133,10 +134,12 @@ def _render_pending(setup, out, pending, workers, bar):
     if workers <= 1 or len(pending) <= 1:
         worker = SceneWorker(setup, out)
         try:
-            for i in pending:
-                n = worker.render_scene(i)
-                made += n
-                bar.update(n)
+            with interrupts_remembered():
+                for i in pending:
+                    n = worker.render_scene(i)
+                    made += n
+                    bar.update(n)
+                    raise_if_interrupted()       # a Ctrl-C that trimesh swallowed mid-scene
         finally:
             worker.close()
         return made

@@ -44,7 +44,9 @@ def fuse_batchnorm(model, inplace=False):
 def prepare_for_inference(model, fuse=True, channels_last=True, inplace=False):
     """Eval-mode copy of `model` (`model` itself, changed, when inplace: a model loaded for
     inference only) for fast inference: BatchNorm folded, channels_last weights."""
-    out = fuse_batchnorm(model, inplace) if fuse else (model if inplace else copy.deepcopy(model)).eval()
+    out = (model if inplace else copy.deepcopy(model)).eval()
+    if fuse:
+        fuse_batchnorm(out, inplace=True)
     if channels_last:
         out = out.to(memory_format=torch.channels_last)
     return out

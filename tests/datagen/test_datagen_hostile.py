@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from clitools import BIN, assert_one_line_error, run_cli, snapshot
-from datagen.interrupts import interrupts_deferred
+from datagen.interrupts import interrupts_deferred, interrupts_remembered, raise_if_interrupted
 from datagen.output.writer import scene_damage
 from nocs.label_io import load_label, save_label
 
@@ -283,6 +283,35 @@ def _deferred_interrupt_is_raised_after_the_block():
                 time.sleep(0.2)
             except BaseException:
                 pass
+
+
+def _swallowed_interrupt():
+    try:                                            # trimesh's run-time `except BaseException`
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)
+    except BaseException:
+        pass
+
+
+def test_ctrl_c_swallowed_by_a_library_during_a_render_loop_is_raised_again():
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)   # a command's precondition
+    try:
+        with interrupts_remembered():
+            raise_if_interrupted()                  # nothing yet
+            _swallowed_interrupt()
+            with pytest.raises(KeyboardInterrupt):
+                raise_if_interrupted()
+        with interrupts_remembered():               # a new block starts with none remembered
+            raise_if_interrupted()
+            with pytest.raises(KeyboardInterrupt):  # a deferred one inside is remembered too
+                with interrupts_deferred():
+                    _swallowed_interrupt()
+            with pytest.raises(KeyboardInterrupt):
+                raise_if_interrupted()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        raise_if_interrupted()                      # outside any block: nothing to raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_ctrl_c_after_a_render_is_complete_leaves_no_noise(tmp_path):
