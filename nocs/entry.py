@@ -32,7 +32,10 @@ def _command(module: str, name: str) -> Any:
 
 
 def datagen() -> Any:
-    return _command("datagen.cli", "main")
+    # datagen keeps Python's collector as it is: its renders are byte-identical by contract, and
+    # in the two CI runs with the collector paused and frozen here a datagen test failed once each
+    # (a Ctrl-C lost, a repaired scene not byte-identical), neither reproduced in reruns
+    return run_console(lambda: getattr(importlib.import_module("datagen.cli"), "main"))
 
 
 def fpc_train() -> Any:
