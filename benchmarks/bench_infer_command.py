@@ -6,11 +6,11 @@ checkpoint, its size, overlays on), and where its time goes -> the section "fpc-
         [--batches 8 1] [--repeats 3]
 
 Images: the colour images of fresh default renders (seed 7200). Wall time of the command from
-start to exit (median of --repeats runs, the --batch values interleaved), and, in one process,
-the same run's start-up (checkpoint) and the busy time of each stage: reading and resizing
-(reader thread), the network and decoding (main thread), writing (pickles, overlays, JSON;
-writer thread). The stages overlap (fastposecnn.
-inference.infer), so the busy times add up to more than the run's wall time.
+start to exit (median of --repeats runs, the --batch values interleaved), and, in one process
+that has imported torch already, the same run's start-up (the project's imports, checkpoint)
+and the busy time of each stage: reading and resizing (reader thread), the network and
+decoding (main thread), writing (pickles, overlays, JSON; writer thread). The stages overlap
+(fastposecnn.inference.infer), so the busy times add up to more than the run's wall time.
 """
 
 import argparse
@@ -118,8 +118,7 @@ def main(argv=None):
             f"in one process ({total:.1f} s: start-up, then the images with reading and writing on "
             f"their own threads beside the network), busy time by stage:\n\n" + "\n".join(rows)
             + f"\n\nThe rest of the command's {wall:.1f} s, {wall - total:.1f} s, is the process's own "
-            "start and end: Python, importing torch (the first `import torch` of a process), "
-            "and torch's teardown at exit.")
+            "start and end: Python, its first imports (torch's above all) and torch's teardown at exit.")
     print(body)
     if not args.no_write:
         update_section("fpc-infer command (bench_infer_command.py)", body)

@@ -27,15 +27,17 @@ def import_command(module: str, name: str) -> Any:
         gc.enable()
 
 
-def _command(module: str, name: str) -> Any:
-    return run_console(lambda: import_command(module, name))
+def _command(module: str, name: str, collector_paused: bool = True) -> Any:
+    if collector_paused:
+        return run_console(lambda: import_command(module, name))
+    return run_console(lambda: getattr(importlib.import_module(module), name))
 
 
 def datagen() -> Any:
     # datagen keeps Python's collector as it is: its renders are byte-identical by contract, and
     # in the two CI runs with the collector paused and frozen here a datagen test failed once each
     # (a Ctrl-C lost, a repaired scene not byte-identical), neither reproduced in reruns
-    return run_console(lambda: getattr(importlib.import_module("datagen.cli"), "main"))
+    return _command("datagen.cli", "main", collector_paused=False)
 
 
 def fpc_train() -> Any:

@@ -1,11 +1,9 @@
 """nocs.entry.import_command: the command module is imported with the cyclic collector paused,
-and what the import made is frozen out of later collections (a faster start and exit)."""
+and what the import made is frozen out of later collections (a faster start and exit). Probed in
+a subprocess: a freeze in the test process would keep its objects from the collector."""
 
-import gc
 import subprocess
 import sys
-
-import pytest
 
 PROBE = """
 import gc, sys
@@ -20,16 +18,15 @@ except ModuleNotFoundError:
     assert gc.isenabled(), "a failed import turns the collector back on too"
 else:
     sys.exit("the missing module imported")
+try:
+    import_command("json", "no_such_function")
+except AttributeError:
+    assert gc.isenabled(), "a missing name leaves the collector on"
+else:
+    sys.exit("the missing name was found")
 """
 
 
 def test_import_command_pauses_the_collector_and_freezes_what_it_imported():
     done = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-
-
-def test_import_command_of_a_missing_name_raises_and_leaves_the_collector_on():
-    from nocs.entry import import_command
-    with pytest.raises(AttributeError):
-        import_command("json", "no_such_function")
-    assert gc.isenabled()
