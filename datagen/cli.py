@@ -1,4 +1,5 @@
-"""`datagen render | preview | verify`: thin wrappers over datagen.run, .preview and .verify."""
+"""`datagen render | preview | verify | labels`: thin wrappers over datagen.run, .preview, .verify
+and datagen.release.run."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from nocs import categories
 from nocs.atomic import check_output_folder
 from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
 from nocs.config import resolve_config
-from nocs.errors import exit_on_data_error
+from nocs.errors import UsageError, exit_on_data_error
 
 
 def _at_most_views(value: int) -> None:
@@ -102,6 +103,24 @@ def build_parser() -> ArgumentParser:
     ve.add_argument("--depth-tolerance-mm", type=_depth_tolerance_mm, metavar="MM",
                     help="per-pixel depth tolerance of the NOCS check (default 0.5, the rounding of "
                          f"rendered depth to whole millimetres; at most {MAX_DEPTH_TOLERANCE_MM:g})")
+    la = sub.add_parser("labels", help="write the _label.pkl of every view of a NOCS release "
+                        "(CAMERA / REAL275: views and obj_models only)")
+    la.add_argument("dataset", help="release folder (e.g. CAMERA/train, Real/test); every "
+                    "<view>_color.png below it is labelled")
+    la.add_argument("--models", required=True, metavar="OBJ_MODELS",
+                    help="the release's obj_models folder ({train,val}/<synset>/<model_id>/ and "
+                         "{real_train,real_test}/<model_name>.obj)")
+    la.add_argument("--gt-results", metavar="DIR",
+                    help="NOCS's result pickles of a test set (nocs_results/val or real_test): "
+                         "their gt_RTs and gt_handle_visibility are taken where they match")
+    la.add_argument("--intrinsics", metavar="camera|real|fx,fy,cx,cy",
+                    help="intrinsics of the views (default: manifest.json, intrinsics.txt, else "
+                         "REAL's for scene_<n> folders and CAMERA's otherwise)")
+    la.add_argument("--workers", type=_positive_int, default=1, help="labelling processes")
+    la.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: label the I-th of N blocks of views")
+    la.add_argument("--force", action="store_true",
+                    help="label views again, replacing labels this command did not write too")
+    la.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -199,6 +218,8 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
         finished()
         print(f"datagen: preview written to {path}")
         return 0
+    if args.command == "labels":
+        return run_labels(args, finished)
     from datagen.tools.verify import verify_dataset
     from nocs.atomic import atomic_write_bytes
     report = verify_dataset(args.dataset, args.max_views, intrinsics=args.intrinsics,
@@ -208,6 +229,29 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
     if args.report:
         atomic_write_bytes(args.report, (report.to_text() + "\n").encode())
     return 0 if report.ok else 1
+
+
+def run_labels(args: argparse.Namespace, finished: Callable[[], None] = lambda: None) -> int:
+    """`datagen labels` -> 0, or 1 when a view could not be labelled (each named on its line)."""
+    from datagen.release.run import label_release, record_path
+    if args.intrinsics is not None:
+        from nocs.cameras import parse_intrinsics
+        try:
+            parse_intrinsics(args.intrinsics)
+        except ValueError as err:
+            raise UsageError(f"--intrinsics: {err}") from None
+    shard, n_shards = args.shard
+    record = label_release(args.dataset, args.models, args.gt_results, args.intrinsics, args.workers,
+                           shard, n_shards, args.force, progress=not args.quiet)
+    finished()
+    c = record["counts"]
+    rate = record["views_per_second"]
+    print(f"datagen: {c['labelled']} views labelled ({c['instances']} instances: {c['from_gt']} from "
+          f"--gt-results, {c['aligned']} aligned; {c['left_out']} left out), {c['done']} already "
+          f"labelled, {c['kept']} with labels this command did not write (kept; --force replaces "
+          f"them), {c['failed']} not labelled, in {record['seconds']:.1f} s"
+          + (f" ({rate:.2f} views/s)" if rate else "") + f"; record {record_path(args.dataset, shard, n_shards)}")
+    return 1 if c["failed"] else 0
 
 
 if __name__ == "__main__":

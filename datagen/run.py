@@ -14,6 +14,7 @@ import nocs
 from datagen.config import render_setup
 from datagen.interrupts import interrupts_remembered, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
+from datagen.shards import shard_indices
 from datagen.worker import SceneWorker
 from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
@@ -21,14 +22,6 @@ from nocs.atomic import atomic_write_bytes
 from nocs.config import check_same_settings
 from nocs.dataset_io import MANIFEST_NAME
 from nocs.errors import DataError
-
-
-def shard_indices(n_scenes, shard, n_shards):
-    """Scene indices of shard `shard` (0-based) of `n_shards`: a contiguous block of range(n)."""
-    if not 0 <= shard < n_shards:
-        raise ValueError(f"shard {shard + 1}/{n_shards}: expected 1..{n_shards}")
-    per = -(-n_scenes // n_shards)
-    return list(range(shard * per, min(n_scenes, (shard + 1) * per)))
 
 
 def manifest_of(setup, n_scenes):

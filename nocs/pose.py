@@ -123,3 +123,21 @@ def bbox_from_mask(mask: Array) -> Array:
     y = np.flatnonzero(rows)
     x = np.flatnonzero(cols)
     return np.array([y[0], x[0], y[-1] + 1, x[-1] + 1], dtype=np.int32)
+
+
+def umeyama_similarity(source: Array, target: Array) -> tuple[float, Array, Array]:
+    """Least-squares similarity (s, R, t) with target ~ s R source + t (Umeyama 1991, "Least-squares
+    estimation of transformation parameters between two point patterns", eqs. 38-42; as NOCS's
+    `estimateSimilarityUmeyama`). source, target: (N, 3), N >= 3 -> (s, (3, 3) R with det +1, (3,) t);
+    s = 0 when the source points coincide."""
+    src, dst = np.asarray(source, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    mu_src, mu_dst = src.mean(axis=0), dst.mean(axis=0)
+    src_c, dst_c = src - mu_src, dst - mu_dst
+    U, D, Vt = np.linalg.svd(dst_c.T @ src_c / len(src))
+    sign = np.ones(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        sign[2] = -1.0
+    R = (U * sign) @ Vt
+    var_src = float((src_c ** 2).sum() / len(src))
+    s = float((D * sign).sum() / var_src) if var_src > 0 else 0.0
+    return s, R, mu_dst - s * R @ mu_src

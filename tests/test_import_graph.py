@@ -21,8 +21,9 @@ DATAGEN_ROOMS = {
     "output": {"meshes"},
     "tools": {"output"},
     "testing": {"scene", "render"},
+    "release": {"config"},
 }
-DATAGEN_FLOOR = {"limits", "interrupts"}   # import no other datagen module but each other
+DATAGEN_FLOOR = {"limits", "interrupts", "shards"}   # import no other datagen module but each other
 
 
 def modules():
