@@ -147,7 +147,7 @@ def label_release(root: str, models: str, gt_results: str | None = None, intrins
     for folder, what in ((root, "release folder"), (models, "--models folder")) + \
             (((gt_results, "--gt-results folder"),) if gt_results else ()):
         if not os.path.isdir(folder):
-            raise DataError(folder, f"the {what} is not a folder")
+            raise DataError(folder, f"not a folder (the {what})")
     views = find_views(root)
     if not views:
         raise DataError(root, "no views (<view>_color.png) below it")

@@ -54,3 +54,12 @@ def test_box_corners_and_bbox_from_mask():
 def test_resized_intrinsics_keep_integer_centres():
     half = CAMERA.resized(320, 240)
     assert (half.fx, half.cx, half.cy) == (288.75, 159.5, 119.5)
+
+
+def test_umeyama_recovers_a_similarity_exactly():
+    rng = np.random.default_rng(0)
+    src = rng.normal(size=(50, 3))
+    R, T = pose.rotation_y(0.7) @ pose.rotation_x(-0.9), np.array([0.05, -0.02, 0.8])
+    s, R_fit, t = pose.umeyama_similarity(src, 0.3 * src @ R.T + T)
+    assert np.isclose(s, 0.3) and np.allclose(R_fit, R) and np.allclose(t, T)
+    assert np.isclose(np.linalg.det(R_fit), 1)

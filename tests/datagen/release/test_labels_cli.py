@@ -254,8 +254,8 @@ def test_bad_view_and_bad_instance_are_named_and_the_run_goes_on(camera_render, 
 
 def test_bad_arguments_are_one_line_errors(tmp_path):
     assert_one_line_error(run_cli("datagen", "labels", tmp_path / "none", "--models", tmp_path),
-                          "none", "not a folder", code=1)
-    assert_one_line_error(run_cli("datagen", "labels", tmp_path, "--models", tmp_path), "no views", code=1)
+                          "none", "not a folder (the release folder)")
+    assert_one_line_error(run_cli("datagen", "labels", tmp_path, "--models", tmp_path), "no views")
     assert_one_line_error(run_cli("datagen", "labels", tmp_path, "--models", tmp_path, "--shard", "3/2"),
                           "--shard", code=2)
 
@@ -274,8 +274,13 @@ def test_labelled_stand_in_scores_as_the_original(camera_render, tmp_path):
                      "--no-plots")
         assert ev.returncode == 0, ev.stderr[-2000:]
         with open(tmp_path / f"{name}_eval" / "evaluation.json") as f:
-            scores.append(json.load(f)["summary_percent"]["mean"])
+            scores.append(json.load(f)["summary_percent"])
     assert scores[0].keys() == scores[1].keys()
-    for key in scores[0]:
-        a, b = scores[0][key], scores[1][key]
-        assert (a is None and b is None) or abs(a - b) <= 0.5, (key, a, b)
+    numbers = 0
+    for cls, row in scores[0].items():        # every class and the mean, every metric
+        assert row.keys() == scores[1][cls].keys()
+        for key, a in row.items():
+            b = scores[1][cls][key]
+            assert (a is None and b is None) or abs(a - b) <= 0.5, (cls, key, a, b)
+            numbers += a is not None
+    assert numbers >= 30
