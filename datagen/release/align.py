@@ -2,7 +2,7 @@
 
 - `similarity_ransac` (CAMERA): NOCS points -> back-projected depth points, Umeyama's similarity
   (nocs.pose.umeyama_similarity) inside RANSAC, as NOCS's `estimateSimilarityTransform` and SPD's
-  `align_nocs_to_depth`: 5-point hypotheses, inlier when the residual is below a tenth of the
+  `align_nocs_to_depth`: 5-point hypotheses (at most 128, stopping at 99 % confidence), inlier when the residual is below a tenth of the
   NOCS points' diameter times the scale, the best hypothesis refitted on its inliers (here twice:
   the refit's own inliers are refitted once more).
 - `pnp_known_scale` (REAL): the NOCS points scaled to the scanned model's metric size against
@@ -23,6 +23,7 @@ from nocs.pose import umeyama_similarity
 
 RANSAC_ITERATIONS = 128          # NOCS's and SPD's maxIter
 RANSAC_SAMPLE = 5                # points per hypothesis (theirs)
+RANSAC_CONFIDENCE = 0.99         # theirs
 SCORED_POINTS = 2000             # hypotheses are scored on at most this many of the points
 INLIER_DIAMETER_FRACTION = 0.1   # inlier: residual < s * diameter / 10 (theirs)
 PNP_INLIER_PX = 2.0              # reprojection error of a PnP inlier
@@ -59,7 +60,7 @@ def similarity_ransac(nocs: np.ndarray, points_m: np.ndarray, rng: np.random.Gen
     threshold = INLIER_DIAMETER_FRACTION * diameter
     scored = rng.choice(n, SCORED_POINTS, replace=False) if n > SCORED_POINTS else np.arange(n)
     best_fit, best_count = None, 0
-    for _ in range(iterations):
+    for i in range(1, iterations + 1):
         pick = rng.choice(n, RANSAC_SAMPLE, replace=False)
         s, R, t = umeyama_similarity(nocs_c[pick], points_m[pick])
         if not s > 0:
@@ -67,8 +68,8 @@ def similarity_ransac(nocs: np.ndarray, points_m: np.ndarray, rng: np.random.Gen
         count = int(np.count_nonzero(_residuals(nocs_c[scored], points_m[scored], s, R, t) < s * threshold))
         if count > best_count:
             best_fit, best_count = (s, R, t), count
-            if count == len(scored):
-                break
+        if 1 - (1 - (best_count / len(scored)) ** RANSAC_SAMPLE) ** i > RANSAC_CONFIDENCE:
+            break                 # NOCS's early stop: an all-inlier sample drawn with 99 % odds
     best = np.arange(n) if best_fit is None else \
         np.flatnonzero(_residuals(nocs_c, points_m, *best_fit) < best_fit[0] * threshold)
     for _ in range(2):            # refit on the inliers, then on the refit's inliers

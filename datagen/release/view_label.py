@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 from datagen.config import DEFAULTS
 from datagen.release.align import fit_problem, pnp_known_scale, similarity_ransac
@@ -96,11 +97,12 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
     coord = read_coord(prefix + "_coord.png", size)
     depth_m = read_depth(prefix + "_depth.png", size).astype(np.float64) / 1000.0
     meta = read_meta(prefix + "_meta.txt")
-    present = set(np.unique(mask).tolist()) - {BACKGROUND_MASK_VALUE}
-    has_coord = np.any(coord > 0, axis=-1)
+    ids = np.where(mask == BACKGROUND_MASK_VALUE, 0, mask)
+    boxes = ndimage.find_objects(ids)             # box i: the slices of id i + 1
+    present = {i + 1 for i, box in enumerate(boxes) if box is not None}
     rng = np.random.default_rng(zlib.crc32(prefix.encode()))
     result = ViewResult(None)
-    rows: list[dict[str, Any]] = []
+    entries: list[dict[str, Any]] = []
     taken: set[int] = set()
     for line in meta:
         if line.class_id == 0 or line.inst_id not in present:
@@ -113,13 +115,16 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
         if not 1 <= line.class_id <= table.num_classes:
             leave_out(f"class id {line.class_id} is not in the category table")
             continue
-        inst = mask == line.inst_id
-        bbox = bbox_from_mask(inst)
+        rows, cols = boxes[line.inst_id - 1]      # everything below inside the instance's box
+        inst = mask[rows, cols] == line.inst_id
+        bbox = bbox_from_mask(inst) + np.array([rows.start, cols.start] * 2, np.int32)
         box_w, box_h = int(bbox[3] - bbox[1]), int(bbox[2] - bbox[0])
         if box_w > WIDE_BOX_FRACTION[0] * size[0] or box_h > WIDE_BOX_FRACTION[1] * size[1]:
             leave_out(f"its box is {box_w} x {box_h} px, nearly the whole image (SPD: a rendering error)")
             continue
-        valid = inst & (depth_m > 0) & has_coord
+        crop_coord, crop_depth = coord[rows, cols], depth_m[rows, cols]
+        has_coord = np.any(crop_coord > 0, axis=-1)
+        valid = inst & (crop_depth > 0) & has_coord
         n_valid = int(np.count_nonzero(valid))
         if n_valid < MIN_DEPTH_PIXELS:
             leave_out(f"{n_valid} pixels with depth and NOCS values (< {MIN_DEPTH_PIXELS})")
@@ -131,7 +136,7 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
             continue
         extents = np.array(model.extents)
         v, u = np.nonzero(inst & has_coord)
-        nocs = coord[v, u]
+        nocs = crop_coord[v, u]
         j = match_gt(gt, line.class_id, bbox, taken) if gt is not None else None
         if j is not None:
             taken.add(j)
@@ -143,11 +148,13 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
                 result.notes.append(f"{prefix}: instance {line.inst_id} ({name}): no ground truth of its "
                                     "class and box in the result pickle, aligned instead")
             if model.scale_m is not None:
-                fit = pnp_known_scale(nocs, np.stack([u, v], axis=1), K, model.scale_m)
+                uv = np.stack([u + cols.start, v + rows.start], axis=1)
+                fit = pnp_known_scale(nocs, uv, K, model.scale_m)
             else:
                 vd, ud = np.nonzero(valid)
-                points = backproject_pixels(K, ud.astype(np.float64), vd.astype(np.float64), depth_m[vd, ud])
-                fit = similarity_ransac(coord[vd, ud], points, rng)
+                points = backproject_pixels(K, (ud + cols.start).astype(np.float64),
+                                            (vd + rows.start).astype(np.float64), crop_depth[vd, ud])
+                fit = similarity_ransac(crop_coord[vd, ud], points, rng)
             problem = fit_problem(fit)
             if problem is not None:
                 leave_out(problem)
@@ -155,7 +162,7 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
             s, R, t = fit.scale_m, fit.R, fit.t_m
             hv = handle_seen(nocs, extents) if table.by_id(line.class_id).handle else 1
             result.aligned += 1
-        rows.append({"class_id": line.class_id, "inst_id": line.inst_id, "model": line.model.split("/")[-1],
+        entries.append({"class_id": line.class_id, "inst_id": line.inst_id, "model": line.model.split("/")[-1],
                      "bbox": bbox, "s": s, "R": R, "t": t, "extents": extents, "hv": hv})
-    result.label = _finish(rows, table)
+    result.label = _finish(entries, table)
     return result
