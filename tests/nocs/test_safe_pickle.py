@@ -2,6 +2,7 @@
 read (numpy arrays, dtypes and scalars at protocols 0-5, Python 2 pickles via latin-1), and a pickle
 that names anything else is refused in one line without running it."""
 
+import io
 import os
 import pickle
 import struct
@@ -13,7 +14,8 @@ from clitools import assert_one_line_error, make_fifo, run_cli, snapshot
 from nocs.errors import DataError
 from nocs.label_io import encode_label, load_label
 from nocs.results_io import load_result, no_gt_fields, result_record
-from nocs.safe_pickle import read_pickle
+from nocs.safe_pickle import (ALLOWED_GLOBALS, RefusedGlobal, _RestrictedUnpickler, loads,
+                              read_pickle)
 
 
 def _label():
@@ -117,3 +119,71 @@ def test_labels_written_by_this_project_still_round_trip(tmp_path):
     label = {k: v for k, v in _label().items() if k != "note"}
     path.write_bytes(encode_label(label))
     np.testing.assert_array_equal(load_label(str(path))["bboxes"], label["bboxes"])
+
+
+# The reviewed allow-list: each (module, name) a pickle may name, and what it resolves to. Widening
+# nocs.safe_pickle.ALLOWED_GLOBALS must change this list too, by a reviewer who checked the callable
+# cannot run code, open files or reach other objects (no exec, eval, getattr, __import__, ...).
+_NUMPY_CORE = np._core if hasattr(np, "_core") else np.core
+REVIEWED_SAFE = {
+    **{(m, "set"): set for m in ("builtins", "__builtin__")},
+    **{(m, "frozenset"): frozenset for m in ("builtins", "__builtin__")},
+    **{(m, "complex"): complex for m in ("builtins", "__builtin__")},
+    **{(m, "bytearray"): bytearray for m in ("builtins", "__builtin__")},
+    ("_codecs", "encode"): __import__("_codecs").encode,
+    ("collections", "OrderedDict"): __import__("collections").OrderedDict,
+    ("numpy", "ndarray"): np.ndarray,
+    ("numpy", "dtype"): np.dtype,
+    **{(f"numpy.{core}.multiarray", "_reconstruct"): _NUMPY_CORE.multiarray._reconstruct
+       for core in ("core", "_core")},
+    **{(f"numpy.{core}.multiarray", "scalar"): _NUMPY_CORE.multiarray.scalar for core in ("core", "_core")},
+    **{(f"numpy.{core}.numeric", "_frombuffer"): _NUMPY_CORE.numeric._frombuffer
+       for core in ("core", "_core")},
+}
+
+
+def test_the_allow_list_is_exactly_the_reviewed_safe_list():
+    assert ALLOWED_GLOBALS == frozenset(REVIEWED_SAFE)
+
+
+@pytest.mark.parametrize("module,name", sorted(REVIEWED_SAFE))
+def test_each_allowed_global_resolves_to_its_reviewed_object(module, name):
+    unpickler = _RestrictedUnpickler(io.BytesIO(b""))
+    assert unpickler.find_class(module, name) is REVIEWED_SAFE[(module, name)]
+
+
+_DANGEROUS = ["exec", "eval", "compile", "open", "getattr", "setattr", "delattr", "__import__",
+              "globals", "locals", "vars", "breakpoint", "input", "type", "object", "memoryview",
+              "__build_class__", "classmethod", "staticmethod", "super", "print", "exit", "help"]
+
+
+def _global_call(module, name, arg, protocol):
+    """Pickle bytes calling module.name(arg): GLOBAL opcode (protocol 0) or STACK_GLOBAL (4)."""
+    if protocol == 0:
+        return f"c{module}\n{name}\n(V{arg}\ntR.".encode()
+    unicode = lambda s: b"\x8c" + bytes([len(s)]) + s.encode()
+    return b"\x80\x04" + unicode(module) + unicode(name) + b"\x93" + unicode(arg) + b"\x85R."
+
+
+@pytest.mark.parametrize("protocol", [0, 4])
+@pytest.mark.parametrize("module", ["builtins", "__builtin__"])
+@pytest.mark.parametrize("name", _DANGEROUS)
+def test_a_pickle_calling_a_dangerous_builtin_is_refused_and_runs_nothing(tmp_path, name, module, protocol):
+    marker = tmp_path / "ran"
+    code = f"open({str(marker)!r}, 'w').close()"
+    path = tmp_path / "0000_label.pkl"
+    path.write_bytes(_global_call(module, name, code, protocol))
+    with pytest.raises(DataError, match=f"unsafe pickle: it names {module}.{name},") as err:
+        read_pickle(str(path))
+    assert err.value.path == str(path)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("module,name", [("numpy", "ndarray.tofile"), ("builtins", "set.__init__"),
+                                         ("collections", "OrderedDict.fromkeys"), ("os", "system"),
+                                         ("posix", "system"), ("subprocess", "Popen"), ("numpy", "load"),
+                                         ("numpy.core.multiarray", "_reconstruct.__globals__"),
+                                         ("builtins ", "set"), ("Builtins", "set")])
+def test_dotted_attributes_of_allowed_globals_and_other_modules_are_refused(module, name):
+    with pytest.raises(RefusedGlobal):
+        loads(_global_call(module, name, "x", 4))
