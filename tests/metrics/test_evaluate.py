@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from metrics.iou3d import iou_3d
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, DEFAULT_IOU_THRESHOLDS,
                               DEFAULT_SHIFT_THRESHOLDS, evaluate)
 from nocs.errors import DataError
@@ -149,3 +150,33 @@ def test_bad_and_empty_input(tmp_path):
         evaluate([])
     with pytest.raises(DataError, match="not found"):
         evaluate([tmp_path / "missing.pkl"])
+
+
+def _scaled_pred_with_iou_in(lo, hi):
+    """A camera (class 3, not symmetric) prediction: RT_A scaled by k so that its float64 3D IoU
+    with the GT RT_A lies in (lo, hi] (bisection on k; the IoU falls as k grows) -> (RT, IoU)."""
+    k_lo, k_hi = 1.0, 3.0
+    for _ in range(200):
+        k = (k_lo + k_hi) / 2
+        RT = make_RT(0.2 * k, rotation_x(0.3), [0.0, 0.0, 1.0])
+        iou = iou_3d(RT[None], [EXT], RT_A[None], [EXT], [False])[0]
+        if lo < iou <= hi:
+            return RT, iou
+        k_lo, k_hi = (k, k_hi) if iou > hi else (k_lo, k)
+    raise AssertionError(f"no scale gives an IoU in ({lo}, {hi}]")
+
+
+def test_ious_are_rounded_to_float32_before_matching_as_the_reference_does():
+    # The reference stores IoUs in a float32 array and matches at IoU > threshold (float64
+    # thresholds). Just above 0.5, a float64 IoU that rounds to float32 0.5 is not a match ...
+    thr = DEFAULT_IOU_THRESHOLDS
+    assert thr[50] == 0.5 and thr[60] == 0.6 and float(np.float32(0.6)) > 0.6
+    RT, iou = _scaled_pred_with_iou_in(0.5, 0.5 + 2.0 ** -26)
+    assert iou > 0.5 and float(np.float32(iou)) == 0.5
+    res = evaluate([_image([(3, RT_A, EXT, 1)], [(3, RT, EXT, 0.9)])])
+    assert res.iou_aps[3, 49] == 1.0 and res.iou_aps[3, 50] == 0.0
+    # ... and just at or below 0.6, one that rounds up to float32(0.6) > 0.6 is one.
+    RT, iou = _scaled_pred_with_iou_in(float(np.float32(0.6)) - 2.0 ** -25, 0.6)
+    assert iou <= 0.6 and float(np.float32(iou)) > 0.6
+    res = evaluate([_image([(3, RT_A, EXT, 1)], [(3, RT, EXT, 0.9)])])
+    assert res.iou_aps[3, 60] == 1.0 and res.iou_aps[3, 61] == 0.0
