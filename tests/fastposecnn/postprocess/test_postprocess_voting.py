@@ -3,6 +3,7 @@ import torch
 
 from fastposecnn.postprocess import (break_masks, least_squares_centroid, make_generator,
                                      vote_centroids)
+from fastposecnn.postprocess.voting import count_inliers
 
 
 def _field(H, W, blobs, rng, outlier_fraction=0.0, noise_deg=0.0):
@@ -84,3 +85,30 @@ def test_voted_centroids_are_differentiable_in_the_vector_field():
     out["centroids"].sum().backward()
     assert xy.grad is not None and xy.grad.abs().sum() > 0
     assert xy.grad[0, :, 0, 0].abs().sum() == 0            # background pixels get no gradient
+
+
+def test_a_voter_pointing_away_from_a_hypothesis_is_no_vote():
+    # hypotheses at (10, 0) and (-10, 0); voters at the origin pointing +x, -x, and +x rotated
+    # 5 degrees (cos 0.996 >= 0.99) and 10 degrees (cos 0.985 < 0.99)
+    hyp = torch.tensor([[[10.0, 0.0], [-10.0, 0.0]]])
+    ang = np.deg2rad([0.0, 180.0, 5.0, 10.0])
+    d = torch.tensor(np.stack([np.cos(ang), np.sin(ang)], 1)[None], dtype=torch.float32)
+    p = torch.zeros(1, 4, 2)
+    assert count_inliers(hyp, p, d, 0.99).tolist() == [[2, 1]]
+
+
+def test_pixels_pointing_away_from_a_point_neither_elect_it_nor_count_as_its_inliers():
+    # 60 % of the blob's pixels point away from A (their lines all pass through A), 40 % at B:
+    # only the 40 % vote, so B is the centroid and the inlier fraction is 0.4.
+    H, W, A, B = 40, 40, np.array([20.0, 20.0]), np.array([30.0, 5.0])
+    vv, uu = np.mgrid[0:H, 0:W]
+    pix = np.stack([uu, vv], -1).astype(np.float64)
+    towards_b = np.random.default_rng(0).random((H, W)) < 0.4
+    d = np.where(towards_b[..., None], B - pix, pix - A)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True).clip(1e-9)
+    d[20, 20] = (1.0, 0.0)                                  # the pixel at A itself
+    cm = torch.full((1, H, W), 2, dtype=torch.int64)
+    xy = torch.from_numpy(d.transpose(2, 0, 1)[None].astype(np.float32))
+    out = vote_centroids(xy, break_masks(cm, 10), 128, 256, 0.99, make_generator("cpu", 0))
+    assert np.allclose(out["centroids"][0].numpy(), B, atol=0.05)
+    assert abs(out["inlier_fraction"][0].item() - towards_b.mean()) < 0.01
