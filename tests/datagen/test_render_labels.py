@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.render.labels import view_labels
+from datagen.render.labels import handle_visible, view_labels
 from datagen.scene.materials import sample_table_material, table_texture
 from datagen.render.renderer import GL_FROM_CV, SceneRenderer
 from datagen.scene.sampling import look_at_cam2world
@@ -83,12 +83,16 @@ def test_depth_covers_the_table_and_mask_ids_match_labels(renderer):
     assert labels["label"]["symmetry_orders"].tolist() == [0]  # bottle: continuous
 
 
-def test_mug_handle_visibility_follows_what_the_camera_sees(renderer):
+def _mug_parts():
     body = trimesh.creation.cylinder(radius=0.3, height=0.8, sections=32)
     body.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
     handle = trimesh.creation.box(extents=[0.2, 0.4, 0.08])
     handle.apply_translation([0.38, 0, 0])
-    parts = [("body", body), ("handle", handle)]
+    return [("body", body), ("handle", handle)]
+
+
+def test_mug_handle_visibility_follows_what_the_camera_sees(renderer):
+    parts = _mug_parts()
 
     def labels_from(eye):
         mug = _object(1, 6, parts, t=[0, 0.12, 0], yaw=0.0)
@@ -100,6 +104,20 @@ def test_mug_handle_visibility_follows_what_the_camera_sees(renderer):
     hidden = labels_from([-0.6, 0.3, 0.0])  # handle behind the body
     assert seen["handle_visibility"].tolist() == [1] and seen["symmetry_orders"].tolist() == [1]
     assert hidden["handle_visibility"].tolist() == [0] and hidden["symmetry_orders"].tolist() == [0]
+
+
+def test_a_handle_seen_on_exactly_min_handle_pixels_is_visible_one_fewer_is_not(renderer):
+    mug = _object(1, 6, _mug_parts(), t=[0, 0.12, 0], yaw=0.0)
+    scene = _scene([mug], eye=[0.6, 0.3, 0.05], target=(0, 0.1, 0))
+    passes = next(renderer.render(scene))
+    seen = int(np.count_nonzero(passes["handle"] & (passes["instance"] == 1)))
+    assert seen > 0
+    for min_pixels, visible in ((seen - 1, 1), (seen, 1), (seen + 1, 0)):
+        label = view_labels(passes, scene.objects, scene.cam2world[0], INTR.K, min_pixels)["label"]
+        assert label["handle_visibility"].tolist() == [visible], min_pixels
+    # handle pixels of another instance do not count
+    other = dict(passes, instance=np.where(passes["handle"], 2, passes["instance"]))
+    assert handle_visible(mug, other, 1) == 0 and handle_visible(mug, passes, seen) == 1
 
 
 def test_fast_readback_equals_pyrenders_own(renderer):
