@@ -6,7 +6,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test setup setup-test clean
+.PHONY: demo test setup setup-test bench-mutation-setup bench-mutation clean
 
 $(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh scripts/apt_install.sh
 	bash scripts/setup.sh
@@ -21,6 +21,13 @@ demo: $(VENV)/.installed
 
 test: setup-test
 	$(PY) -m pytest -q -rs tests
+
+# the mutation-testing benchmark (not CI; hours for everything: see benchmarks/bench_mutation.py)
+bench-mutation-setup: $(VENV)/.installed
+	$(PY) -m pip install -r requirements-bench.txt
+
+bench-mutation: bench-mutation-setup
+	$(PY) benchmarks/bench_mutation.py
 
 clean:
 	rm -rf out

@@ -1,0 +1,213 @@
+"""Mutation testing (cosmic-ray) of nocs/, metrics/ and fastposecnn/postprocess/ against the tests
+that cover each module -> the section "Mutation testing (bench_mutation.py)" of benchmarks/RESULTS.md.
+
+    python benchmarks/bench_mutation.py [--paths nocs/safe_pickle.py metrics/ ...] [--timeout S]
+                                        [--work DIR] [--no-record]
+
+Not part of CI: one module takes minutes to hours (one pytest run per mutant, one process).
+cosmic-ray is pinned in requirements-bench.txt (`make bench-mutation-setup` installs it into
+.venv). Each module is mutated in a copy of the checkout's tracked files (the checkout itself is
+never touched), and each mutant runs the module's covering tests (COVERING_TESTS, else the mirror
+rule tests/<package>/test_<module>.py) with -x; a module with no covering test is listed, not run.
+A mutant is killed when the tests fail, timed out when they run past --timeout (cosmic-ray counts
+that as killed; counted apart here), survived when they pass. Sessions are kept in --work, so a
+run stopped part-way resumes with the same --work. Survivors reviewed as harmless are explained
+in REVIEWED_SURVIVORS (by module, line and mutation); others are listed as "not reviewed".
+"""
+
+import argparse
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from benchmarks.results_md import update_section  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REQUIREMENTS = "requirements-bench.txt"
+DEFAULT_PATHS = ("nocs", "metrics", "fastposecnn/postprocess")
+SECTION = "Mutation testing (bench_mutation.py)"
+
+# module or folder (longest prefix wins) -> the test files that cover it
+_POSTPROCESS_TESTS = ("tests/fastposecnn/postprocess/test_postprocess_voting.py",
+                      "tests/fastposecnn/postprocess/test_postprocess_aggregate.py",
+                      "tests/fastposecnn/postprocess/test_postprocess_components.py")
+COVERING_TESTS = {
+    "fastposecnn/postprocess/": _POSTPROCESS_TESTS,
+    "nocs/label_io.py": ("tests/nocs/test_label_io.py", "tests/nocs/test_dataset_io.py"),
+    "nocs/cameras.py": ("tests/nocs/test_dataset_io.py", "tests/nocs/test_cli_args.py"),
+    "metrics/iou3d.py": ("tests/metrics/test_iou3d.py", "tests/metrics/test_symmetry_folds.py"),
+    "metrics/ap.py": ("tests/metrics/test_ap.py",),
+    "metrics/matching.py": ("tests/metrics/test_matching.py",),
+    "metrics/evaluate.py": ("tests/metrics/test_evaluate.py", "tests/metrics/test_symmetry_folds.py"),
+}
+
+# cosmic-ray operators left out: they put random values in place of variables (a new mutant set
+# every `init`, so scores would not compare between runs)
+EXCLUDED_OPERATORS = ("core/VariableReplacer", "core/VariableInserter")
+
+# (module, line, operator) -> why the surviving mutant is harmless (an equivalent mutant, or one
+# whose difference no input of the module's contract reaches)
+REVIEWED_SURVIVORS = {
+}
+
+
+def covering_tests(module):
+    """Test files covering `module` (a path relative to the root) -> tuple (empty: none)."""
+    best = max((p for p in COVERING_TESTS if module == p or (p.endswith("/") and module.startswith(p))),
+               key=len, default=None)
+    if best is not None:
+        return COVERING_TESTS[best]
+    package, name = os.path.split(module)
+    mirror = os.path.join("tests", package, "test_" + name)
+    return (mirror,) if os.path.isfile(os.path.join(ROOT, mirror)) else ()
+
+
+def modules_under(paths):
+    """Files and folders (relative to the root) -> the .py modules they hold, sorted (no __init__)."""
+    out = set()
+    for path in paths:
+        path = os.path.relpath(os.path.abspath(path), ROOT) if os.path.isabs(path) else path.rstrip("/")
+        if os.path.isdir(os.path.join(ROOT, path)):
+            found = glob.glob(os.path.join(ROOT, path, "**", "*.py"), recursive=True)
+            out.update(os.path.relpath(f, ROOT) for f in found if not f.endswith("__init__.py")
+                       and "/testing/" not in f)
+        elif path.endswith(".py") and os.path.isfile(os.path.join(ROOT, path)):
+            out.add(path)
+        else:
+            sys.exit(f"error: {path}: not a Python module or folder of the project")
+    return sorted(out)
+
+
+def copy_checkout(dest):
+    """The tracked files of the checkout (with their working-tree contents) -> dest."""
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    for rel in filter(None, files.decode().split("\0")):
+        src = os.path.join(ROOT, rel)
+        if os.path.isfile(src) and not os.path.islink(src):
+            os.makedirs(os.path.dirname(os.path.join(dest, rel)), exist_ok=True)
+            shutil.copy2(src, os.path.join(dest, rel))
+
+
+def _config(module, tests, timeout):
+    test_command = (f"{sys.executable} -m pytest -x -q -p no:cacheprovider "
+                    + " ".join(tests))
+    excluded = ", ".join(f'"{op}"' for op in EXCLUDED_OPERATORS)
+    return (f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+            f'test-command = "{test_command}"\n\n[cosmic-ray.distributor]\nname = "local"\n\n'
+            f'[cosmic-ray.filters.operators-filter]\nexclude-operators = [{excluded}]\n')
+
+
+def _tool(name):
+    path = os.path.join(os.path.dirname(sys.executable), name)
+    if not os.path.isfile(path):
+        sys.exit(f"error: {path}: not installed; install the pins of {REQUIREMENTS} "
+                 "(make bench-mutation-setup)")
+    return path
+
+
+def run_module(module, work, timeout, env):
+    """Mutate one module in a copy under `work` -> dict of counts and survivors."""
+    tests = covering_tests(module)
+    row = {"module": module, "tests": tests, "killed": 0, "survived": 0, "timeout": 0,
+           "incompetent": 0, "survivors": [], "seconds": 0.0}
+    if not tests:
+        return row
+    tag = module.replace("/", "_")[:-3]
+    tree, session, config = (os.path.join(work, tag + s) for s in ("-tree", ".sqlite", ".toml"))
+    if not os.path.isdir(tree):
+        copy_checkout(tree + ".part")
+        os.replace(tree + ".part", tree)
+    with open(config, "w") as f:
+        f.write(_config(module, tests, timeout))
+    start = time.perf_counter()
+    if not os.path.exists(session):
+        subprocess.run([_tool("cosmic-ray"), "init", config, session + ".part"], cwd=tree, env=env, check=True)
+        subprocess.run([_tool("cr-filter-operators"), session + ".part", config], cwd=tree, env=env, check=True)
+        os.replace(session + ".part", session)
+    subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=tree, env=env, check=True)
+    row["seconds"] = time.perf_counter() - start
+    from cosmic_ray.work_db import WorkDB, use_db
+    with use_db(session, WorkDB.Mode.open) as db:
+        for item, result in db.completed_work_items:
+            if result.worker_outcome.value == "skipped":
+                continue
+            outcome = result.test_outcome.value if result.test_outcome else "incompetent"
+            if outcome == "killed" and (result.output or "").strip() == "timeout":
+                outcome = "timeout"
+            row[outcome] += 1
+            if outcome == "survived":
+                spec = item.mutations[0]
+                changed = [l[1:].strip() for l in (result.diff or "").splitlines()
+                           if l.startswith("+") and not l.startswith("+++")]
+                row["survivors"].append((spec.start_pos[0], spec.operator_name, changed[0] if changed else ""))
+    row["survivors"].sort()
+    return row
+
+
+def markdown(rows, timeout, wall):
+    run = [r for r in rows if r["tests"]]
+    tot = {k: sum(r[k] for r in run) for k in ("killed", "survived", "timeout", "incompetent")}
+    scored = tot["killed"] + tot["timeout"] + tot["survived"]
+    lines = [f"cosmic-ray 8.9.0, one process, each mutant against its module's covering tests "
+             f"(`pytest -x`), {timeout:g} s timeout per mutant; {wall / 60:.0f} min in all. "
+             "Score = (killed + timeout) / (killed + timeout + survived); incompetent mutants "
+             "(not valid code) are not scored.", "",
+             "| module | covering tests | killed | survived | timeout | incompetent | score | minutes |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        if not r["tests"]:
+            lines.append(f"| `{r['module']}` | none | | | | | not run | |")
+            continue
+        n = r["killed"] + r["timeout"] + r["survived"]
+        score = f"{100 * (r['killed'] + r['timeout']) / n:.1f} %" if n else "-"
+        tests = ", ".join(f"`{os.path.basename(t)}`" for t in r["tests"])
+        lines.append(f"| `{r['module']}` | {tests} | {r['killed']} | {r['survived']} | {r['timeout']} "
+                     f"| {r['incompetent']} | {score} | {r['seconds'] / 60:.1f} |")
+    if scored:
+        lines.append(f"| all | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | "
+                     f"{tot['incompetent']} | {100 * (tot['killed'] + tot['timeout']) / scored:.1f} % | |")
+    lines += ["", "Survivors (line, cosmic-ray operator, the mutated line) and why each is harmless:", ""]
+    any_survivor = False
+    for r in run:
+        for line, op, text in r["survivors"]:
+            any_survivor = True
+            why = REVIEWED_SURVIVORS.get((r["module"], line, op), "not reviewed")
+            lines.append(f"- `{r['module']}:{line}` {op.split('/')[-1]}: `{text}`: {why}")
+    if not any_survivor:
+        lines.append("- none")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--paths", nargs="+", default=list(DEFAULT_PATHS),
+                    help="modules or folders, relative to the root (default: %(default)s)")
+    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per mutant's test run")
+    ap.add_argument("--work", help="folder for the copies and sessions (kept; default: a temporary one)")
+    ap.add_argument("--no-record", action="store_true", help="print the table only")
+    args = ap.parse_args()
+    modules = modules_under(args.paths)
+    work = args.work or tempfile.mkdtemp(prefix="bench_mutation-")
+    os.makedirs(work, exist_ok=True)
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYOPENGL_PLATFORM="egl")
+    start = time.perf_counter()
+    rows = []
+    for module in modules:
+        print(f"mutating {module} (tests: {' '.join(covering_tests(module)) or 'none'})", flush=True)
+        rows.append(run_module(module, work, args.timeout, dict(env, PYTHONPATH=os.path.join(
+            work, module.replace("/", "_")[:-3] + "-tree"))))
+    body = markdown(rows, args.timeout, time.perf_counter() - start)
+    print(body)
+    if not args.no_record:
+        update_section(SECTION, body)
+    if not args.work:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
