@@ -63,5 +63,6 @@ def read_pickle(path: StrPath) -> Any:
     except RefusedGlobal as err:
         raise DataError(path, f"unsafe pickle: {err}") from None
     except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError, ImportError,
-            IndexError, KeyError, OverflowError, MemoryError) as err:
+            IndexError, KeyError, OverflowError, MemoryError, LookupError, SystemError) as err:
+        # LookupError: _codecs.encode with an unknown codec; SystemError: numpy's dtype state check
         raise DataError(path, f"unreadable pickle ({type(err).__name__}: {err})") from None

@@ -187,3 +187,21 @@ def test_a_pickle_calling_a_dangerous_builtin_is_refused_and_runs_nothing(tmp_pa
 def test_dotted_attributes_of_allowed_globals_and_other_modules_are_refused(module, name):
     with pytest.raises(RefusedGlobal):
         loads(_global_call(module, name, "x", 4))
+
+
+@pytest.mark.parametrize("data,error", [
+    (b"", "EOFError"), (b"\xff", "UnpicklingError"), (b"I12x\n.", "ValueError"),
+    (b"cbuiltins\nset\n(I1\ntR.", "TypeError"), (b"\x80\x02]I1\nI2\ns.", "IndexError"),
+    (b"\x80\x04\x8e\xff\xff\xff\xff\xff\xff\xff\x7f", "OverflowError"),
+    (b"cbuiltins\nbytearray\n(I99999999999999999\ntR.", "MemoryError"),
+    (b"\x80\x02cbuiltins\nset\n)\x81}U\x01aK\x01sb.", "AttributeError"),
+    (b"c_codecs\nencode\n(V\xe9\nVnope\ntR.", "LookupError"),
+    (b"\x80\x02cnumpy\ndtype\nU\x02f4K\x00K\x01\x87R}U\x01xK\x01sb.", "SystemError"),
+])
+def test_a_corrupt_pickle_is_one_error_naming_the_file_whatever_breaks(tmp_path, data, error):
+    path = tmp_path / "0000_label.pkl"
+    path.write_bytes(data)
+    with pytest.raises(DataError, match=rf"unreadable pickle \({error}: ") as err:
+        read_pickle(str(path))
+    assert err.value.path == str(path)
+
