@@ -53,6 +53,16 @@ EXCLUDED_OPERATORS = ("core/VariableReplacer", "core/VariableInserter")
 # (module, line, operator) -> why the surviving mutant is harmless (an equivalent mutant, or one
 # whose difference no input of the module's contract reaches)
 REVIEWED_SURVIVORS = {
+    ("nocs/safe_pickle.py", 26, "core/ReplaceBinaryOperator_BitOr_BitXor"):
+        "equivalent: the builtins pairs and these pairs are disjoint sets, so ^ is |",
+    ("nocs/safe_pickle.py", 27, "core/ReplaceBinaryOperator_BitOr_BitXor"):
+        "equivalent: the numpy core pairs are disjoint from the others, so ^ is |",
+    ("nocs/safe_pickle.py", 31, "core/AddNot"):
+        "equivalent with numpy 2.x, which still has numpy.core as an alias of numpy._core (the "
+        "same functions either way; a DeprecationWarning at most, once per process)",
+    ("nocs/safe_pickle.py", 44, "core/NumberReplacer"):
+        "equivalent: the first '.' after 'numpy.' lies at index 10 ('numpy.core.') or 11, so a "
+        "search from 5, 6 or 7 finds the same one",
 }
 
 
@@ -130,7 +140,10 @@ def run_module(module, work, timeout, env):
         subprocess.run([_tool("cr-filter-operators"), session + ".part", config], cwd=tree, env=env, check=True)
         os.replace(session + ".part", session)
     subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=tree, env=env, check=True)
-    row["seconds"] = time.perf_counter() - start
+    spent = session + ".seconds"        # summed over the runs that worked on this session
+    row["seconds"] = time.perf_counter() - start + (float(open(spent).read()) if os.path.exists(spent) else 0)
+    with open(spent, "w") as f:
+        f.write(str(row["seconds"]))
     from cosmic_ray.work_db import WorkDB, use_db
     with use_db(session, WorkDB.Mode.open) as db:
         for item, result in db.completed_work_items:
@@ -149,8 +162,10 @@ def run_module(module, work, timeout, env):
     return row
 
 
-def markdown(rows, timeout, wall):
+def markdown(rows, timeout):
     run = [r for r in rows if r["tests"]]
+    wall = sum(r["seconds"] for r in run)
+    not_run = sorted(set(modules_under(DEFAULT_PATHS)) - {r["module"] for r in rows})
     tot = {k: sum(r[k] for r in run) for k in ("killed", "survived", "timeout", "incompetent")}
     scored = tot["killed"] + tot["timeout"] + tot["survived"]
     lines = [f"cosmic-ray 8.9.0, one process, each mutant against its module's covering tests "
@@ -180,6 +195,9 @@ def markdown(rows, timeout, wall):
             lines.append(f"- `{r['module']}:{line}` {op.split('/')[-1]}: `{text}`: {why}")
     if not any_survivor:
         lines.append("- none")
+    if not_run:
+        lines += ["", f"Not run in this record ({len(not_run)} modules): "
+                  + ", ".join(f"`{m}`" for m in not_run) + "."]
     return "\n".join(lines)
 
 
@@ -195,13 +213,12 @@ def main():
     work = args.work or tempfile.mkdtemp(prefix="bench_mutation-")
     os.makedirs(work, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS="1", PYOPENGL_PLATFORM="egl")
-    start = time.perf_counter()
     rows = []
     for module in modules:
         print(f"mutating {module} (tests: {' '.join(covering_tests(module)) or 'none'})", flush=True)
         rows.append(run_module(module, work, args.timeout, dict(env, PYTHONPATH=os.path.join(
             work, module.replace("/", "_")[:-3] + "-tree"))))
-    body = markdown(rows, args.timeout, time.perf_counter() - start)
+    body = markdown(rows, args.timeout)
     print(body)
     if not args.no_record:
         update_section(SECTION, body)
