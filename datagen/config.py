@@ -11,7 +11,8 @@ from typing import Any
 
 from datagen.limits import MAX_INSTANCES, MAX_SIDE_PX, MAX_TRIES, MAX_VIEWS_PER_SCENE
 from nocs import categories
-from nocs.cameras import INTRINSICS_RULE, Intrinsics, parse_intrinsics
+from nocs.cameras import (INTRINSICS_RULE, Intrinsics, parse_intrinsics, principal_point_bounds,
+                          principal_point_inside)
 from nocs.errors import ConfigError
 from nocs.config import Rule, boolean, list_of, number, one_of, optional, positive, text
 
@@ -173,12 +174,10 @@ def check_render_intrinsics(intrinsics: Intrinsics, source: str) -> Intrinsics:
     point lies inside the image (pixel centres at integers: -0.5 .. W - 0.5)."""
     k, (lo, hi) = intrinsics, FOCAL_RANGE
     w, h = k.width, k.height
-    if not (lo * w <= k.fx <= hi * w and lo * h <= k.fy <= hi * h
-            and -0.5 <= k.cx <= w - 0.5 and -0.5 <= k.cy <= h - 0.5):
+    if not (lo * w <= k.fx <= hi * w and lo * h <= k.fy <= hi * h and principal_point_inside(k)):
         raise ConfigError(f"{source} {k.text()} at {w}x{h}: expected fx in {lo * w:g}..{hi * w:g} and fy "
                           f"in {lo * h:g}..{hi * h:g} px ({lo:g}-{hi:g} x the image width and height) "
-                          f"and the principal point inside the image (cx in -0.5..{w - 0.5:g}, cy in "
-                          f"-0.5..{h - 0.5:g})")
+                          f"and the principal point inside the image ({principal_point_bounds(w, h)})")
     return intrinsics
 
 

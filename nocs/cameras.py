@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from nocs.config import Rule
+from nocs.errors import ConfigError
 from nocs.type_aliases import Array
 
 
@@ -77,6 +78,47 @@ REAL = Intrinsics(591.0125, 590.16775, 322.525, 244.11084, 640, 480)
 NAMED = {"camera": CAMERA, "real": REAL}
 
 
+def preset_at_size(preset: Intrinsics, width: int, height: int) -> Intrinsics:
+    """A preset camera (CAMERA, REAL) for images of width x height.
+
+    Of the preset's aspect ratio: the preset resized (Intrinsics.at_size). Of another: the largest
+    centred crop of the preset's frame scaled by one factor s = max(W / W0, H / H0), the pictures
+    the same camera takes in another aspect-ratio mode: fx, fy times s (the preset's pixels kept,
+    square for CAMERA), the principal point moved with the crop (centred for CAMERA's).
+    """
+    w0, h0 = preset.width, preset.height
+    if int(width) * h0 == int(height) * w0:
+        return preset.at_size(width, height)
+    s = max(width / w0, height / h0)
+    return Intrinsics(preset.fx * s, preset.fy * s, (preset.cx + 0.5) * s - 0.5 - (w0 * s - width) / 2,
+                      (preset.cy + 0.5) * s - 0.5 - (h0 * s - height) / 2, int(width), int(height))
+
+
+def same_camera(a: Intrinsics, b: Intrinsics) -> bool:
+    """Whether two Intrinsics describe the same camera at the same size (to float rounding)."""
+    return (a.width, a.height) == (b.width, b.height) and bool(
+        np.allclose([a.fx, a.fy, a.cx, a.cy], [b.fx, b.fy, b.cx, b.cy], rtol=1e-9, atol=1e-9))
+
+
+def principal_point_inside(k: Intrinsics) -> bool:
+    """Whether (cx, cy) lies inside k's image: pixel centres at integers, so -0.5 .. W - 0.5."""
+    return -0.5 <= k.cx <= k.width - 0.5 and -0.5 <= k.cy <= k.height - 0.5
+
+
+def principal_point_bounds(width: int, height: int) -> str:
+    """'cx in -0.5..W-0.5, cy in -0.5..H-0.5': what principal_point_inside accepts, in words."""
+    return f"cx in -0.5..{width - 0.5:g}, cy in -0.5..{height - 0.5:g}"
+
+
+def check_principal_point(k: Intrinsics, source: str) -> Intrinsics:
+    """k, or ValueError naming `source` unless its principal point lies inside the image (a point
+    outside puts every pose far off: translations of metres)."""
+    if not principal_point_inside(k):
+        raise ValueError(f"{source} {k.text()} at {k.width}x{k.height}: the principal point lies outside "
+                         f"the image (expected {principal_point_bounds(k.width, k.height)})")
+    return k
+
+
 def parse_size(text: str, minimum: Any = 1) -> tuple[int, int]:
     """'WxH' -> (width, height) in pixels; ValueError naming the text when malformed or below
     `minimum` pixels on a side."""
@@ -89,26 +131,53 @@ def parse_size(text: str, minimum: Any = 1) -> tuple[int, int]:
     return w, h
 
 
+INTRINSICS_FORMS = "'camera', 'real', 'fx,fy,cx,cy' or 'fx,fy,cx,cy@WxH'"
+
+
+def intrinsics_size(text: str) -> tuple[int, int] | None:
+    """The image size (W, H) an intrinsics text states ('fx,fy,cx,cy@WxH'); None when it states
+    none (a preset, or bare numbers: those of the images they are given with)."""
+    numbers, at, size = text.strip().lower().partition("@")
+    if not at:
+        return None
+    try:
+        return parse_size(size)
+    except ValueError as err:
+        raise ValueError(f"intrinsics {text!r}: {err}") from None
+
+
 def parse_intrinsics(text: str, width: int = 640, height: int = 480) -> Intrinsics:
-    """'camera' | 'real' | 'fx,fy,cx,cy' -> Intrinsics (named ones resized to width x height)."""
+    """'camera' | 'real' | 'fx,fy,cx,cy' | 'fx,fy,cx,cy@WxH' -> Intrinsics of width x height images.
+
+    Presets: preset_at_size. Bare numbers: taken as width x height's. Numbers @WxH: those of WxH
+    images, rescaled exactly to width x height of the same aspect ratio; ConfigError for another
+    (numbers of one frame cannot describe a crop of it or another camera).
+    """
     key = text.strip().lower()
     if key in NAMED:
-        base = NAMED[key]
-        return base.at_size(width, height)
+        return preset_at_size(NAMED[key], width, height)
+    stated = intrinsics_size(key)
     try:
-        fx, fy, cx, cy = (float(v) for v in key.split(","))
+        fx, fy, cx, cy = (float(v) for v in key.partition("@")[0].split(","))
     except ValueError:
-        raise ValueError(f"intrinsics {text!r}: expected 'camera', 'real' or 'fx,fy,cx,cy'") from None
-    return Intrinsics(fx, fy, cx, cy, int(width), int(height))
+        raise ValueError(f"intrinsics {text!r}: expected {INTRINSICS_FORMS}") from None
+    if stated is None:
+        return Intrinsics(fx, fy, cx, cy, int(width), int(height))
+    numbers = Intrinsics(fx, fy, cx, cy, *stated)
+    if stated[0] * int(height) != stated[1] * int(width):
+        raise ConfigError(f"intrinsics {text} are for {stated[0]}x{stated[1]} images, not {width}x{height} "
+                          "(another aspect ratio: a crop or another camera, which they cannot describe)")
+    return numbers.at_size(width, height)
 
 
 def _checked_intrinsics_text(value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError
-    parse_intrinsics(value)
+    parse_intrinsics(value, *(intrinsics_size(value) or (640, 480)))
     return value
 
 
 INTRINSICS_RULE = Rule(_checked_intrinsics_text,
-                       "camera, real or fx,fy,cx,cy (fx, fy > 0 and every value finite, at most 1e7 px)")
+                       "camera, real, fx,fy,cx,cy or fx,fy,cx,cy@WxH (fx, fy > 0 and every value finite, "
+                       "at most 1e7 px)")
 """Config rule (nocs.config) for an intrinsics text."""

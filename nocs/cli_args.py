@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-from nocs.cameras import parse_size
+from nocs.cameras import check_principal_point, intrinsics_size, parse_intrinsics, parse_size
 from nocs.errors import DataError, UsageError
 
 
@@ -86,3 +86,17 @@ def image_size(minimum: int = 1, words: Sequence[str] = ()) -> Callable[[str], A
             raise argparse.ArgumentTypeError(str(err)) from None
 
     return parse
+
+
+def intrinsics_text(text: str) -> str:
+    """Type: 'camera' | 'real' | 'fx,fy,cx,cy' | 'fx,fy,cx,cy@WxH' (nocs.cameras.parse_intrinsics),
+    as given; numbers that state their size have their principal point checked too (bare ones
+    are checked against each image they are used for)."""
+    try:
+        stated = intrinsics_size(text)
+        intrinsics = parse_intrinsics(text, *(stated or (640, 480)))
+        if stated is not None:
+            check_principal_point(intrinsics, "intrinsics")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from nocs import categories
-from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
+from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics, preset_at_size
 from nocs.errors import ConfigError, DataError
 from nocs.input_files import read_bytes, read_text
 from nocs.png import encode_png
@@ -148,8 +148,8 @@ def dataset_intrinsics(root: StrPath, text: str | None = None, size: tuple[int, 
     2. `<root>/manifest.json` (a datagen render records its own);
     3. `<root>/intrinsics.txt` ('fx fy cx cy' or a 3 x 3 K);
     4. the layout: REAL's (`scene_<n>` folders) -> REAL intrinsics, anything else -> CAMERA's.
-    size: (W, H) of the images: named intrinsics (1, 4) are resized to it, 3 takes it as its
-    size (default 640 x 480). with_source: also return a phrase saying which rule applied.
+    size: (W, H) of the images: named intrinsics (1, 4) are fitted to it (preset_at_size), 3
+    takes it as its size (default 640 x 480). with_source: also return a phrase saying which rule applied.
     """
     width, height = size if size is not None else (640, 480)
     if text is not None:
@@ -164,7 +164,7 @@ def dataset_intrinsics(root: StrPath, text: str | None = None, size: tuple[int, 
     else:
         named = "real" if looks_like_real_layout(root) else "camera"
         base = REAL if named == "real" else CAMERA
-        found = base.at_size(width, height)
+        found = preset_at_size(base, width, height)
         source = f"{named} (REAL's scene_<n> layout)" if named == "real" else "camera (no manifest)"
     return (found, source) if with_source else found
 
