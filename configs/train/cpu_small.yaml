@@ -18,7 +18,7 @@ data:
   train: null
   val: null
   size: [160, 120]
-  intrinsics: camera
+  intrinsics: null   # each view: its own render's camera (manifest.json, intrinsics.txt, layout)
   workers: 1
   max_val_views: 100
   zoom: [1.0, 1.6]

@@ -16,7 +16,10 @@ data:
   train: null
   val: null
   size: [160, 120]
-  intrinsics: camera
+  # was `camera` until 2026-12-22: the default renders it trained on state CAMERA's camera in
+  # their manifests, so null reads the same numbers, and a render of another camera is read with
+  # its own (an override is data.intrinsics=... on the command line, announced by fpc-train)
+  intrinsics: null
   workers: 1
   max_val_views: 100
 model:

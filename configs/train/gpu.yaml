@@ -9,7 +9,7 @@ data:
   train: null
   val: null
   size: [640, 480]
-  intrinsics: camera
+  intrinsics: null   # each view: its own render's camera (manifest.json, intrinsics.txt, layout)
   workers: 8
   max_val_views: 300
 optim:

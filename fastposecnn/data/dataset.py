@@ -18,6 +18,7 @@ from nocs.label_io import LABEL_HINT, load_view_label
 from nocs.resize import resize_image, resize_nearest
 from fastposecnn.data import augment
 from fastposecnn.data.targets import build_targets
+from fastposecnn.data.view_cameras import view_cameras
 
 
 def crop_view(rgb, mask, intr, crop_wh, rng):
@@ -36,7 +37,8 @@ class NocsViews(torch.utils.data.Dataset):
     root: folder searched recursively for `*_color.png`; size: (W, H) to resize to (None = as
     stored); intrinsics: 'camera' | 'real' | 'fx,fy,cx,cy' of the stored images (named ones are
     scaled to the stored size; None: each view's from the manifest of the nearest render folder
-    at or above it, so linked renders of several cameras are one pool; else camera); augment: photometric
+    at or above it, so linked renders of several cameras are one pool; else camera; `cameras`
+    lists them: fastposecnn.data.view_cameras); augment: photometric
     parameters (fastposecnn.config.AUGMENT) or None; crop: (W, H) random crop after resizing, or
     None; zoom: (lo, hi), lo >= 1, or None: the view is enlarged by a factor drawn log-uniformly
     in [lo, hi] (from the stored image, in one resize) and a random window of the training size
@@ -75,14 +77,7 @@ class NocsViews(torch.utils.data.Dataset):
                                f"{self.skipped[0][1]}" if self.skipped else ""))
         size = self._stored_size()
         self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, size)
-        self._view_intrinsics = {}     # prefix -> its render's Intrinsics (intrinsics None only)
-        if intrinsics is None:
-            by_folder = {}
-            for prefix in self.prefixes:
-                folder = dataset_io.describing_folder(prefix, self.root)
-                if folder not in by_folder:
-                    by_folder[folder] = dataset_io.dataset_intrinsics(folder, None, size)
-                self._view_intrinsics[prefix] = by_folder[folder]
+        self.cameras, self._camera_of = view_cameras(self.root, self.prefixes, size, intrinsics)
         self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
 
     def _stored_size(self):
@@ -103,9 +98,9 @@ class NocsViews(torch.utils.data.Dataset):
 
     def view_intrinsics(self, prefix):
         """The stored Intrinsics of view `prefix`: the given `intrinsics` for all views, else those
-        of the nearest render folder above it (dataset_io.describing_folder, resolved once at
+        of the nearest render folder above it (fastposecnn.data.view_cameras, resolved once at
         construction)."""
-        return self._view_intrinsics.get(prefix, self.intrinsics)
+        return self._camera_of[prefix].used
 
     def set_epoch(self, epoch):
         """Select the crop and augmentation draws of `epoch`."""

@@ -132,7 +132,7 @@ class CheckpointHook(Hook):
             return
         self.log.write()
         save_state(os.path.join(trainer.ckpt_dir, "last_state.pt"), trainer.state_dict())
-        extra = {"step": trainer.step, "train_config": trainer.cfg,
+        extra = {"step": trainer.step, "train_config": trainer.cfg, "intrinsics": trainer.cameras,
                  "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from}
         save_checkpoint(os.path.join(trainer.ckpt_dir, "last.pt"), trainer.model, extra, table=trainer.table)
         if best:

@@ -9,6 +9,7 @@ and checkpoints/last_state.pt (model, optimiser, scheduler, RNG, step: what --re
 import copy
 import math
 import os
+import sys
 
 import numpy as np
 import torch
@@ -48,6 +49,21 @@ def datasets(cfg):
     return train, val
 
 
+def camera_record(train, val, announce=True):
+    """{"train": [...], "val": [...] or None}: per render folder, the intrinsics its views are read
+    with and where they came from (fastposecnn.data.view_cameras; run.json and the checkpoints
+    record it). announce: state them on stdout, one line per folder, and each override of a
+    camera a folder states as one `warning:` line on stderr."""
+    record = {}
+    for role, views in (("train", train), ("val", val)):
+        record[role] = None if views is None else [c.record() for c in views.cameras]
+        for camera in (views.cameras if views is not None and announce else ()):
+            print(camera.line(role), flush=True)
+            if camera.overridden:
+                print(camera.warning(role), file=sys.stderr, flush=True)
+    return record
+
+
 class Trainer:
     """One training run (see `train`): model, data, optimiser, counters; `run()` trains."""
 
@@ -65,6 +81,7 @@ class Trainer:
         torch.manual_seed(cfg["seed"])
         np.random.seed(cfg["seed"] % 2**32)
         self.train_set, self.val_set = datasets(cfg)
+        self.cameras = camera_record(self.train_set, self.val_set, self.main)
         self.table = self.train_set.table        # class count and names: the training set's
         self.cfg["model"]["num_classes"] = self.table.num_classes + 1
         check_train_memory(cfg, (self.train_set.intrinsics.width, self.train_set.intrinsics.height))
