@@ -16,7 +16,7 @@ import torch
 
 from nocs.atomic import check_output_folder
 from nocs.categories import CategoryTable
-from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least
+from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least, intrinsics_text
 from nocs.errors import CommandFailed, DataError, UsageError, exit_on_data_error
 from nocs.limits import check_image_size
 from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_decode,
@@ -114,10 +114,11 @@ def build_infer_parser() -> ArgumentParser:
                      help="NOCS-layout folder: GT from each view's _label.pkl goes into the results")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (one run; see --force)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder as a whole")
-    p.add_argument("--intrinsics", default=None,
-                   help="camera | real (scaled to each image's size) | fx,fy,cx,cy of the first "
-                        "image's size (default: a --dataset's manifest or intrinsics file, else "
-                        "camera)")
+    p.add_argument("--intrinsics", default=None, type=intrinsics_text,
+                   help="camera | real (fitted to each image's size, square pixels) | fx,fy,cx,cy@WxH "
+                        "(for WxH images, rescaled to others of that aspect ratio) | fx,fy,cx,cy (for "
+                        "images of one size) (default: a --dataset's manifest or intrinsics file, "
+                        "else camera)")
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int_at_least(1), default=None,
                    help="images per forward pass (default: 8 at the checkpoint's size, else 1; "
@@ -178,7 +179,7 @@ def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | N
 @exit_on_data_error
 def infer_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
-    from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
+    from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES, intrinsics_summary
 
     args = build_infer_parser().parse_args(argv)
     if args.oracle and args.dataset is None:
@@ -209,4 +210,5 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     n = sum(len(im["detections"]) for im in report["images"])
     sizes = ", ".join("{}x{}".format(*s["processed_size_wh"]) for s in report["run"]["sizes"])
     print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at {sizes} -> {args.out}")
+    print(intrinsics_summary(report["run"]))
     return 0

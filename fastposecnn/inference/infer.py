@@ -15,6 +15,7 @@ import collections
 import contextlib
 import json
 import os
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -25,12 +26,14 @@ from tqdm import tqdm
 
 from nocs import categories
 from nocs.atomic import publish_folder
-from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
-from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
+from nocs.cameras import (NAMED as NAMED_INTRINSICS, Intrinsics, check_principal_point, intrinsics_size,
+                          parse_intrinsics, same_camera)
+from nocs.dataset_io import dataset_intrinsics, describing_folder, encode_color, read_color
 from nocs.errors import DataError
 from nocs.label_io import load_view_label
 from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
+from fastposecnn.data.view_cameras import STATED_BY_FILE
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.preprocess import network_input
@@ -42,10 +45,12 @@ LEGACY_RUN_FILES = ("detections.json", "infer_config.json")   # a run made befor
 
 @dataclass(frozen=True)
 class Geometry:
-    """Sizes and intrinsics of one input image: the input's and those the network sees."""
+    """Sizes and intrinsics of one input image: the input's and those the network sees; `source`
+    says where the input intrinsics came from (GeometryRule)."""
 
     input_intrinsics: Intrinsics
     processed_intrinsics: Intrinsics
+    source: str = ""
 
     @property
     def input_wh(self):
@@ -58,7 +63,7 @@ class Geometry:
     def processed_at(self, size_wh):
         """The same input, processed at size_wh = (W, H) (intrinsics rescaled)."""
         intr = self.input_intrinsics
-        return Geometry(intr, intr if size_wh is None else intr.at_size(*size_wh))
+        return Geometry(intr, intr if size_wh is None else intr.at_size(*size_wh), self.source)
 
 
 def fitted_size(trained_wh, input_wh, multiple=2):
@@ -74,14 +79,20 @@ def fitted_size(trained_wh, input_wh, multiple=2):
 
 
 class GeometryRule:
-    """The geometry of each input image, from its size.
+    """The geometry of each input image, from its size (and, with a --dataset, its folder).
 
-    Intrinsics: a preset (`camera`, `real`) or, without --intrinsics and --dataset, CAMERA's,
-    scaled to each image's size; a --dataset's own (nocs.dataset_io.dataset_intrinsics); explicit
-    `fx,fy,cx,cy` numbers describe the first image's size and are rescaled to other sizes of the
-    same aspect ratio (another aspect ratio is refused: those numbers cannot describe it).
-    processed_size(input_wh) -> the (W, H) the network sees (None: the input's size);
-    check(w, h), when given, is called with each new processed size (e.g. a memory check).
+    Intrinsics, and where they came from (Geometry.source):
+    - a --dataset without --intrinsics: the camera the view's render folder states (its nearest
+      manifest.json or intrinsics.txt: nocs.dataset_io.describing_folder), else the layout rule;
+    - a preset (`camera`, `real`; CAMERA's without --intrinsics or --dataset): fitted to each
+      image's size (nocs.cameras.preset_at_size: square pixels at another aspect ratio);
+    - `fx,fy,cx,cy@WxH`: those of WxH images, rescaled exactly to images of that aspect ratio
+      (another aspect ratio is refused);
+    - bare `fx,fy,cx,cy`: those of the first image's size; an image of another size is refused.
+    Every image's principal point must lie inside it (nocs.cameras.check_principal_point). An
+    --intrinsics that overrides a camera a --dataset folder states is announced once per folder
+    as a `warning:` line. processed_size(input_wh) -> the (W, H) the network sees (None: the
+    input's size); check(w, h), when given, is called with each new processed size.
     """
 
     def __init__(self, intrinsics_text=None, dataset=None, processed_size=None, check=None):
@@ -89,47 +100,71 @@ class GeometryRule:
         self.dataset = dataset
         self.processed_size = processed_size or (lambda wh: wh)
         self.check = check
-        self.explicit = None            # explicit numbers, at the first image's size
+        self.first = None               # (path, w, h) of the first image (bare numbers)
         self.cache = {}
+
+    @property
+    def numbers(self):
+        """Whether --intrinsics gives numbers (not a preset, not the dataset's own)."""
+        text = self.intrinsics_text
+        return text is not None and text.strip().lower() not in NAMED_INTRINSICS
 
     def describe(self):
         """One sentence: what intrinsics apply to the run's images."""
         text = self.intrinsics_text
-        if self.explicit is not None:
-            e = self.explicit
-            return (f"--intrinsics {text} for {e.width}x{e.height} images, rescaled to other sizes "
-                    "of that aspect ratio")
+        if self.numbers and intrinsics_size(text) is not None:
+            return f"--intrinsics {text}, rescaled to images of other sizes of that aspect ratio"
+        if self.numbers:
+            return f"--intrinsics {text} for the images' one size"
         if text is None and self.dataset is not None:
-            return "the dataset's intrinsics"
-        return f"{(text or 'camera').strip().lower()} intrinsics scaled to each image's size"
+            return "each view's render folder's intrinsics (manifest.json, intrinsics.txt, layout)"
+        return f"{(text or 'camera').strip().lower()} intrinsics fitted to each image's size (square pixels)"
 
-    def intrinsics(self, path, w, h):
+    def folder_camera(self, folder, w, h):
+        """(Intrinsics, source) a --dataset folder states or its layout gives, for w x h views."""
+        intr, rule = dataset_intrinsics(folder, None, (w, h), with_source=True)
+        return intr, (os.path.join(folder, rule) if rule in STATED_BY_FILE else f"{rule} for {folder}")
+
+    def intrinsics(self, path, w, h, folder=None):
+        """(Intrinsics of the w x h image at `path`, their source); DataError when they cannot be."""
         text = self.intrinsics_text
         try:
-            if text is None and self.dataset is not None:
-                return dataset_intrinsics(self.dataset, None, (w, h))
-            if text is not None and text.strip().lower() not in NAMED_INTRINSICS:
-                if self.explicit is None:
-                    self.explicit = parse_intrinsics(text, w, h)
-                e = self.explicit
-                if w * e.height != h * e.width:
-                    raise DataError(path, f"image is {w}x{h}: --intrinsics {text} are for the first "
-                                          f"image's {e.width}x{e.height}, another aspect ratio; run it "
-                                          "separately or give a preset (camera | real)")
-                return e.at_size(w, h)
-            return parse_intrinsics(text or "camera", w, h)
+            if text is None and folder is not None:
+                return self.folder_camera(folder, w, h)
+            if self.numbers and intrinsics_size(text) is None:
+                if self.first is None:
+                    self.first = (path, w, h)
+                first, fw, fh = self.first
+                if (w, h) != (fw, fh):
+                    raise DataError(path, f"image is {w}x{h}, the first image, {first}, is {fw}x{fh}: "
+                                          f"--intrinsics {text} state no image size; give fx,fy,cx,cy@WxH "
+                                          "(rescaled to other sizes of its aspect ratio) or run each size "
+                                          "separately")
+            intr = parse_intrinsics(text or "camera", w, h)
+            source = f"--intrinsics {text}" if text is not None else "camera (default)"
+            if folder is not None:
+                stated, by = self.folder_camera(folder, w, h)
+                if by.endswith(STATED_BY_FILE) and not same_camera(stated, intr):
+                    tqdm.write(f"warning: {source} overrides the camera that {by} states ({stated.text()} "
+                               f"at {w}x{h}): its views are read with {intr.text()}", file=sys.stderr)
+            return intr, source
         except ValueError as err:
-            raise DataError("--intrinsics", str(err)) from None
+            raise DataError(path, str(err)) from None
 
     def __call__(self, path, w, h):
-        """Geometry of the image at `path`, w x h pixels (one per size, cached)."""
-        if (w, h) not in self.cache:
-            intr = self.intrinsics(path, w, h)
-            geometry = Geometry(intr, intr).processed_at(self.processed_size((w, h)))
+        """Geometry of the image at `path`, w x h pixels (one per size and --dataset folder, cached)."""
+        folder = describing_folder(path, self.dataset) if self.dataset is not None else None
+        if (folder, w, h) not in self.cache:
+            intr, source = self.intrinsics(path, w, h, folder)
+            try:
+                check_principal_point(intr, "--intrinsics" if self.intrinsics_text is not None else source)
+            except ValueError as err:
+                raise DataError(path, str(err)) from None
+            geometry = Geometry(intr, intr, source).processed_at(self.processed_size((w, h)))
             if self.check is not None:
                 self.check(*geometry.processed_wh)
-            self.cache[(w, h)] = geometry
-        return self.cache[(w, h)]
+            self.cache[(folder, w, h)] = geometry
+        return self.cache[(folder, w, h)]
 
 
 def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None, fit=True):
@@ -142,6 +177,18 @@ def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None, f
     else:
         processed = lambda wh: tuple(size_wh)                 # noqa: E731
     return GeometryRule(intrinsics_text, dataset, processed, check)
+
+
+def intrinsics_summary(run):
+    """One line of a run's record (detections.json "run"): the input intrinsics its images were
+    processed with, where they came from, and how many images each."""
+    counts = {}
+    for entry in run["sizes"]:
+        k = entry["intrinsics"]
+        key = (Intrinsics(k["fx"], k["fy"], k["cx"], k["cy"], k["width"], k["height"]), entry["intrinsics_source"])
+        counts[key] = counts.get(key, 0) + entry["images"]
+    return "fpc-infer: intrinsics " + "; ".join(
+        f"{k.text()} at {k.width}x{k.height} ({source}) for {n} image(s)" for (k, source), n in counts.items())
 
 
 def network_source(model, device, amp=None, full_resolution=False):
@@ -211,8 +258,9 @@ def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu"):
     return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
 
 
-def detections_json(item, det, intr, table=categories.NOCS):
-    """JSON-ready dict of one image's detections (class names from `table`)."""
+def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=None):
+    """JSON-ready dict of one image's detections (class names from `table`), with the input
+    intrinsics `intr` and where they came from."""
     dets = []
     for i in range(len(det["class_ids"])):
         cid = int(det["class_ids"][i])
@@ -224,7 +272,8 @@ def detections_json(item, det, intr, table=categories.NOCS):
                      "bbox_y1x1y2x2": [int(v) for v in det["bboxes"][i]],
                      "centroid_px": np.round(det["centroids"][i], 3).tolist()})
     return {"image_id": item.image_id, "image_path": item.path,
-            "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "detections": dets}
+            "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "intrinsics_source": intrinsics_source,
+            "detections": dets}
 
 
 def _write(folder, rel, data):
@@ -246,7 +295,7 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays, table=cate
     if overlays:
         image = draw_detections(color, intr.K, det, table)
         _write(folder, os.path.join("overlays", item.name[len("results_"):] + ".png"), encode_color(image))
-    return detections_json(item, det, intr, table)
+    return detections_json(item, det, intr, table, geometry.source)
 
 
 def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
@@ -317,7 +366,7 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                               "intrinsics": first.input_intrinsics.as_dict(),
                               "sizes": [{"input_size_wh": list(g.input_wh), "processed_size_wh":
                                          list(g.processed_wh), "intrinsics": g.input_intrinsics.as_dict(),
-                                         "images": n} for g, n in sizes.items()],
+                                         "intrinsics_source": g.source, "images": n} for g, n in sizes.items()],
                               "decode": dict(decode_kwargs), "with_gt": with_gt})
         report["run"]["intrinsics_rule"] = geometry_of.describe()
         _write(tmp, "detections.json", json.dumps(report, indent=1).encode())

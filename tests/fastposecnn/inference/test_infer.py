@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from nocs.cameras import CAMERA
+from nocs.cameras import CAMERA, preset_at_size
 from nocs.dataset_io import encode_color, encode_coord, encode_mask, read_mask
 from nocs.label_io import load_label, load_view_label, save_label
 from nocs.pose import bbox_from_mask, rotation_y
@@ -148,12 +148,12 @@ def test_the_checkpoint_size_is_fitted_to_each_input_aspect_ratio():
     assert (w, h) == (68, 46) and abs(w * h - 64 * 48) < 0.03 * 64 * 48
     geometry = run_geometry(None, None, (64, 48))(None, 451, 300)
     assert geometry.processed_wh == (68, 46)
-    assert geometry.processed_intrinsics.fx == pytest.approx(CAMERA.resized(451, 300).fx * 68 / 451)
+    assert geometry.processed_intrinsics.fx == pytest.approx(preset_at_size(CAMERA, 451, 300).fx * 68 / 451)
 
 
 def test_a_folder_of_photos_of_different_sizes(ckpt, tmp_path):
-    """Default (CAMERA's) and preset intrinsics are scaled to each image; boxes come back at
-    each input's size."""
+    """Default (CAMERA's) and preset intrinsics are fitted to each image (square pixels); boxes
+    come back at each input's size."""
     imgs = tmp_path / "photos"
     imgs.mkdir()
     rng = np.random.default_rng(2)
@@ -166,13 +166,14 @@ def test_a_folder_of_photos_of_different_sizes(ckpt, tmp_path):
     sizes = {tuple(s["input_size_wh"]): s for s in report["run"]["sizes"]}
     assert all(s["processed_size_wh"] == [64, 48] for s in sizes.values())   # an explicit --size
     assert set(sizes) == {(640, 480), (320, 240), (451, 300)}
-    assert sizes[(451, 300)]["intrinsics"]["fx"] == CAMERA.resized(451, 300).fx
-    assert "camera intrinsics scaled to each image's size" == report["run"]["intrinsics_rule"]
+    assert sizes[(451, 300)]["intrinsics"]["fx"] == preset_at_size(CAMERA, 451, 300).fx
+    assert "camera intrinsics fitted to each image's size (square pixels)" == report["run"]["intrinsics_rule"]
     for image in report["images"]:
-        assert image["intrinsics"][0] == CAMERA.resized(*cv2.imread(image["image_path"]).shape[1::-1]).fx
+        assert image["intrinsics"][0] == preset_at_size(CAMERA, *cv2.imread(image["image_path"]).shape[1::-1]).fx
+        assert image["intrinsics_source"] == "camera (default)"
     explicit = tmp_path / "out2"
     assert main(["--checkpoint", ckpt, "--images", str(imgs / "a.jpg"), str(imgs / "c.jpg"), "--out",
-                 str(explicit), "--intrinsics", "500,500,319.5,239.5", "--size", "input"]) == 0
+                 str(explicit), "--intrinsics", "500,500,319.5,239.5@640x480", "--size", "input"]) == 0
     report = json.loads((explicit / "detections.json").read_text())
     assert [im["intrinsics"] for im in report["images"]] == [[500, 500, 319.5, 239.5],
                                                               [250, 250, 159.5, 119.5]]
@@ -186,8 +187,8 @@ def test_bad_inputs_give_one_line_errors_and_write_nothing(ckpt, dataset, tmp_pa
     out = tmp_path / "out"
     cv2.imwrite(str(imgs / "b.png"), rng.integers(0, 255, (200, 300, 3), dtype=np.uint8))
     _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
-            "300,300,160,120"], capsys, "b.png: image is 300x200: --intrinsics 300,300,160,120 are "
-                                        "for the first image's 320x240, another aspect ratio")
+            "300,300,160,120"], capsys, f"b.png: image is 300x200, the first image, {imgs / 'a.png'}, "
+                                        "is 320x240: --intrinsics 300,300,160,120 state no image size")
     (imgs / "b.png").write_bytes(b"\x89PNG broken")
     _fails(["--checkpoint", ckpt, "--images", str(imgs), "--out", str(out), "--intrinsics",
             "camera"], capsys, "b.png: unreadable image")
@@ -215,7 +216,7 @@ def test_collect_inputs_skips_non_color_files(tmp_path):
 
 
 def test_dataset_intrinsics_come_from_its_manifest(ckpt, tmp_path):
-    from nocs.cameras import CAMERA
+    from nocs.cameras import CAMERA, preset_at_size
     root = tmp_path / "small"
     _view(str(root / "00000" / "0000"), np.random.default_rng(1), size=(320, 240))
     out = tmp_path / "out"
