@@ -102,6 +102,16 @@ def checkpoint_table(ckpt, path="<checkpoint>"):
         raise DataError(path, f"bad category table ({err})") from None
 
 
+def checkpoint_provenance(ckpt, path, data):
+    """What a run made with the checkpoint `ckpt` (file `path`, bytes `data`) records of it ->
+    {"path", "sha256", "training_data": [{"path", "kind"}] as fpc-train recorded them (None for a
+    checkpoint made before it did), "train_paths": its recipe's data.train (None if absent)}."""
+    extra = ckpt.get("extra") or {}
+    train = ((extra.get("train_config") or {}).get("data") or {}).get("train")
+    return {"path": os.path.abspath(path), "sha256": hashlib.sha256(data).hexdigest(),
+            "training_data": extra.get("training_data"), "train_paths": train}
+
+
 def load_checkpoint(path, device="cpu", data=None):
     """Rebuild the model of a checkpoint -> (FastPoseCNN in eval mode on `device`, checkpoint dict).
     data: the file's bytes when the caller has read them already."""
@@ -122,8 +132,8 @@ def load_checkpoint(path, device="cpu", data=None):
 
 def init_from_checkpoint(model, path):
     """Start `model` from the weights of the checkpoint at `path`, which must have been made with
-    the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start"} (the
-    checkpoint's own record of its encoder's start, or None)."""
+    the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start" (the
+    checkpoint's own record of its encoder's start, or None), "training_data" (its record, or None)}."""
     data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
     source, ckpt = load_checkpoint(path, data=data)
     mine, theirs = model.config, model_kwargs(ckpt["model_config"])
@@ -136,4 +146,4 @@ def init_from_checkpoint(model, path):
     sha = hashlib.sha256(data).hexdigest()
     extra = ckpt.get("extra") or {}
     return {"file": os.path.basename(path), "sha256": sha, "step": extra.get("step"),
-            "backbone_start": extra.get("backbone_start")}
+            "backbone_start": extra.get("backbone_start"), "training_data": extra.get("training_data")}

@@ -143,7 +143,8 @@ def make_source(args: argparse.Namespace, device: torch.device
     """(raw-output source, run info, training size (W, H) or None, category table, checkpoint
     dict or None) of this run: the oracle (the --dataset's table), or the checkpoint's network
     (BatchNorm folded, channels_last; the checkpoint's table, which a --dataset must share)."""
-    from fastposecnn.checkpoint import checkpoint_table, load_checkpoint
+    from fastposecnn.checkpoint import checkpoint_provenance, checkpoint_table, load_checkpoint
+    from fastposecnn.torch_files import read_file_bytes
     from nocs.dataset_io import dataset_table
     from fastposecnn.inference import network_source
     from fastposecnn.model.fuse import prepare_for_inference
@@ -153,14 +154,16 @@ def make_source(args: argparse.Namespace, device: torch.device
         table = dataset_table(args.dataset)
         return oracle_source(device, table), {"source": "oracle"}, None, table, None
     path = args.checkpoint or SHIPPED_CHECKPOINT
-    model, ckpt = load_checkpoint(path, device)
+    data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
+    model, ckpt = load_checkpoint(path, device, data=data)
     table = checkpoint_table(ckpt, path)
     if args.dataset is not None and dataset_table(args.dataset) != table:
         raise DataError(args.dataset, f"a dataset of other categories "
                                       f"({', '.join(dataset_table(args.dataset).names)}) than the "
                                       f"checkpoint's ({', '.join(table.names)}, {path})")
     size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
-    info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network"}
+    info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network",
+            "checkpoint_record": checkpoint_provenance(ckpt, path, data)}
     return network_source(prepare_for_inference(model, inplace=True), device, AMP[args.amp]), info, size, table, ckpt
 
 
@@ -179,6 +182,7 @@ def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | N
 def infer_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
     from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
+    from nocs.dataset_kind import dataset_record
 
     args = build_infer_parser().parse_args(argv)
     if args.oracle and args.dataset is None:
@@ -194,6 +198,8 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size, table, ckpt = make_source(args, device)
+    if args.dataset is not None:      # what fpc-metrics eval records the run scored
+        info["dataset_record"] = dataset_record(args.dataset, len(items))
     decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
     if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
         args.batch = DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1

@@ -12,6 +12,7 @@ import numpy as np
 from nocs.cli_args import ArgumentParser, finite_float
 from nocs.errors import UsageError, exit_on_data_error
 from metrics.compare.comparison import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
+from metrics.compare.report import console
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
                               DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, UnknownClasses,
                               evaluate)
@@ -21,6 +22,7 @@ from nocs.atomic import check_output_folder
 from nocs.limits import check_memory_estimate
 from metrics.report.markdown import markdown_table
 from metrics.report.run_files import EVAL_COMMAND, EVAL_LEGACY_FILES, write_run
+from metrics.scored import scored_record
 
 
 POSE_BYTES_PER_CELL = 8 * 8 * 4   # (degree, cm) cell: 8 class rows, float64, a few copies
@@ -73,9 +75,10 @@ def build_parser() -> ArgumentParser:
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     cp = sub.add_parser("compare", help="compare eval runs with each other and the published numbers")
     cp.add_argument("runs", nargs="+", help="fpc-metrics eval output folders")
-    cp.add_argument("--dataset", default="all", help=f"{' | '.join(DATASETS)} | all (default all)")
+    cp.add_argument("--dataset", default=None, help=f"{' | '.join(DATASETS)} | all (default: the runs' "
+                    "test set where it is one of those, else all)")
     cp.add_argument("--modality", default=None, help=f"only published methods with this test-time "
-                    f"input: {' | '.join(MODALITIES)} (default both)")
+                    f"input: {' | '.join(MODALITIES)} | all (default: the runs' input)")
     cp.add_argument("--methods", default=None,
                     help="comma-separated method names of published.yaml (default all)")
     cp.add_argument("--out", default=None,
@@ -96,6 +99,7 @@ def run_eval(args: argparse.Namespace) -> int:
     check_memory_estimate(f"--degrees x --shifts ({n_deg} x {n_cm} cells per class)",
                           POSE_BYTES_PER_CELL * n_deg * n_cm)
     files = collect_result_files(args.results)
+    scored = scored_record(files)        # what they scored: fpc-infer's records beside them
     # names and ids of the category table the results carry (evaluate reads it): checked there
     classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
     try:
@@ -116,7 +120,7 @@ def run_eval(args: argparse.Namespace) -> int:
               "its 3D IoU AP is NaN if it has predictions (the 3D mean too) and its pose-only AP is 0, "
               "counted in the pose mean (metrics/README.md)", file=sys.stderr)
     written = write_run(result, args.out, plots_too=not args.no_plots, force=args.force,
-                        inputs=args.results)
+                        inputs=args.results, scored=scored)
     print(markdown_table(result.summary()))
     print(f"{result.n_images} images ({len(result.skipped)} skipped), 3D IoU variant "
           f"{result.iou_variant}, {result.pose_mode}; {len(written)} files in {args.out}")
@@ -127,11 +131,14 @@ def run_compare(args: argparse.Namespace) -> int:
     if args.out:
         check_output_folder(args.out, args.force, args.runs, COMPARE_COMMAND, COMPARE_LEGACY_FILES)
     methods = args.methods.split(",") if args.methods else None
-    _, text = compare(args.runs, args.dataset, args.out, args.force, args.modality, methods)
-    print(text)
+    comp, _ = compare(args.runs, args.dataset, args.out, args.force, args.modality, methods)
+    print(console(comp))
     if args.out:
-        print(f"written: {os.path.join(args.out, 'report.html')} (and comparison.csv, differences.csv, "
-              "comparison.md, the plots)")
+        print(f"report: {os.path.join(args.out, 'report.html')} (and comparison.md with the runs' "
+              "provenance, differences and sources; comparison.csv, differences.csv, the plots)")
+    else:
+        print("the full comparison (the runs' provenance, differences, class-wise values, sources): "
+              "give --out DIR")
     return 0
 
 

@@ -29,7 +29,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from nocs import categories
-from nocs.results_io import load_result, result_table, validate_result
+from nocs.results_io import load_result, result_modality, result_table, validate_result
 from nocs.errors import DataError
 from nocs.metric_names import HEADLINES  # headline name -> thresholds (see there)
 from nocs.type_aliases import StrPath, Array
@@ -69,6 +69,7 @@ class EvaluationResult:
     counts: pd.DataFrame
     skipped: list = field(default_factory=list)
     table: categories.CategoryTable = categories.NOCS
+    modality: str = "rgb"          # the results' test-time input: rgb | rgbd
 
     def headline(self, name: str, row: Any = -1) -> float:
         """AP (fraction) of a headline metric at a class row (class id, or -1 = mean); NaN if the
@@ -163,6 +164,18 @@ def common_table(results: Sequence[dict[str, Any]]) -> categories.CategoryTable:
     return next(iter(tables), categories.NOCS)
 
 
+def common_modality(results: Sequence[dict[str, Any]]) -> str:
+    """The one test-time input (rgb | rgbd) of validated result dicts; DataError when they mix two."""
+    found: dict[str, Any] = {}
+    for r in results:
+        found.setdefault(result_modality(r), r.get("image_path", r.get("image_id", "?")))
+    if len(found) > 1:
+        (a, where_a), (b, where_b) = list(found.items())[:2]
+        raise DataError("<results>", f"results of two input modalities ({a} in {where_a}; {b} in "
+                                     f"{where_b}): evaluate each modality's results apart")
+    return next(iter(found), "rgb")
+
+
 def _flatten(results: Any, classes: Any, n_rows: int = N_ROWS) -> Any:
     """Concatenate all instances: dict of per-GT and per-prediction arrays, classes filtered."""
     def cat(key: Any, shape: Any, dtype: Any = np.float64) -> Any:
@@ -242,6 +255,7 @@ def evaluate(results: Any, iou_thresholds: Sequence[float] | Array = DEFAULT_IOU
     if not loaded:
         raise DataError("<results>", f"no usable result files ({len(skipped)} bad)")
     table = common_table(loaded)
+    modality = common_modality(loaded)
     classes = resolve_classes(classes, table)
     n_rows = table.num_classes + 2
     iou_thr = np.asarray(iou_thresholds, dtype=np.float64)
@@ -285,7 +299,8 @@ def evaluate(results: Any, iou_thresholds: Sequence[float] | Array = DEFAULT_IOU
          "n_gt_pose": n_gt_pose[sel], "n_pred_pose": np.bincount(pp["cls"], minlength=n_rows)[sel]},
         index=pd.Index([table.class_names[c] for c in classes], name="class"))
     return EvaluationResult(iou_thr, deg_list, cm_list, iou_aps, pose_aps, iou_variant, pose_mode,
-                            float(iou_pose_threshold), classes, len(loaded), counts, skipped, table)
+                            float(iou_pose_threshold), classes, len(loaded), counts, skipped, table,
+                            modality)
 
 
 class UnknownClasses(ValueError):

@@ -4,7 +4,8 @@ Keys: image_id, image_path, gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], g
 [[sR, t], [0 0 0 1]] (t in metres), gt_scales (N, 3) NOCS-unit extents, gt_handle_visibility (N,)
 (missing = ones), pred_class_ids (M,), pred_bboxes (M, 4), pred_RTs (M, 4, 4), pred_scores (M,),
 pred_scales (M, 3). This project adds `categories` where the class ids are not the NOCS six: the
-category table's entries (nocs.categories.table_entries; absent = the NOCS six).
+category table's entries (nocs.categories.table_entries; absent = the NOCS six), and `modality`,
+the test-time input of the method that made them: 'rgb' (absent means 'rgb') or 'rgbd'.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ _ARRAYS = {
 }
 REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
 TABLE_KEY = "categories"
+MODALITY_KEY = "modality"
+MODALITIES = ("rgb", "rgbd")
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
@@ -45,6 +48,7 @@ def validate_result(result: dict[str, Any], path: StrPath) -> dict[str, Any]:
     if missing:
         raise DataError(path, f"missing key(s) {', '.join(missing)}")
     out = dict(result)
+    result_modality(result, path)
     table = result_table(result, path)
     n_gt = len(np.atleast_1d(result["gt_class_ids"]))
     if "gt_handle_visibility" not in out:
@@ -83,6 +87,15 @@ def result_table(result: dict[str, Any], path: StrPath = "<result>") -> categori
         return categories.carried_table(result.get(TABLE_KEY), path)
     except ConfigError as err:
         raise DataError(path, f"bad category table ({err})") from None
+
+
+def result_modality(result: dict[str, Any], path: StrPath = "<result>") -> str:
+    """The test-time input a result dict records ('rgb' when it has no MODALITY_KEY); DataError
+    naming `path` for another value."""
+    value = result.get(MODALITY_KEY, "rgb")
+    if value not in MODALITIES:
+        raise DataError(path, f"{MODALITY_KEY} {value!r} is not one of {', '.join(MODALITIES)}")
+    return str(value)
 
 
 def load_result(path: StrPath) -> dict[str, Any]:

@@ -133,7 +133,8 @@ class CheckpointHook(Hook):
         self.log.write()
         save_state(os.path.join(trainer.ckpt_dir, "last_state.pt"), trainer.state_dict())
         extra = {"step": trainer.step, "train_config": trainer.cfg,
-                 "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from}
+                 "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from,
+                 "training_data": trainer.training_data}
         save_checkpoint(os.path.join(trainer.ckpt_dir, "last.pt"), trainer.model, extra, table=trainer.table)
         if best:
             save_checkpoint(os.path.join(trainer.ckpt_dir, "best.pt"), trainer.model, extra, table=trainer.table)

@@ -13,6 +13,7 @@ import os
 import numpy as np
 import torch
 
+from nocs.dataset_kind import dataset_parts
 from nocs.errors import DataError
 from fastposecnn.checkpoint import init_from_checkpoint, non_finite_parameters
 from fastposecnn.config import check_train_memory, loss_kwargs, model_kwargs
@@ -74,6 +75,9 @@ class Trainer:
         if cfg["init_weights"]:
             self.init_from = init_from_checkpoint(self.model, cfg["init_weights"])
             self.model.backbone_start = self.init_from["backbone_start"]
+        # [{path, kind}] the checkpoints record: data.train's parts, and what init_weights saw
+        self.training_data = dataset_parts(cfg["data"]["train"]) + [
+            {**part, "via": "init_weights"} for part in (self.init_from or {}).get("training_data") or []]
         self.model.to(self.device)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),

@@ -6,6 +6,8 @@ A "side" is anything with settings: an evaluation run (its evaluation.json) or a
   "approx"   same pose mode, but the pose-only pre-filter (3D IoU > 0.1) used another IoU variant;
   "unknown"  the other side does not state the setting the metric depends on;
   "no"       a different metric definition, IoU variant, pose mode, or mean over other classes.
+Whole rows are set against a run's data too: `row_marks` says where a row was scored on another
+test set or its model trained on other data (ROW_MARKS), as far as both sides record it.
 """
 
 from __future__ import annotations
@@ -75,3 +77,32 @@ def comparability(run: Any, other: Any, metric: str, class_name: str = "mean") -
             return "approx", "3D IoU variant of the pose-only pre-filter not stated"
         return "approx", f"pose-only pre-filter with 3D IoU {other.iou_variant} vs {run.iou_variant}"
     return "yes", ""
+
+
+ROW_MARKS = {
+    "another test set": "scored on another test set than the run (the row's dataset is not the "
+                        "run's test set)",
+    "other training data": "trained on other data than the run's checkpoint (CAMERA only vs "
+                           "CAMERA + REAL, or this project's renders)",
+    "training data not stated": "the source does not state the training data",
+}
+
+
+def row_marks(run_test_set: str | None, run_training: str | None, other_test_set: str | None,
+              other_training: str | None) -> list[str]:
+    """Keys of ROW_MARKS for a row (test set, training data: 'CAMERA', 'CAMERA+REAL', ...; None
+    where not recorded) beside a run: none where the run's side is not recorded."""
+    marks = []
+    if run_test_set is not None and other_test_set is not None and run_test_set != other_test_set:
+        marks.append("another test set")
+    if run_training is not None:
+        if other_training is None:
+            marks.append("training data not stated")
+        elif other_training != run_training:
+            marks.append("other training data")
+    return marks
+
+
+def side_marks(run: Any, other: Any) -> list[str]:
+    """row_marks of two sides (metrics.compare.comparison.Side: test_set, training)."""
+    return row_marks(run.test_set, run.training, other.test_set, other.training)

@@ -9,7 +9,6 @@ form), differences.csv, comparison.md, one plot per dataset and report.html (sel
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,11 +18,11 @@ import pandas as pd
 from nocs.errors import DataError
 from nocs.metric_names import HEADLINES
 from metrics.compare import plots as compare_plots, report as compare_report
-from metrics.compare.comparability import ALL_CLASSES, comparability, entry_settings, run_settings
-from metrics.compare.published import DATASETS, PUBLISHED_PATH, Published, load_published, select
+from metrics.compare.comparability import ALL_CLASSES, comparability, entry_settings, run_settings, side_marks
+from metrics.compare.published import DATASETS, MODALITY_TEXT, PUBLISHED_PATH, Published, load_published, select
 from nocs.atomic import publish_folder
 from nocs.type_aliases import StrPath
-from metrics.report.run_files import RUN_JSON
+from metrics.report.run_files import read_run_record
 
 COMMAND = "fpc-metrics compare"
 LEGACY_RUN_FILES = ("comparison.csv", "differences.csv")   # a comparison made before run markers
@@ -32,7 +31,9 @@ LEGACY_RUN_FILES = ("comparison.csv", "differences.csv")   # a comparison made b
 
 @dataclass
 class Side:
-    """One column of numbers: a run or a published entry. values: {class: {metric: AP %}}."""
+    """One column of numbers: a run or a published entry. values: {class: {metric: AP %}};
+    test_set (CAMERA25, REAL275, own renders, other, mixed), training ('CAMERA', 'CAMERA+REAL',
+    ...) and modality (rgb | rgbd): None where not recorded."""
     label: str
     group: str
     dataset: str
@@ -40,6 +41,9 @@ class Side:
     values: dict
     entry: object = None
     record: dict = field(default_factory=dict)
+    test_set: str | None = None
+    training: str | None = None
+    modality: str | None = None
 
     @property
     def is_run(self) -> bool:
@@ -67,21 +71,8 @@ class Comparison:
 
 
 def load_run(folder: StrPath) -> Any:
-    """An eval output folder -> (name, record dict). DataError if it is not one."""
-    path = os.path.join(folder, RUN_JSON)
-    try:
-        with open(path, encoding="utf-8") as f:
-            record = json.load(f)
-    except FileNotFoundError:
-        raise DataError(folder, f"not an fpc-metrics eval folder (no {RUN_JSON})") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DataError(path, f"unreadable ({err})") from None
-    if not isinstance(record, dict) or not isinstance(record.get("summary_percent"), dict):
-        raise DataError(path, "lacks 'summary_percent'")
-    for key in ("iou_variant", "pose_mode"):
-        if key not in record:
-            raise DataError(path, f"lacks {key!r}")
-    return os.path.basename(os.path.normpath(folder)), record
+    """An eval output folder -> (name, record dict, checked: run_files.read_run_record)."""
+    return os.path.basename(os.path.normpath(folder)), read_run_record(folder)
 
 
 def run_sides(runs: Any) -> Any:
@@ -93,7 +84,10 @@ def run_sides(runs: Any) -> Any:
     for name, (_, rec) in zip(names, runs):
         values = {c: {m: v for m, v in row.items() if v is not None and m in HEADLINES}
                   for c, row in rec["summary_percent"].items()}
-        out.append(Side(name, "run", "", run_settings(rec), values, record=rec))
+        scored = rec.get("scored") or {}
+        out.append(Side(name, "run", "", run_settings(rec), values, record=rec,
+                        test_set=scored.get("test_set"), training=scored.get("training_data"),
+                        modality=rec.get("modality")))
     return out
 
 
@@ -101,7 +95,39 @@ def entry_side(entry: Published) -> Any:
     """A Published entry -> Side."""
     return Side(entry.label, entry.modality, entry.dataset, entry_settings(entry),
                 {"mean": dict(entry.mean), **{c: dict(v) for c, v in entry.classes.items()}},
-                entry=entry)
+                entry=entry, test_set=entry.dataset,
+                training=None if entry.training_sets == "unknown" else entry.training_sets,
+                modality=entry.modality)
+
+
+def _agreed(values: list[Any]) -> Any:
+    """The one value all runs have, else None."""
+    return values[0] if len(set(values)) == 1 else None
+
+
+def default_dataset(runs: list[Side]) -> tuple[str, str]:
+    """--dataset when not given -> (dataset, the line saying why): the runs' test set where it is
+    a published one, else all."""
+    sets = [r.test_set for r in runs]
+    one = _agreed(sets)
+    if one in DATASETS:
+        return one, f"--dataset {one}: the runs' test set (--dataset all shows every row)"
+    if one is not None:
+        why = f"the runs' test set ({one}) has no published rows"
+    elif all(s is not None for s in sets):
+        why = f"the runs were scored on different test sets ({', '.join(dict.fromkeys(str(s) for s in sets))})"
+    else:
+        why = "the runs' test set is not recorded (result files without fpc-infer's infer_config.json)"
+    return "all", f"--dataset all: {why}"
+
+
+def default_modality(runs: list[Side]) -> tuple[str | None, str]:
+    """--modality when not given -> (modality or None for both, the line saying why)."""
+    one = _agreed([r.modality for r in runs])
+    if one is not None:
+        return one, (f"--modality {one}: the runs' input, {MODALITY_TEXT[one]} "
+                     "(--modality all adds the other input's rows)")
+    return None, "--modality all: the runs' input is not recorded or differs"
 
 
 def values_table(runs: Any, published: Any) -> Any:
@@ -138,25 +164,39 @@ def differences_table(runs: Any, published: Any) -> Any:
                                  "dataset": other.dataset, "class": cls, "metric": metric,
                                  "run_value": value, "other_value": other_value,
                                  "difference": value - other_value, "comparable": status,
-                                 "reason": reason})
+                                 "reason": reason, "like_for_like": "; ".join(side_marks(run, other))})
     return pd.DataFrame(rows, columns=["run", "other", "other_kind", "dataset", "class", "metric",
                                        "run_value", "other_value", "difference", "comparable",
-                                       "reason"])
+                                       "reason", "like_for_like"])
 
 
-def build_comparison(run_folders: Any, dataset: str = "all", modality: str | None = None,
+def build_comparison(run_folders: Any, dataset: str | None = "all", modality: str | None = "all",
                      methods: Any | None = None, path: StrPath = PUBLISHED_PATH) -> Any:
-    """Load runs and published numbers (filtered) -> Comparison. DataError on bad input."""
+    """Load runs and published numbers (filtered) -> Comparison. DataError on bad input.
+    dataset / modality None: the runs' own (default_dataset, default_modality; a note says so);
+    'all': every one."""
     if not run_folders:
         raise DataError("<runs>", "no eval folders given")
     runs = run_sides([load_run(f) for f in run_folders])
     table = load_published(path)
+    notes = []
+    if dataset is None:
+        dataset, line = default_dataset(runs)
+        notes.append(line)
+    if modality is None:
+        modality, line = default_modality(runs)
+        notes.append(line)
     entries = select(table, dataset, modality, methods, path)
     order = {g: i for i, g in enumerate(compare_report.GROUPS)}
     published = sorted((entry_side(e) for e in entries),
                        key=lambda s: (DATASETS.index(s.dataset), order[s.group]))
     datasets = list(DATASETS) if dataset == "all" else [dataset]
-    notes = []
+    ref = runs[0]
+    if published and ref.test_set is None:
+        notes.append(f"{ref.label}: its test set is not recorded, so rows are not checked for it")
+    if published and ref.training is None:
+        notes.append(f"{ref.label}: its checkpoint's training data is not recorded, so rows are "
+                     "not checked for it")
     own = [r for r in runs if r.settings.own_table]
     if own and published:
         said = "; ".join(f"{r.label}: {', '.join(r.settings.classes)}" for r in own)
@@ -171,13 +211,13 @@ def build_comparison(run_folders: Any, dataset: str = "all", modality: str | Non
                       values_table(runs, published), differences_table(runs, published), notes)
 
 
-def compare(run_folders: Any, dataset: str = "all", out_dir: StrPath | None = None, force: bool = False,
-            modality: str | None = None, methods: Any | None = None,
+def compare(run_folders: Any, dataset: str | None = "all", out_dir: StrPath | None = None, force: bool = False,
+            modality: str | None = "all", methods: Any | None = None,
             path: StrPath = PUBLISHED_PATH) -> Any:
     """Compare runs with each other and the published numbers.
 
-    dataset: 'CAMERA25' | 'REAL275' | 'all'; modality: None | 'rgb' | 'rgbd'; methods: None or
-    method names. Returns (Comparison, Markdown text); with out_dir writes comparison.csv,
+    dataset: 'CAMERA25' | 'REAL275' | 'all' | None (the runs' test set where it is one of those);
+    modality: 'rgb' | 'rgbd' | 'all' | None (the runs' input); methods: None or method names. Returns (Comparison, Markdown text); with out_dir writes comparison.csv,
     differences.csv, comparison.md, comparison_<dataset>.png and report.html there atomically.
     """
     comp = build_comparison(run_folders, dataset, modality, methods, path)

@@ -1,7 +1,8 @@
 """The published numbers of the field (metrics/data/published.yaml): loading, validation, filters.
 
 Each entry is one method (one variant of it) on one dataset, AP in percent, with what the number
-means: test-time input (`rgb` / `rgbd`), training data, the 3D IoU variant and pose mode of its
+means: test-time input (`rgb` / `rgbd`), training data (as the source words it, and as
+`training_sets`: CAMERA, CAMERA+REAL or unknown), the 3D IoU variant and pose mode of its
 evaluation where known, whether it is score-ranked AP or a plain fraction, its source and how
 that source was checked (`verified`: `primary` = the authors' own paper / README / page was
 opened and the numbers match; `compilation` = they match another party's compilation that was
@@ -28,7 +29,8 @@ IOU_VARIANTS = ("reference", "per-axis", "unknown")
 POSE_MODES = ("pose-only", "with-detection", "unknown")
 METRIC_KINDS = ("ap", "fraction")
 VERIFIED = ("primary", "compilation", "unverified")
-REQUIRED = ("method", "dataset", "modality", "training_data", "iou_variant", "pose_mode",
+TRAINING_SETS = ("CAMERA", "CAMERA+REAL", "unknown")
+REQUIRED = ("method", "dataset", "modality", "training_data", "training_sets", "iou_variant", "pose_mode",
             "metric_kind", "source", "verified", "verification", "mean")
 OPTIONAL = ("variant", "classes", "note")
 
@@ -50,6 +52,7 @@ class Published:
     mean: dict
     classes: dict = field(default_factory=dict)
     note: str = ""
+    training_sets: str = "unknown"     # CAMERA | CAMERA+REAL | unknown (TRAINING_SETS)
 
     @property
     def label(self) -> str:
@@ -119,7 +122,8 @@ def _entry(e: dict[str, Any], i: Any) -> Any:
         metric_kind=_choice(e, "metric_kind", METRIC_KINDS, where),
         source=_text(e["source"]), verified=_choice(e, "verified", VERIFIED, where),
         verification=_text(e["verification"]), mean=_metrics(e["mean"], f"{where} mean"),
-        classes=classes, note=_text(e.get("note", "")))
+        classes=classes, note=_text(e.get("note", "")),
+        training_sets=_choice(e, "training_sets", TRAINING_SETS, where))
 
 
 def load_published(path: StrPath = PUBLISHED_PATH) -> Any:
@@ -149,12 +153,12 @@ def load_published(path: StrPath = PUBLISHED_PATH) -> Any:
 
 def select(table: Any, dataset: str = "all", modality: str | None = None, methods: Any | None = None,
            path: StrPath = PUBLISHED_PATH) -> Any:
-    """Entries of one dataset ('all': every one), one modality (None: both) and the named methods
+    """Entries of one dataset ('all': every one), one modality (None or 'all': both) and the named methods
     (None: all; matched case-insensitively on the method name). DataError for unknown values."""
     if dataset != "all" and dataset not in DATASETS:
         raise DataError("--dataset", f"unknown dataset {dataset!r} (known: {', '.join(DATASETS)}, all)")
-    if modality is not None and modality not in MODALITIES:
-        raise DataError("--modality", f"unknown modality {modality!r} (known: {', '.join(MODALITIES)})")
+    if modality is not None and modality != "all" and modality not in MODALITIES:
+        raise DataError("--modality", f"unknown modality {modality!r} (known: {', '.join(MODALITIES)}, all)")
     entries = table.entries
     if methods:
         known = {e.method.lower(): e.method for e in entries}
@@ -165,4 +169,4 @@ def select(table: Any, dataset: str = "all", modality: str | None = None, method
                                   f"(known: {', '.join(sorted(set(known.values()), key=str.lower))})")
         entries = [e for e in entries if e.method.lower() in wanted]
     return [e for e in entries if (dataset == "all" or e.dataset == dataset)
-            and (modality is None or e.modality == modality)]
+            and (modality in (None, "all") or e.modality == modality)]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from metrics.compare.comparability import LEGEND, MARKERS, comparability
+from metrics.compare.comparability import LEGEND, MARKERS, ROW_MARKS, comparability, side_marks
 from metrics.compare.plots import section_metrics
 from metrics.compare.published import MODALITY_TEXT
 from metrics.report import html as hp, markdown as md
@@ -61,23 +61,34 @@ def _grouped(runs: Any, published: Any) -> Any:
     return out
 
 
+def marks_cell(run: Any, other: Any) -> str | dict[str, str]:
+    """The like-for-like cell of `other` beside `run`: its ROW_MARKS, '' where none."""
+    marks = side_marks(run, other)
+    return cell("; ".join(marks), "no" if marks else "", " ".join(ROW_MARKS[m] for m in marks)) if marks else ""
+
+
+def _input_text(side: Any) -> str:
+    return MODALITY_TEXT.get(side.modality, "") if side.modality else ""
+
+
 def main_table(comp: Any, sides: Any, refs: Any) -> Any:
-    """Mean over classes: every run and published entry of a dataset, metrics as columns."""
+    """Mean over classes: every run and published entry of a dataset, metrics as columns, and
+    what is not like for like with the first run (test set, training data)."""
     metrics = section_metrics(comp.runs, sides)
     ref = comp.runs[0]
-    header = ["method", "input", "source"] + metrics
+    header = ["method", "input", "source"] + metrics + ["like for like"]
     rows = []
     for title, group in _grouped(comp.runs, sides):
         rows.append(("group", title))
         for s in group:
-            cells = [s.label, "" if s.is_run else MODALITY_TEXT[s.entry.modality],
-                     "" if s.is_run else f"[{refs[id(s)]}]"]
+            cells = [s.label, _input_text(s), "" if s.is_run else f"[{refs[id(s)]}]"]
             for m in metrics:
                 v = s.value(m)
                 status, reason = ("yes", "") if s is ref or v is None else \
                     comparability(ref.settings, s.settings, m)
                 cells.append(cell(fmt_value(s, v) + (MARKERS[status] if v is not None else ""),
                                      status if v is not None else "", reason))
+            cells.append("" if s is ref else marks_cell(ref, s))
             rows.append(("run" if s.is_run else "", cells))
     return header, rows
 
@@ -86,13 +97,13 @@ def diff_table(comp: Any, run: Any, sides: Any, refs: Any) -> Any:
     """`run` minus every other run and published entry of the section (mean, pp)."""
     metrics = section_metrics(comp.runs, sides)
     others = [r for r in comp.runs if r is not run]
-    header = ["other", "source"] + metrics
+    header = ["other", "source"] + metrics + ["like for like"]
     rows = []
     for title, group in _grouped(others, sides):
         rows.append(("group", title))
         for s in group:
             cells = [s.label, "" if s.is_run else f"[{refs[id(s)]}]"]
-            rows.append(("", cells + [diff_cell(run, s, m) for m in metrics]))
+            rows.append(("", cells + [diff_cell(run, s, m) for m in metrics] + [marks_cell(run, s)]))
     return header, rows
 
 
@@ -134,16 +145,27 @@ def runs_table(comp: Any) -> Any:
     return header, rows
 
 
-def run_lines(comp: Any) -> list[str]:
-    """One line per run: images, IoU variant, pose mode, classes."""
-    out = []
+def run_lines(comp: Any) -> list[Any]:
+    """Per run: images, IoU variant, pose mode, classes; then what it scored (test set, datasets,
+    checkpoints and their training data, input)."""
+    out: list[Any] = []
     for r in comp.runs:
         rec = r.record
         variant = VARIANT_TEXT.get(rec.get("iou_variant"), str(rec.get("iou_variant")))
         mode = MODE_TEXT.get(rec.get("pose_mode"), str(rec.get("pose_mode")))
         mode = mode.format(thr=rec.get("iou_pose_threshold", 0.1))
-        out.append(f"{r.label}: {rec.get('n_images', '?')} images, {len(r.settings.classes)} classes; "
-                   f"3D IoU {variant}; {mode}")
+        scored = rec.get("scored") or {}
+        details = [f"input: {_input_text(r) or 'not recorded'}; test set: {r.test_set or 'not recorded'}; "
+                   f"training data: {r.training or 'not recorded'}"]
+        details += [f"dataset: {d.get('path')} ({d.get('kind')}, {d.get('views')} views)"
+                    for d in scored.get("datasets", [])]
+        for c in scored.get("checkpoints", []):
+            parts = c.get("training_data")
+            trained = ("; ".join(f"{p.get('path')} ({p.get('kind')})" for p in parts) if parts
+                       else f"not recorded (its recipe's data.train: {c.get('train_paths')})")
+            details.append(f"checkpoint: {c.get('path')}, sha256 {c.get('sha256')}; trained on {trained}")
+        out.append((f"{r.label}: {rec.get('n_images', '?')} images, {len(r.settings.classes)} classes; "
+                    f"3D IoU {variant}; {mode}", details))
     return out
 
 
@@ -163,8 +185,23 @@ def source_lines(comp: Any, refs: Any) -> list[tuple[int, str, list[str]]]:
     return out
 
 
-def legend_lines() -> list[str]:
+def blank_lines(comp: Any) -> list[str]:
+    """Why cells are blank: a published row's source gives no value; a run's NaN (its classes
+    with predictions but no ground truth, named per run)."""
+    out = ["A blank cell: no value. For a published row, its source gives none; for a run, the AP "
+           "is NaN: a class without ground truth (but with predictions) has no defined AP, as in "
+           "the NOCS reference, and makes the mean of that metric NaN too."]
+    for r in comp.runs:
+        nan = [c for c, row in r.record["summary_percent"].items()
+               if c != "mean" and any(v is None for v in row.values())]
+        if nan:
+            out.append(f"{r.label}: no ground truth for {', '.join(nan)} (NaN cells blank).")
+    return out
+
+
+def legend_lines(comp: Any) -> list[str]:
     return [f"{MARKERS[k]} {v}" for k, v in LEGEND.items()] + [
+        f"like for like: \"{k}\": {v}" for k, v in ROW_MARKS.items()] + blank_lines(comp) + [
         "Differences are run minus other, in percentage points. Markers are relative to the "
         "first run's settings in the main tables, to each run's in its own differences table.",
         "\"5°\" / \"10°\": rotation-only AP; \"2cm\" / \"10cm\": translation-only AP."]
@@ -180,9 +217,9 @@ def blocks(comp: Any, plots: dict[str, str]) -> list[Block]:
     PNG file name} of the plots written beside (none: no figures)."""
     refs = ref_numbers(comp)
     out: list[Block] = [Heading(2, "Runs"), Bullets(run_lines(comp)),
-                        Heading(2, "Legend"), Bullets(legend_lines())]
+                        Heading(2, "Legend"), Bullets(legend_lines(comp))]
     if comp.notes:
-        out += [Heading(2, "Class sets"), Bullets(list(comp.notes))]
+        out += [Heading(2, "Notes"), Bullets(list(comp.notes))]
     for ds, sides in comp.sections():
         out.append(Heading(2, ds if ds else "Runs (no published entry selected)"))
         if ds in plots:
@@ -205,6 +242,22 @@ def blocks(comp: Any, plots: dict[str, str]) -> list[Block]:
         out += [Heading(2, "Asked for but not recorded"),
                 Bullets([f"{n['source']}: {n['reason']}" for n in comp.not_recorded])]
     return out
+
+
+def console_blocks(comp: Any) -> list[Block]:
+    """The short form the command prints: the notes, each section's mean table, the legend of
+    its marks (the provenance, differences and sources stay in the report)."""
+    refs = ref_numbers(comp)
+    out: list[Block] = [Bullets(list(comp.notes))] if comp.notes else []
+    for ds, sides in comp.sections():
+        out += [Heading(2, ds if ds else "Runs (no published entry selected)"),
+                _table(main_table(comp, sides, refs))]
+    return out + [Bullets(legend_lines(comp)[:-2])]
+
+
+def console(comp: Any) -> str:
+    """The short Markdown text `fpc-metrics compare` prints."""
+    return md.render(TITLE, console_blocks(comp))
 
 
 def markdown(comp: Any, plots: dict[str, str]) -> str:

@@ -4,6 +4,7 @@ plots, files; rendered to report.md and report.html (metrics.report.markdown / .
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -56,12 +57,32 @@ def settings_items(result: EvaluationResult) -> list[str]:
     ]
 
 
-def eval_blocks(result: EvaluationResult, files: Sequence[str]) -> list[Block]:
-    """The report's blocks; `files`: the run's file names (the PNGs among them become Figures)."""
+def scored_items(result: EvaluationResult, scored: dict[str, Any] | None) -> list[str]:
+    """What the run scored, one line each (metrics.scored.scored_record): input, datasets,
+    checkpoints; 'not recorded' where the result folders had no fpc-infer record."""
+    scored = scored or {}
+    items = [f"Input: {'RGB-D' if result.modality == 'rgbd' else 'RGB'} (the result files' modality)",
+             f"Test set: {scored.get('test_set') or 'not recorded'}"]
+    for d in scored.get("datasets", []):
+        items.append(f"Dataset: {d.get('path')} ({d.get('kind')}, {d.get('views')} views)")
+    for c in scored.get("checkpoints", []):
+        parts = c.get("training_data")
+        trained = ("; ".join(f"{p.get('path')} ({p.get('kind')})" for p in parts) if parts
+                   else f"not recorded (recipe's data.train: {c.get('train_paths')})")
+        items.append(f"Checkpoint: {c.get('path')} (sha256 {c.get('sha256')}); trained on {trained}")
+    items.append(f"Training data: {scored.get('training_data') or 'not recorded'}")
+    return items
+
+
+def eval_blocks(result: EvaluationResult, files: Sequence[str],
+                scored: dict[str, Any] | None = None) -> list[Block]:
+    """The report's blocks; `files`: the run's file names (the PNGs among them become Figures);
+    scored: what the run scored (metrics.scored.scored_record)."""
     summary = result.summary()
     nan_classes = [name for name in summary.index if summary.loc[name].isna().any()]
     blocks: list[Block] = [
         Heading(2, "Settings"), Bullets(settings_items(result)),
+        Heading(2, "Scored"), Bullets(scored_items(result, scored)),
         Heading(2, "Headline metrics (AP, %)"),
         Paragraph('"5°" / "10°": rotation-only AP; "2cm" / "10cm": translation-only AP.', small=True),
         dataframe_table(summary)]
@@ -85,11 +106,12 @@ def eval_blocks(result: EvaluationResult, files: Sequence[str]) -> list[Block]:
     return blocks
 
 
-def eval_markdown(result: EvaluationResult, files: Sequence[str]) -> str:
+def eval_markdown(result: EvaluationResult, files: Sequence[str], scored: dict[str, Any] | None = None) -> str:
     """report.md."""
-    return markdown.render(TITLE, eval_blocks(result, files))
+    return markdown.render(TITLE, eval_blocks(result, files, scored))
 
 
-def eval_html(result: EvaluationResult, files: Sequence[str], folder: StrPath) -> str:
+def eval_html(result: EvaluationResult, files: Sequence[str], folder: StrPath,
+              scored: dict[str, Any] | None = None) -> str:
     """report.html; the PNGs among `files` are read from `folder` and embedded."""
-    return html.render(TITLE, eval_blocks(result, files), folder)
+    return html.render(TITLE, eval_blocks(result, files, scored), folder)

@@ -45,8 +45,10 @@ def _diff(table, run, other, metric, cls="mean", dataset=None):
 
 def test_compare_writes_values_differences_and_comparability(runs, tmp_path, capsys):
     out = tmp_path / "cmp"
-    assert _run(["compare", runs["ref"], "--out", out]) == 0
-    text = capsys.readouterr().out
+    assert _run(["compare", runs["ref"], "--out", out, "--modality", "all"]) == 0
+    printed = capsys.readouterr().out
+    assert "## CAMERA25" in printed and "## REAL275" in printed and "quaternion chord" not in printed
+    text = (out / "comparison.md").read_text(encoding="utf-8")
     assert "## CAMERA25" in text and "## REAL275" in text and "quaternion chord" in text
     assert {"comparison.csv", "differences.csv", "comparison.md", "report.html",
             "comparison_CAMERA25.png", "comparison_REAL275.png", ".nocs-run"} == set(os.listdir(out))

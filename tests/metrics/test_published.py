@@ -82,7 +82,7 @@ def test_select_filters_by_dataset_modality_and_method(table):
         select(table, "KITTI")
 
 
-GOOD = {"method": "M", "dataset": "REAL275", "modality": "rgb", "training_data": "x",
+GOOD = {"method": "M", "dataset": "REAL275", "modality": "rgb", "training_data": "x", "training_sets": "unknown",
         "iou_variant": "reference", "pose_mode": "pose-only", "metric_kind": "ap", "source": "s",
         "verified": "primary", "verification": "v", "mean": {"3D50": 10.0}}
 
@@ -104,6 +104,7 @@ def _write(tmp_path, entries, text=None):
     ({"verified": True}, "verified 'True' is not one of primary, compilation, unverified"),
     ({"classes": {"teapot": {"3D50": 1.0}}}, "unknown class 'teapot'"),
     ({"year": 2020}, "unknown key 'year'"),
+    ({"training_sets": "REAL+COCO"}, "training_sets 'REAL+COCO' is not one of CAMERA, CAMERA+REAL, unknown"),
 ])
 def test_malformed_entries_fail_with_the_file_entry_and_problem(tmp_path, change, message):
     entry = {**GOOD, **change}
@@ -113,6 +114,18 @@ def test_malformed_entries_fail_with_the_file_entry_and_problem(tmp_path, change
         load_published(path)
     assert str(err.value).startswith(str(path)) and message in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def test_training_sets_are_recorded_where_the_source_states_them(table):
+    """Only rows whose training_data names the sets carry them; the rest stay unknown."""
+    by = {(e.label, e.dataset): e.training_sets for e in table.entries}
+    assert by[("FastPoseCNN (paper)", "CAMERA25")] == "CAMERA"
+    assert by[("FastPoseCNN (paper)", "REAL275")] == "CAMERA+REAL"
+    assert by[("AG-Pose (DINOv2)", "REAL275")] == "CAMERA+REAL"
+    assert by[("HS-Pose (README re-run)", "REAL275")] == "unknown"
+    for e in table.entries:
+        stated = "not stated" not in e.training_data
+        assert (e.training_sets != "unknown") == stated, e.label
 
 
 def test_unreadable_and_duplicate_files_fail(tmp_path):

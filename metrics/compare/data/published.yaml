@@ -5,6 +5,9 @@
 #   dataset              CAMERA25 | REAL275
 #   modality             rgb (no depth at test time) | rgbd
 #   training_data        what the model was trained on, as the source states (or "not stated")
+#   training_sets        the same as compare reads it: CAMERA (CAMERA train only) | CAMERA+REAL
+#                        (CAMERA train and REAL train, together or one after the other) | unknown
+#                        (the source opened does not state it)
 #   iou_variant          reference (the NOCS code's min/max over axis 0) | per-axis (corrected, as
 #                        CATRE / SSC-6D) | unknown
 #   pose_mode            pose-only (NOCS: pose AP among detections matched at 3D IoU 0.1) |
@@ -47,6 +50,7 @@ entries:
     variant: in FastPoseCNN's table
     dataset: CAMERA25
     modality: rgbd
+    training_sets: CAMERA
     training_data: CAMERA train (275K) only, as the FastPoseCNN paper states for its comparison
     iou_variant: unknown
     pose_mode: unknown
@@ -78,6 +82,7 @@ entries:
     variant: paper
     dataset: CAMERA25
     modality: rgb
+    training_sets: CAMERA
     training_data: CAMERA train (275K), 50 epochs mask branch + 50 epochs all (the paper)
     iou_variant: unknown
     pose_mode: unknown
@@ -110,6 +115,7 @@ entries:
     variant: ResNet
     dataset: CAMERA25
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the README
     iou_variant: reference
     pose_mode: pose-only
@@ -131,6 +137,7 @@ entries:
     variant: DINOv2
     dataset: CAMERA25
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the README
     iou_variant: reference
     pose_mode: pose-only
@@ -146,6 +153,7 @@ entries:
     variant: paper, 128 bins
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: reference
     pose_mode: pose-only
@@ -165,6 +173,7 @@ entries:
     variant: 32 bins, with SPD's added metrics
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: reference
     pose_mode: pose-only
@@ -189,6 +198,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: reference
     pose_mode: unknown
@@ -209,6 +219,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: reference
     pose_mode: unknown
@@ -225,6 +236,7 @@ entries:
     variant: RGB-D
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -239,6 +251,7 @@ entries:
     variant: RGB-D
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -252,6 +265,7 @@ entries:
     variant: README re-run
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the README
     iou_variant: reference
     pose_mode: pose-only
@@ -276,6 +290,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the README
     iou_variant: reference
     pose_mode: pose-only
@@ -296,6 +311,7 @@ entries:
     variant: freeze WE
     dataset: REAL275
     modality: rgbd
+    training_sets: unknown
     training_data: not stated in the README
     iou_variant: reference
     pose_mode: pose-only
@@ -311,6 +327,7 @@ entries:
     variant: ResNet
     dataset: REAL275
     modality: rgbd
+    training_sets: CAMERA+REAL
     training_data: CAMERA train + REAL train (config/REAL/camera_real.yaml, per the README)
     iou_variant: reference
     pose_mode: pose-only
@@ -325,6 +342,7 @@ entries:
     variant: DINOv2
     dataset: REAL275
     modality: rgbd
+    training_sets: CAMERA+REAL
     training_data: CAMERA train + REAL train (config/REAL/camera_real.yaml, per the README)
     iou_variant: reference
     pose_mode: pose-only
@@ -343,6 +361,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -356,6 +375,7 @@ entries:
     variant: RGB
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -371,6 +391,7 @@ entries:
     variant: RGB
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -384,6 +405,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -397,6 +419,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -410,6 +433,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -426,6 +450,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -439,6 +464,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -452,6 +478,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: unknown
@@ -465,6 +492,7 @@ entries:
     variant: ""
     dataset: REAL275
     modality: rgb
+    training_sets: unknown
     training_data: not stated in the source opened
     iou_variant: unknown
     pose_mode: pose-only
@@ -481,6 +509,7 @@ entries:
     variant: R50
     dataset: REAL275
     modality: rgb
+    training_sets: CAMERA+REAL
     training_data: CAMERA train + REAL train (configs/yopo/nocs_yopo_real_camera_r50.py, per pitin-ev/YOPO README)
     iou_variant: unknown
     pose_mode: unknown
@@ -498,6 +527,7 @@ entries:
     variant: Swin-L
     dataset: REAL275
     modality: rgb
+    training_sets: CAMERA+REAL
     training_data: CAMERA train + REAL train (configs/yopo/nocs_yopo_real_camera_swinl.py, per pitin-ev/YOPO README)
     iou_variant: unknown
     pose_mode: unknown
@@ -512,6 +542,7 @@ entries:
     variant: Swin-L*, fine-tuned on REAL
     dataset: REAL275
     modality: rgb
+    training_sets: CAMERA+REAL
     training_data: >-
       CAMERA + REAL, then fine-tuned on REAL train
       (configs/yopo/nocs_yopo_real_camera_swinl_finetune_real.py, per pitin-ev/YOPO README)
@@ -534,6 +565,7 @@ entries:
     variant: paper
     dataset: REAL275
     modality: rgb
+    training_sets: CAMERA+REAL
     training_data: CAMERA train (275K), then 50 more epochs on REAL train (the paper)
     iou_variant: unknown
     pose_mode: unknown
