@@ -6,11 +6,11 @@ fpc-metrics / compare read those records):
   2. REAL's `scene_<n>` layout (nocs.dataset_io.looks_like_real_layout) and REAL's intrinsics
      (nocs.dataset_io.dataset_intrinsics: the layout's, or an intrinsics.txt of REAL's numbers)
                                                                                -> "REAL test" /
-     "REAL train" by a `test` / `train` folder name in the path (`Real/test`, `real_test`), else
-     "REAL";
+     "REAL train" by the folder's name (`Real/test`, `real_test`; a `scene_<n>`: its parent's),
+     else "REAL";
   3. CAMERA's layout (five-digit scene folders of `<view:04d>_color.png`, in the folder or the
-     folder itself) and CAMERA's intrinsics -> "CAMERA val" / "CAMERA train" by a `val...` /
-     `train` folder name (`CAMERA/val`, `val25K`, `camera_train`), else "CAMERA";
+     folder itself) and CAMERA's intrinsics -> "CAMERA val" / "CAMERA train" by the folder's
+     name (`CAMERA/val`, `val25K`, `camera_train`; a scene folder: its parent's), else "CAMERA";
   4. anything else -> "other".
 The test set of a kind (TEST_SETS): CAMERA val is the field's CAMERA25, REAL test its REAL275.
 A pool (a folder of links to several datasets) is described by its parts (dataset_parts).
@@ -34,16 +34,20 @@ TEST_SETS = {"CAMERA val": "CAMERA25", "REAL test": "REAL275", "renders": "own r
 SOURCES = ("CAMERA", "REAL", "own renders", "other")
 """Training-data families, in the order a combination is written ('CAMERA+REAL')."""
 _CAMERA_SCENE = re.compile(r"^\d{5}$")
+_REAL_SCENE = re.compile(r"^scene_\d+$")
 _CAMERA_VIEW = re.compile(r"^\d{4}_color\.png$")
 
 
-def _split(path: StrPath, names: dict[str, str]) -> str | None:
-    """The split named by the deepest folder name of `path` matching one of `names`
-    ({split: regex}), else None."""
-    for part in reversed(os.path.normpath(os.path.abspath(os.fspath(path))).split(os.sep)):
-        for split, pattern in names.items():
-            if re.search(pattern, part.lower()):
-                return split
+def _split(path: StrPath, scene: re.Pattern[str], names: dict[str, str]) -> str | None:
+    """The split ({split: regex} of `names`) the folder's name says, or for a single scene
+    folder (its name matches `scene`) its parent's name; None when it says none."""
+    path = os.path.normpath(os.path.abspath(os.fspath(path)))
+    name = os.path.basename(path)
+    if scene.match(name):
+        name = os.path.basename(os.path.dirname(path))
+    for split, pattern in names.items():
+        if re.search(pattern, name.lower()):
+            return split
     return None
 
 
@@ -54,14 +58,27 @@ def _is_camera_scene(folder: str) -> bool:
         return False
 
 
-def _looks_like_camera_layout(root: str) -> bool:
-    if _CAMERA_SCENE.match(os.path.basename(os.path.normpath(root))) and _is_camera_scene(root):
-        return True
+def _has_camera_scenes(folder: str) -> bool:
     try:
-        scenes = sorted(e.path for e in os.scandir(root) if e.is_dir() and _CAMERA_SCENE.match(e.name))
+        scenes = sorted(e.path for e in os.scandir(folder) if e.is_dir() and _CAMERA_SCENE.match(e.name))
     except OSError:
         return False
     return any(_is_camera_scene(s) for s in scenes[:3])
+
+
+def _looks_like_camera_layout(root: str) -> bool:
+    """True when `root` is a CAMERA scene folder, holds some, or a folder in it does (`CAMERA/`
+    with train/ and val/, a pool); a level of more than 64 other folders is not looked into."""
+    if _CAMERA_SCENE.match(os.path.basename(os.path.normpath(root))) and _is_camera_scene(root):
+        return True
+    if _has_camera_scenes(root):
+        return True
+    try:
+        others = [e.path for e in os.scandir(root) if e.is_dir() and not _CAMERA_SCENE.match(e.name)
+                  and not e.name.startswith(".")]
+    except OSError:
+        return False
+    return len(others) <= 64 and any(_has_camera_scenes(o) for o in others)
 
 
 def dataset_kind(root: StrPath) -> str:
@@ -73,11 +90,14 @@ def dataset_kind(root: StrPath) -> str:
         intrinsics = dataset_intrinsics(root, None, (640, 480))
     except DataError:
         return "other"
-    if intrinsics == REAL and looks_like_real_layout(root):
-        split = _split(root, {"test": r"(^|[_-])test($|[_-])", "train": r"(^|[_-])train($|[_-])"})
+    real, camera = looks_like_real_layout(root), _looks_like_camera_layout(root)
+    if real and camera:             # a pool of both: described by its parts
+        return "other"
+    if real and intrinsics == REAL:
+        split = _split(root, _REAL_SCENE, {"test": r"(^|[_-])test($|[_-])", "train": r"(^|[_-])train($|[_-])"})
         return f"REAL {split}" if split else "REAL"
-    if intrinsics == CAMERA and _looks_like_camera_layout(root):
-        split = _split(root, {"val": r"(^|[_-])val", "train": r"(^|[_-])train($|[_-])"})
+    if camera and intrinsics == CAMERA:
+        split = _split(root, _CAMERA_SCENE, {"val": r"(^|[_-])val", "train": r"(^|[_-])train($|[_-])"})
         return f"CAMERA {split}" if split else "CAMERA"
     return "other"
 

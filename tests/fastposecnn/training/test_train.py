@@ -209,6 +209,10 @@ def test_init_weights_starts_from_a_checkpoint_and_records_it(toy, tmp_path):
     init = ckpt["extra"]["init_from"]
     assert init["file"] == "last.pt" and init["step"] == 3
     assert init["sha256"] == hashlib.sha256(source.read_bytes()).hexdigest()
+    # the training data: data.train's kind (nocs.dataset_kind), and what the start was trained on
+    own = {"path": os.path.abspath(toy / "train"), "kind": "renders"}
+    assert load_checkpoint(source)[1]["extra"]["training_data"] == [own]
+    assert ckpt["extra"]["training_data"] == [own, {**own, "via": "init_weights"}]
     with pytest.raises(DataError, match="another model config .model.pyramid_channels"):
         train(_cfg(toy, tmp_path / "third", "schedule.stage2_steps=1", "data.val=null",
                    "model.pyramid_channels=8", f"init_weights={source}"))
