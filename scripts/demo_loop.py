@@ -105,7 +105,7 @@ def main(argv=None):
     step("fpc-infer (shipped checkpoint)", ["fpc-infer", "--dataset", held_dir, "--out", infer_dir,
                                             "--batch", "4", "--force"], logs)
     step("fpc-metrics eval (shipped)", ["fpc-metrics", "eval", infer_dir, "--out", eval_dir, "--force"], logs)
-    step("fpc-metrics compare", ["fpc-metrics", "compare", eval_dir, "--dataset", "CAMERA25", "--out", cmp_dir,
+    step("fpc-metrics compare", ["fpc-metrics", "compare", eval_dir, "--dataset", "CAMERA25", "--modality", "all", "--out", cmp_dir,
                                  "--force"], logs)
 
     print()
