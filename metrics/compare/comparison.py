@@ -138,7 +138,7 @@ def values_table(runs: Any, published: Any) -> Any:
         for cls, table in side.values.items():
             for metric, value in table.items():
                 rows.append({"label": side.label, "kind": "run" if side.is_run else "published",
-                             "modality": "" if side.is_run else e.modality,
+                             "modality": side.modality or "",
                              "dataset": side.dataset, "class": cls, "metric": metric, "value": value,
                              "iou_variant": side.settings.iou_variant,
                              "pose_mode": side.settings.pose_mode,
