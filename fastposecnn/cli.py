@@ -3,6 +3,7 @@
     fpc-train --config FILE [key=value ...] [--resume | --force] [--skip-bad] [--backbone-weights PATH]
     fpc-infer [--checkpoint CKPT] (--images DIR|FILE ... | --dataset DIR) --out DIR [--force]
     fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
+    fpc-infer ... --depth [--depth-unit-mm MM]    (RGB-D: translations from each image's depth)
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import torch
 
 from nocs.atomic import check_output_folder
 from nocs.categories import CategoryTable
-from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least
+from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
 from nocs.errors import CommandFailed, DataError, UsageError, exit_on_data_error
 from nocs.limits import check_image_size
 from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_decode,
@@ -131,11 +132,43 @@ def build_infer_parser() -> ArgumentParser:
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
     p.add_argument("--threads", type=int_at_least(1), default=None,
                    help="torch CPU threads (default: one per core)")
+    add_depth_arguments(p)
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="decode settings (min_area, num_hypotheses, num_voters, cos_threshold, "
                         "min_score, seed)")
     return p
+
+
+def add_depth_arguments(p: ArgumentParser) -> None:
+    """fpc-infer's RGB-D options (fastposecnn.inference.depth_input)."""
+    from fastposecnn.postprocess.depth_pose import DEPTH_OFFSETS, DEPTH_SIZES, DepthSettings
+
+    p.add_argument("--depth", action="store_true",
+                   help="RGB-D mode: translations from each image's depth (a --dataset view's "
+                        "_depth.png; an --images file's <stem>_depth.png beside <stem>_color.png, "
+                        "or depth/<stem>.png beside color/<stem>); uint16 or CAMERA's 3-channel form, 0 = hole")
+    p.add_argument("--depth-unit-mm", type=finite_float(1e-6, 1e6), default=1.0, metavar="MM",
+                   help="millimetres per unit of the depth PNGs (default 1; 0.2 for 1/5 mm)")
+    p.add_argument("--depth-offset", choices=DEPTH_OFFSETS, default=DepthSettings.offset,
+                   help="from the visible surface's depth to the box centre's (default %(default)s)")
+    p.add_argument("--depth-size", choices=DEPTH_SIZES, default=DepthSettings.size,
+                   help="metric size: the network's, or scaled with the depth correction "
+                        "(default %(default)s)")
+
+
+def depth_input(args: argparse.Namespace, items: Sequence[Any], table: CategoryTable) -> Any:
+    """The run's DepthInput (its depth files checked, so a missing one is named before any
+    work; the offset factors of `table`'s categories), or None without --depth."""
+    from fastposecnn.inference.depth_input import DepthInput
+    from fastposecnn.postprocess.depth_pose import DepthSettings
+
+    if not args.depth:
+        return None
+    depth = DepthInput(args.depth_unit_mm, DepthSettings(
+        offset=args.depth_offset, size=args.depth_size, factors=DepthSettings.factors_of(table.class_names)))
+    depth.check_files(items)
+    return depth
 
 
 def make_source(args: argparse.Namespace, device: torch.device
@@ -194,6 +227,10 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
     source, info, trained_size, table, ckpt = make_source(args, device)
+    depth = depth_input(args, items, table)
+    if depth is not None and args.images:   # their depth folders are read too (color/ + depth/)
+        from fastposecnn.inference.depth_input import depth_path
+        inputs += sorted({os.path.dirname(depth_path(item)) for item in items})
     decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
     if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
         args.batch = DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1
@@ -205,7 +242,7 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,
-                           inputs=inputs, table=table)
+                           inputs=inputs, table=table, depth=depth)
     n = sum(len(im["detections"]) for im in report["images"])
     sizes = ", ".join("{}x{}".format(*s["processed_size_wh"]) for s in report["run"]["sizes"])
     print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at {sizes} -> {args.out}")

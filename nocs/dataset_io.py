@@ -191,6 +191,22 @@ def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool 
     return dataset_intrinsics(root, text, size, with_source)
 
 
+RGBD_COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
+
+
+def paired_depth_path(color_path: StrPath) -> str | None:
+    """The depth file that the RGB-D naming pairs with a colour file, or None for a name it
+    does not pair: `<stem>_color.png` -> `<stem>_depth.png` beside it (NOCS / REAL275);
+    `<capture>/color/<stem>.{png,jpg,jpeg}` -> `<capture>/depth/<stem>.png`. The file may be absent."""
+    folder, name = os.path.split(os.fspath(color_path))
+    if name.endswith("_color.png"):
+        return os.path.join(folder, name[: -len("_color.png")] + "_depth.png")
+    stem, ext = os.path.splitext(name)
+    if os.path.basename(folder) == "color" and ext.lower() in RGBD_COLOR_EXTENSIONS:
+        return os.path.join(os.path.dirname(folder), "depth", stem + ".png")
+    return None
+
+
 def read_image(path: StrPath, flags: int = cv2.IMREAD_UNCHANGED) -> Array:
     """The one image reader: decode a regular file (nocs.input_files) with OpenCV `flags`;
     DataError naming the file when it is missing, not a regular file or not a readable image."""
@@ -262,6 +278,14 @@ def read_depth(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     else:
         raise DataError(path, f"depth must be uint16 or 3-channel 8-bit, got {img.dtype}")
     return _check_size(depth, path, size)
+
+
+def read_depth_m(path: StrPath, size: tuple[int, int] | None = None, unit_mm: float = 1.0) -> Array:
+    """-> (H, W) float32 depth in metres, 0 = hole: read_depth of a file whose values are in
+    units of `unit_mm` millimetres (1: millimetres; 0.2: fifths of a millimetre)."""
+    depth = read_depth(path, size).astype(np.float32)
+    depth *= np.float32(unit_mm / 1000.0)
+    return depth
 
 
 @dataclass(frozen=True)

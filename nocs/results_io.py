@@ -4,7 +4,8 @@ Keys: image_id, image_path, gt_class_ids (N,), gt_bboxes (N, 4) [y1 x1 y2 x2], g
 [[sR, t], [0 0 0 1]] (t in metres), gt_scales (N, 3) NOCS-unit extents, gt_handle_visibility (N,)
 (missing = ones), pred_class_ids (M,), pred_bboxes (M, 4), pred_RTs (M, 4, 4), pred_scores (M,),
 pred_scales (M, 3). This project adds `categories` where the class ids are not the NOCS six: the
-category table's entries (nocs.categories.table_entries; absent = the NOCS six).
+category table's entries (nocs.categories.table_entries; absent = the NOCS six), and `modality`
+('rgb' | 'rgbd', the input fpc-infer's predictions came from).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ _ARRAYS = {
 }
 REQUIRED_KEYS = tuple(k for k in _ARRAYS if k != "gt_handle_visibility")
 TABLE_KEY = "categories"
+MODALITY_KEY = "modality"      # 'rgb' | 'rgbd': the input of the predictions (fpc-infer records it)
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
@@ -136,17 +138,21 @@ def no_gt_fields() -> dict[str, Array]:
 
 
 def result_record(image_id: str, image_path: str, gt: dict[str, Any], pred: dict[str, Any],
-                  table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
+                  table: categories.CategoryTable = categories.NOCS,
+                  modality: str | None = None) -> dict[str, Any]:
     """One NOCS result dict (the format above) -> the record `fpc-metrics eval` scores.
 
     gt: gt_* fields (gt_fields, gt_fields_from_label or no_gt_fields); pred: per detection
     arrays class_ids (M,), bboxes (M, 4) [y1 x1 y2 x2], RTs (M, 4, 4) [[sR, t], [0 0 0 1]],
     scores (M,), extents (M, 3) NOCS units; table: the category table of the class ids (carried
-    under TABLE_KEY unless it is the NOCS six).
+    under TABLE_KEY unless it is the NOCS six); modality: the input the predictions were made
+    from, 'rgb' or 'rgbd' (carried under MODALITY_KEY; None: not recorded).
     """
     m = len(np.atleast_1d(pred["class_ids"]))
     entries = categories.table_entries(table)
     carried = {} if entries is None else {TABLE_KEY: entries}
+    if modality is not None:
+        carried[MODALITY_KEY] = modality
     return {**carried, "image_id": image_id, "image_path": image_path, **gt,
             "pred_class_ids": np.asarray(pred["class_ids"], dtype=np.int64).reshape(m),
             "pred_bboxes": np.asarray(pred["bboxes"], dtype=np.float64).reshape(m, 4),

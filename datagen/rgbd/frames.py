@@ -20,13 +20,13 @@ import numpy as np
 from datagen.rgbd.photo_lighting import estimate_photo_lighting
 from datagen.rgbd.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
 from nocs.cameras import Intrinsics
-from nocs.dataset_io import dataset_intrinsics, image_size, read_color, read_depth, walk_folders
+from nocs.dataset_io import (dataset_intrinsics, image_size, paired_depth_path, read_color, read_depth_m,
+                             walk_folders)
 from nocs.errors import DataError
 from nocs.load_cache import LoadCache
 from nocs.pose import backproject_pixels
 from nocs.resize import resize_image, resize_nearest
 
-COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
 LIGHTING_STEP_PX = 3  # the plane frame's origin and the lighting estimate use every 3rd pixel
 
 
@@ -53,25 +53,18 @@ class FrameAnalysis:
 
 
 def find_rgbd_frames(root):
-    """Sorted FrameEntry list of the colour + depth pairs under `root` (both layouts)."""
+    """Sorted FrameEntry list of the colour + depth pairs under `root` (both layouts; the pairing
+    rule is nocs.dataset_io.paired_depth_path)."""
     root = os.fspath(root)
     entries = []
     for folder, dirs, files in walk_folders(root):  # no folder twice (symlink loops)
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-        names = set(files)
-        for name in sorted(files):
-            if name.endswith("_color.png") and name[:-len("_color.png")] + "_depth.png" in names:
-                entries.append(FrameEntry(os.path.join(folder, name),
-                                          os.path.join(folder, name[:-len("_color.png")] + "_depth.png"),
-                                          os.path.relpath(folder, root)))
-        if os.path.basename(folder) == "color" and os.path.isdir(os.path.join(folder, "..", "depth")):
-            depth_dir = os.path.join(os.path.dirname(folder), "depth")
-            for name in sorted(files):
-                stem, ext = os.path.splitext(name)
-                depth = os.path.join(depth_dir, stem + ".png")
-                if ext.lower() in COLOR_EXTENSIONS and os.path.isfile(depth):
-                    entries.append(FrameEntry(os.path.join(folder, name), depth,
-                                              os.path.relpath(os.path.dirname(folder), root)))
+        for name in files:
+            depth = paired_depth_path(os.path.join(folder, name))
+            if depth is None or not os.path.isfile(depth):
+                continue
+            capture = folder if name.endswith("_color.png") else os.path.dirname(folder)
+            entries.append(FrameEntry(os.path.join(folder, name), depth, os.path.relpath(capture, root)))
     return sorted(entries, key=lambda e: e.color_path)
 
 
@@ -133,8 +126,7 @@ class RGBDFrameSource:
         if (rgb.shape[1], rgb.shape[0]) != self.native_size:
             raise DataError(entry.color_path, f"frame is {rgb.shape[1]}x{rgb.shape[0]}, the folder's "
                                               f"first is {self.native_size[0]}x{self.native_size[1]}")
-        depth = read_depth(entry.depth_path, self.native_size).astype(np.float32)
-        depth *= np.float32(self.cfg["depth_unit_mm"] / 1000.0)
+        depth = read_depth_m(entry.depth_path, self.native_size, self.cfg["depth_unit_mm"])
         size = (self.width, self.height)
         # centred: INTER_NEAREST would take source pixel floor(u / s), half an output pixel up-left
         return resize_image(rgb, size), resize_nearest(depth, size, centred=True)

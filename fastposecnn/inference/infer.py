@@ -31,6 +31,7 @@ from nocs.errors import DataError
 from nocs.label_io import load_view_label
 from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
+from fastposecnn.inference.depth_input import MODALITY_RGB, MODALITY_RGBD
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.preprocess import network_input
@@ -161,12 +162,14 @@ def network_source(model, device, amp=None, full_resolution=False):
     return source
 
 
-def batches(items, geometry_of, batch_size, device):
+def batches(items, geometry_of, batch_size, device, depth=None):
     """Stage 1: -> (items, input-size colour images, geometries, batch dict) per chunk of at
-    most `batch_size` consecutive images processed at one size."""
+    most `batch_size` consecutive images processed at one size. depth: a DepthInput (RGB-D
+    mode): the batch dict also holds depths_m, each image's depth (metres) at its input size."""
     def batch(chunk):
         items, colors, geoms = zip(*chunk)
-        return list(items), list(colors), list(geoms), {
+        extra = {} if depth is None else {"depths_m": [depth.read(it, g.input_wh) for it, g in zip(items, geoms)]}
+        return list(items), list(colors), list(geoms), {**extra, 
             "images": network_input([resize_image(c, g.processed_wh) for c, g in zip(colors, geoms)], device),
             "K": np.stack([g.processed_intrinsics.K for g in geoms]),
             "sizes_wh": [g.processed_wh for g in geoms],
@@ -199,16 +202,20 @@ def to_input_frame(det, geometry):
     return out
 
 
-def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu"):
+def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu", depth=None):
     """Stage 2: raw outputs of the batch of `items` -> detections (numpy dicts) in input-image
     pixels. Each image votes with its own generator (decode.image_generator of the seed and its
-    output name), so its detections depend neither on the batch size nor on the other inputs."""
+    output name), so its detections depend neither on the batch size nor on the other inputs.
+    depth: a DepthInput (RGB-D mode): translations from batch["depths_m"] (DepthInput.refine)."""
     outputs = source(batch)
     seed = decode_kwargs.get("seed", 0)
     generators = [image_generator(device, seed, item.name) for item in items]
     dets = decode(outputs, torch.as_tensor(batch["K"], dtype=torch.float32),
-                  **{**decode_kwargs, "masks": False}, generator=generators)
-    return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
+                  **{**decode_kwargs, "masks": depth is not None}, generator=generators)
+    dets = [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
+    if depth is not None:
+        dets = [depth.refine(d, z) for d, z in zip(dets, batch["depths_m"])]
+    return dets
 
 
 def detections_json(item, det, intr, table=categories.NOCS):
@@ -222,7 +229,8 @@ def detections_json(item, det, intr, table=categories.NOCS):
                      "extents": np.round(det["extents"][i], 6).tolist(),
                      "size_m": np.round(det["sizes_m"][i], 6).tolist(),
                      "bbox_y1x1y2x2": [int(v) for v in det["bboxes"][i]],
-                     "centroid_px": np.round(det["centroids"][i], 3).tolist()})
+                     "centroid_px": np.round(det["centroids"][i], 3).tolist(),
+                     **({"depth_pixels": int(det["depth_pixels"][i])} if "depth_pixels" in det else {})})
     return {"image_id": item.image_id, "image_path": item.path,
             "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "detections": dets}
 
@@ -234,14 +242,16 @@ def _write(folder, rel, data):
         f.write(data)
 
 
-def write_item(folder, item, color, det, geometry, with_gt, overlays, table=categories.NOCS):
+def write_item(folder, item, color, det, geometry, with_gt, overlays, table=categories.NOCS,
+               modality=MODALITY_RGB):
     """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt; the
-    category table `table` carried) and overlay PNG under `folder` -> its detections.json entry."""
+    category table `table` and the `modality` carried) and overlay PNG under `folder` -> its
+    detections.json entry."""
     gt = no_gt_fields()
     if with_gt:   # the label reader training uses: sizes from the NOCS map where a label has none
         gt = gt_fields_from_label(load_view_label(item.prefix, table=table), item.prefix + "_label.pkl")
     save_result(os.path.join(folder, item.name + ".pkl"),
-                result_record(item.image_id, item.path, gt, det, table))
+                result_record(item.image_id, item.path, gt, det, table, modality))
     intr = geometry.input_intrinsics
     if overlays:
         image = draw_detections(color, intr.K, det, table)
@@ -251,7 +261,7 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays, table=cate
 
 def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
                   with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None,
-                  timings=None, table=categories.NOCS):
+                  timings=None, table=categories.NOCS, depth=None):
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
     resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule).
@@ -259,8 +269,10 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
     whole; `inputs` may not overlap it); nothing appears there unless the whole run succeeds.
     Returns the JSON dict. timings: a dict that gets the seconds each stage was busy ("read",
     "infer", "write"; they overlap, so their sum exceeds the wall time) added. table: the
-    category table of the class ids (the checkpoint's)."""
+    category table of the class ids (the checkpoint's). depth: a DepthInput for the RGB-D mode
+    (fastposecnn.inference.depth_input), None for RGB; the results record the modality."""
     timings = {} if timings is None else timings
+    modality = MODALITY_RGB if depth is None else MODALITY_RGBD
 
     @contextlib.contextmanager
     def timed(stage):
@@ -274,7 +286,7 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
 
     def write_chunk(tmp, chunk, colors, dets, geoms):
         with timed("write"):
-            return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table)
+            return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table, modality)
                     for item, color, det, geometry in zip(chunk, colors, dets, geoms)]
 
     def build(tmp):
@@ -291,7 +303,7 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                     report["images"].extend(done)
                     bar.update(len(done))
 
-                stream = batches(items, geometry_of, batch_size, device)
+                stream = batches(items, geometry_of, batch_size, device, depth)
                 ahead = reader.submit(read_next, stream)   # one batch in flight: next() is serial
                 while True:
                     chunk, colors, geoms, batch = ahead.result()
@@ -299,7 +311,7 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                         break
                     ahead = reader.submit(read_next, stream)
                     with timed("infer"):
-                        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device)
+                        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device, depth)
                     for geometry in geoms:
                         sizes[geometry] = sizes.get(geometry, 0) + 1
                     written.append(writer.submit(write_chunk, tmp, chunk, colors, dets, geoms))
@@ -318,7 +330,9 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                               "sizes": [{"input_size_wh": list(g.input_wh), "processed_size_wh":
                                          list(g.processed_wh), "intrinsics": g.input_intrinsics.as_dict(),
                                          "images": n} for g, n in sizes.items()],
-                              "decode": dict(decode_kwargs), "with_gt": with_gt})
+                              "decode": dict(decode_kwargs), "with_gt": with_gt, "modality": modality})
+        if depth is not None:
+            report["run"]["depth"] = depth.run_info()
         report["run"]["intrinsics_rule"] = geometry_of.describe()
         _write(tmp, "detections.json", json.dumps(report, indent=1).encode())
         _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())

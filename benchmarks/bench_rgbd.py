@@ -1,0 +1,131 @@
+"""fpc-infer's RGB-D mode (--depth) against its RGB mode: the shipped checkpoint on fresh held-out
+renders of 1 view per scene (render seeds no training or selection pool uses), through the
+commands a user runs (`datagen render`, `fpc-infer --dataset [--depth ...]`, then the scoring of
+`fpc-metrics eval`: reference 3D IoU, pose-only AP), with each fpc-infer command's whole wall time
+(start to exit, the median of --repeats runs). Conditions: default 640x480 renders with their own
+depth; RGB-D composites over the real capture of datagen.testing.real_capture (Middlebury
+"Motorcycle", its stereo depth as the background's). Prints the table (mean AP, %); writes nothing
+to RESULTS.md. --fit instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the
+oracle (exact masks, rotations, sizes) on renders of another seed (4242) and prints them.
+
+    python benchmarks/bench_rgbd.py [--scenes 100] [--seed 90210] [--conditions default real]
+    python benchmarks/bench_rgbd.py --fit [--scenes 40] [--seed 4242]
+"""
+
+import argparse
+import glob
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from datetime import date
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from benchmarks import learning_runs as lr  # noqa: E402
+from datagen.testing.real_capture import write_motorcycle_frames  # noqa: E402
+from metrics.evaluate import evaluate  # noqa: E402
+from nocs.categories import NOCS  # noqa: E402
+from nocs.results_io import load_result  # noqa: E402
+
+METRICS = ("3D25", "3D50", "5°5cm", "10°10cm")
+# name -> fpc-infer flags; the first is the RGB baseline the times are compared with
+MODES = {
+    "rgb": [],
+    "rgbd (category offset)": ["--depth"],
+    "rgbd, offset none": ["--depth", "--depth-offset", "none"],
+    "rgbd, half-extent": ["--depth", "--depth-offset", "half-extent"],
+    "rgbd, visible-box": ["--depth", "--depth-offset", "visible-box"],
+    "rgbd (category), scaled size": ["--depth", "--depth-size", "scaled"],
+}
+
+
+def render_condition(name, out, scenes, seed):
+    folder = os.path.join(out, f"{name}_{seed}")
+    extra = []
+    if name == "real":
+        frames = os.path.join(out, "motorcycle_frames")
+        if not os.path.isdir(frames):
+            write_motorcycle_frames(frames)
+        extra = ["--backgrounds", frames]
+    lr.render(folder, scenes, (640, 480), seed, views=1, overrides=extra)
+    return folder
+
+
+def infer(dataset, out, flags, repeats):
+    """fpc-infer over dataset into out -> (mean-AP row, median wall seconds of the command)."""
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--dataset", dataset, "--out", out, "--force",
+                        "--no-overlays", *flags], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - t0)
+    mean = evaluate(sorted(glob.glob(os.path.join(out, "results_*.pkl")))).summary().loc["mean"]
+    return mean, statistics.median(walls)
+
+
+def fit_surface_factors(out, scenes, seed):
+    """{category: median of (true centre z - surface z) / visible-box offset} over the oracle's
+    detections (matched to the truth of their class within 5 cm across the ray) on `scenes`
+    default renders of `seed`."""
+    dataset = render_condition("default", out, scenes, seed)
+    runs = {}
+    for offset in ("none", "visible-box"):
+        runs[offset] = os.path.join(out, "fit", offset)
+        subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--oracle", "--dataset", dataset, "--out",
+                        runs[offset], "--force", "--no-overlays", "--depth", "--depth-offset", offset],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ratios = {}
+    for path in sorted(glob.glob(os.path.join(runs["none"], "results_*.pkl"))):
+        plain = load_result(path)
+        boxed = load_result(os.path.join(runs["visible-box"], os.path.basename(path)))
+        t_gt = plain["gt_RTs"][:, :3, 3]
+        for i, (cid, t) in enumerate(zip(plain["pred_class_ids"], plain["pred_RTs"][:, :3, 3])):
+            same = np.nonzero(plain["gt_class_ids"] == cid)[0]
+            j = same[np.argmin(np.linalg.norm(t_gt[same] - t, axis=1))]
+            offset = boxed["pred_RTs"][i, 2, 3] - t[2]
+            if np.linalg.norm((t_gt[j] - t)[:2]) < 0.05 and offset > 1e-4:
+                ratios.setdefault(NOCS.class_names[cid], []).append((t_gt[j, 2] - t[2]) / offset)
+    return {name: round(float(np.median(v)), 2) for name, v in sorted(ratios.items())}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenes", type=int, default=None, help="scenes (1 view each) per condition "
+                                                            "(default 100; --fit: 40)")
+    p.add_argument("--seed", type=int, default=None, help="render seed (default 90210, unused by "
+                                                          "training and selection; --fit: 4242)")
+    p.add_argument("--fit", action="store_true", help="fit SURFACE_FACTORS instead (the oracle)")
+    p.add_argument("--conditions", nargs="+", choices=("default", "real"), default=["default", "real"])
+    p.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
+    p.add_argument("--repeats", type=int, default=1, help="runs of each command timed (the median)")
+    p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_rgbd"))
+    args = p.parse_args(argv)
+    if args.fit:
+        print(fit_surface_factors(args.out, args.scenes or 40, 4242 if args.seed is None else args.seed))
+        return
+    args.scenes = args.scenes or 100
+    args.seed = 90210 if args.seed is None else args.seed
+    lines = [f"{platform.node()}, {os.cpu_count()} CPU cores, {date.today()}; shipped checkpoint; "
+             f"{args.scenes} scenes x 1 view at 640x480 per condition, render seed {args.seed}",
+             "| condition | mode | " + " | ".join(METRICS) + " | fpc-infer wall s | vs rgb |",
+             "|---" * (len(METRICS) + 4) + "|"]
+    for condition in args.conditions:
+        dataset = render_condition(condition, args.out, args.scenes, args.seed)
+        base = None
+        for mode in args.modes:
+            run = os.path.join(args.out, "runs", condition, mode.replace(", ", "_").replace(" ", "-"))
+            mean, wall = infer(dataset, run, MODES[mode], args.repeats)
+            base = wall if base is None else base
+            lines.append(f"| {condition} | {mode} | " + " | ".join(f"{mean[m]:.1f}" for m in METRICS)
+                         + f" | {wall:.2f} | {100 * (wall / base - 1):+.0f} % |")
+            print(lines[-1], flush=True)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
