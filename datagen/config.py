@@ -97,6 +97,8 @@ DEFAULTS = {
         "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
         "obj_models": True,              # write <out>/obj_models/<subset>/<synset>/<model_id>/{model.obj,bbox.txt}
         "obj_models_subset": None,       # None: the name of the --out folder (NOCS reads train / val)
+        "depth_noise": None,             # None: exact depth; kinect: a sensor's errors on the written
+                                         # depth (datagen/render/depth_noise.py; RGB-D: the objects only)
     },
 }
 
@@ -146,6 +148,7 @@ RULES = {
     "materials.patterns": list_of(one_of(*PATTERNS), min_length=1),
     "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
+    "output.depth_noise": optional(one_of("kinect")),
 }
 """What each value must be (nocs.config rules); the defaults' types are checked too."""
 
@@ -285,6 +288,7 @@ class RenderSetup:
     min_handle_pixels: int
     png_compression: int
     obj_models_subset: str | None  # the obj_models/<subset>/ folder, None: no models written
+    depth_noise: str | None = None     # output.depth_noise (datagen.render.depth_noise.MODELS)
 
 
 def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
@@ -316,4 +320,5 @@ def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
         shadow_softness=cfg["shadows"]["softness"],
         occlusion_margin_m=cfg["rgbd"]["occlusion_margin_m"],
         min_handle_pixels=cfg["labels"]["min_handle_pixels"],
-        png_compression=out_cfg["png_compression"], obj_models_subset=subset)
+        png_compression=out_cfg["png_compression"], obj_models_subset=subset,
+        depth_noise=out_cfg["depth_noise"])

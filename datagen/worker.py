@@ -12,11 +12,14 @@ import functools
 import os
 import time
 
+import numpy as np
+
 from datagen.interrupts import interrupts_deferred
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.output.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
 from datagen.output.writer import view_files, write_scene
 from datagen.render.composite import compose_over_frame, over_background
+from datagen.render.depth_noise import sensor_depth
 from datagen.render.labels import view_labels
 from datagen.render.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
 from datagen.rgbd.frames import RGBDFrameSource
@@ -25,6 +28,7 @@ from datagen.scene.backgrounds import BackgroundSource
 from datagen.scene.sampling import sample_scene
 from nocs.categories import NOCS
 
+DEPTH_NOISE_STREAM = 0xD3  # a view's depth-noise Generator: (scene seed..., view, this)
 
 def mesh_source_of(spec, table=NOCS):
     """The user's mesh folder of a datagen.config.MeshFolderSpec, or the embedded procedural
@@ -150,6 +154,15 @@ class SceneWorker:
             self.clock.add("labels", t)
             yield rgb, passes, labels
 
+    def _written_depth(self, scene, view_index, rgb, passes):
+        """The depth a view's file gets: exact, or with output.depth_noise's sensor errors (seeded
+        from the scene's seed and the view; on an RGB-D frame the objects' pixels only)."""
+        if self.setup.depth_noise is None:
+            return passes["depth_m"]
+        rng = np.random.default_rng([*scene.seed, view_index, DEPTH_NOISE_STREAM])
+        where = passes["instance"] > 0 if self.kind == "rgbd" else None
+        return sensor_depth(passes["depth_m"], rgb, self.intrinsics.K, rng, self.setup.depth_noise, where)
+
     def _timed_files(self, view_index, labels, depth_m, rgb):
         t = time.thread_time()
         files = view_files(view_index, labels, depth_m, rgb, self.setup.png_compression)
@@ -177,7 +190,7 @@ class SceneWorker:
                                         subset, scene.objects)]
             model_files = sorted({os.path.join(model_dir("obj_models", subset, o.synset, o.model_id), name)
                                   for o in scene.objects for name in MODEL_FILE_NAMES})
-        jobs = (functools.partial(self._timed_files, v, labels, passes["depth_m"], rgb)
+        jobs = (functools.partial(self._timed_files, v, labels, self._written_depth(scene, v, rgb, passes), rgb)
                 for v, (rgb, passes, labels) in enumerate(self.view_outputs(scene)))
         write_scene(self.out, scene, jobs,
                     self.setup.backgrounds_dir if self.kind == "rgbd" else None, models, model_files)
