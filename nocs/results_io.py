@@ -149,17 +149,21 @@ def no_gt_fields() -> dict[str, Array]:
 
 
 def result_record(image_id: str, image_path: str, gt: dict[str, Any], pred: dict[str, Any],
-                  table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
+                  table: categories.CategoryTable = categories.NOCS,
+                  modality: str | None = None) -> dict[str, Any]:
     """One NOCS result dict (the format above) -> the record `fpc-metrics eval` scores.
 
     gt: gt_* fields (gt_fields, gt_fields_from_label or no_gt_fields); pred: per detection
     arrays class_ids (M,), bboxes (M, 4) [y1 x1 y2 x2], RTs (M, 4, 4) [[sR, t], [0 0 0 1]],
     scores (M,), extents (M, 3) NOCS units; table: the category table of the class ids (carried
-    under TABLE_KEY unless it is the NOCS six).
+    under TABLE_KEY unless it is the NOCS six); modality: the input the predictions were made
+    from, 'rgb' or 'rgbd' (carried under MODALITY_KEY; None: not recorded).
     """
     m = len(np.atleast_1d(pred["class_ids"]))
     entries = categories.table_entries(table)
     carried = {} if entries is None else {TABLE_KEY: entries}
+    if modality is not None:
+        carried[MODALITY_KEY] = modality
     return {**carried, "image_id": image_id, "image_path": image_path, **gt,
             "pred_class_ids": np.asarray(pred["class_ids"], dtype=np.int64).reshape(m),
             "pred_bboxes": np.asarray(pred["bboxes"], dtype=np.float64).reshape(m, 4),
