@@ -138,11 +138,12 @@ def build_infer_parser() -> ArgumentParser:
     return p
 
 
-def make_source(args: argparse.Namespace, device: torch.device
+def make_source(args: argparse.Namespace, device: torch.device, prefixes: Sequence[str] | None = None
                 ) -> tuple[Any, dict[str, Any], Any, CategoryTable, dict[str, Any] | None]:
     """(raw-output source, run info, training size (W, H) or None, category table, checkpoint
     dict or None) of this run: the oracle (the --dataset's table), or the checkpoint's network
-    (BatchNorm folded, channels_last; the checkpoint's table, which a --dataset must share)."""
+    (BatchNorm folded, channels_last; the checkpoint's table, which a --dataset must share).
+    prefixes: the --dataset's views (their renders' tables, nocs.dataset_io.dataset_table)."""
     from fastposecnn.checkpoint import checkpoint_table, load_checkpoint
     from nocs.dataset_io import dataset_table
     from fastposecnn.inference import network_source
@@ -150,14 +151,15 @@ def make_source(args: argparse.Namespace, device: torch.device
 
     if args.oracle:
         from fastposecnn.inference.oracle import oracle_source
-        table = dataset_table(args.dataset)
+        table = dataset_table(args.dataset, prefixes)
         return oracle_source(device, table), {"source": "oracle"}, None, table, None
     path = args.checkpoint or SHIPPED_CHECKPOINT
     model, ckpt = load_checkpoint(path, device)
     table = checkpoint_table(ckpt, path)
-    if args.dataset is not None and dataset_table(args.dataset) != table:
+    data_table = None if args.dataset is None else dataset_table(args.dataset, prefixes)
+    if data_table is not None and data_table != table:
         raise DataError(args.dataset, f"a dataset of other categories "
-                                      f"({', '.join(dataset_table(args.dataset).names)}) than the "
+                                      f"({', '.join(data_table.names)}) than the "
                                       f"checkpoint's ({', '.join(table.names)}, {path})")
     size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network"}
@@ -193,7 +195,7 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
     items = collect_inputs(args.images, args.dataset)
-    source, info, trained_size, table, ckpt = make_source(args, device)
+    source, info, trained_size, table, ckpt = make_source(args, device, [it.prefix for it in items if it.prefix])
     decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
     if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
         args.batch = DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1

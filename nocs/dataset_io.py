@@ -85,10 +85,10 @@ def read_manifest_intrinsics(root: StrPath) -> Intrinsics | None:
         raise DataError(path, f"unreadable manifest intrinsics ({type(err).__name__}: {err})") from None
 
 
-def dataset_table(root: StrPath) -> categories.CategoryTable:
-    """The category table of a dataset folder: its manifest's `categories` (this project's
+def render_table(folder: StrPath) -> categories.CategoryTable:
+    """The category table of one render folder: its manifest's `categories` (this project's
     renders), else the NOCS six (CAMERA, REAL275 and folders without a manifest)."""
-    path = os.path.join(os.fspath(root), MANIFEST_NAME)
+    path = os.path.join(os.fspath(folder), MANIFEST_NAME)
     if not os.path.isfile(path):
         return categories.NOCS
     try:
@@ -100,6 +100,39 @@ def dataset_table(root: StrPath) -> categories.CategoryTable:
         return categories.carried_table(entries, path)
     except ConfigError as err:
         raise DataError(path, f"bad category table ({err})") from None
+
+
+def dataset_table(root: StrPath, prefixes: Iterable[str] | None = None) -> categories.CategoryTable:
+    """The one category table of the views under `root` (`prefixes`: those views, default
+    find_views(root)): each view's is its own render's (render_table of the nearest folder at or
+    above it, up to `root`, that holds a manifest.json), so a pool of linked renders keeps their
+    tables; views of different tables in one folder are refused (DataError naming two of them).
+    No views: `root`'s own."""
+    root = os.fspath(root)
+    by_dir: dict[str, str] = {}
+    tables: dict[str, categories.CategoryTable] = {}
+    first: tuple[str, str] | None = None          # (view, render folder) of the first table
+    for prefix in find_views(root) if prefixes is None else prefixes:
+        view_dir = os.path.dirname(prefix)
+        if view_dir not in by_dir:
+            by_dir[view_dir] = describing_folder(prefix, root, (MANIFEST_NAME,))
+        folder = by_dir[view_dir]
+        if folder not in tables:
+            tables[folder] = render_table(folder)
+        if first is None:
+            first = prefix, folder
+        elif tables[folder] != tables[first[1]]:
+            raise DataError(root, "views of different category tables in one dataset: "
+                                  f"{_table_phrase(first[0], first[1], tables[first[1]])} and "
+                                  f"{_table_phrase(prefix, folder, tables[folder])}; use them apart")
+    return tables[first[1]] if first is not None else render_table(root)
+
+
+def _table_phrase(prefix: str, folder: str, table: categories.CategoryTable) -> str:
+    """'<view> (<names>, <its manifest> | no manifest)' for dataset_table's refusal."""
+    manifest = os.path.join(folder, MANIFEST_NAME)
+    source = manifest if os.path.isfile(manifest) else "no manifest: the NOCS six"
+    return f"{prefix} ({', '.join(table.names)}; {source})"
 
 
 def read_intrinsics_file(path: StrPath, width: int = 640, height: int = 480) -> Intrinsics:
@@ -169,14 +202,16 @@ def dataset_intrinsics(root: StrPath, text: str | None = None, size: tuple[int, 
     return (found, source) if with_source else found
 
 
-def describing_folder(prefix: StrPath, root: StrPath) -> str:
-    """The folder whose manifest.json or intrinsics.txt describes the view `prefix` under `root`:
-    the nearest one at or above the view's folder, up to `root` (a pool of several renders
-    linked under one folder keeps each render's camera); `root` where none has either."""
+def describing_folder(prefix: StrPath, root: StrPath,
+                      names: tuple[str, ...] = (MANIFEST_NAME, INTRINSICS_FILE_NAME)) -> str:
+    """The folder whose manifest.json or intrinsics.txt (`names`) describes the view `prefix`
+    under `root`: the nearest one at or above the view's folder, up to `root` (a pool of several
+    renders linked under one folder keeps each render's camera and table); `root` where none has
+    one."""
     root = os.path.normpath(os.fspath(root))
     folder = os.path.dirname(os.path.normpath(os.fspath(prefix)))
     while folder != root and folder.startswith(root + os.sep):
-        if any(os.path.isfile(os.path.join(folder, n)) for n in (MANIFEST_NAME, INTRINSICS_FILE_NAME)):
+        if any(os.path.isfile(os.path.join(folder, n)) for n in names):
             return folder
         folder = os.path.dirname(folder)
     return root

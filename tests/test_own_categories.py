@@ -194,3 +194,41 @@ def test_a_procedural_generator_renders_a_category_of_another_name(tmp_path):
     meta = (out / "00000" / "0000_meta.txt").read_text().split("\n")
     assert all(line.split()[1:3] == ["1", "tin"] for line in meta if line)
     assert "procedural_tin_" in meta[0]
+
+
+def test_a_pool_of_linked_renders_keeps_each_renders_table(own, tmp_path):
+    """A folder of symlinks to renders (a pool) is read with the table of each view's own render:
+    verify, fpc-infer --dataset and fpc-train name box, cup and drill, not the NOCS six; a pool
+    that links renders of two tables is refused by each in one line naming both."""
+    root, table, meshes, data = own
+    pool = tmp_path / "pool"
+    pool.mkdir()
+    (pool / "mine").symlink_to(data)
+    proc = run_cli("datagen", "verify", pool)
+    assert proc.returncode == 0, proc.stdout
+    assert "instances per class: box 3, cup 3, drill 3" in proc.stdout
+    infer = tmp_path / "infer"
+    proc = run_cli("fpc-infer", "--oracle", "--dataset", pool, "--out", infer, "--no-overlays")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads((infer / "detections.json").read_text())
+    assert {d["class_name"] for im in report["images"] for d in im["detections"]} == {"box", "cup", "drill"}
+    run = tmp_path / "run"
+    proc = run_cli("fpc-train", *FIT, f"data.train={pool}", "data.val=null", f"output_dir={run}",
+                   "schedule.stage1_steps=1", "schedule.stage2_steps=0", timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import torch
+    ckpt = torch.load(run / "checkpoints" / "last.pt", weights_only=True)
+    assert ckpt["class_names"] == ["BG", "box", "cup", "drill"]
+
+    nocs_data = tmp_path / "nocs"
+    assert run_cli("datagen", "render", "--scenes", 1, "--views-per-scene", 1, "--out", nocs_data,
+                   *SMALL_SCENES).returncode == 0
+    (pool / "six").symlink_to(nocs_data)
+    words = ("different category tables", "box, cup, drill", "bottle, bowl", str(pool / "mine"),
+             str(pool / "six"))
+    assert_one_line_error(run_cli("datagen", "verify", pool), *words)
+    assert_one_line_error(run_cli("fpc-infer", "--oracle", "--dataset", pool, "--out", tmp_path / "i2"),
+                          *words)
+    assert_one_line_error(run_cli("fpc-train", *FIT, f"data.train={pool}", "data.val=null",
+                                  f"output_dir={tmp_path / 'run2'}"), *words)
+    assert not (tmp_path / "i2").exists()

@@ -46,7 +46,7 @@ def write_preview(root, out=None, n_views=6, seed=0):
     rng = np.random.default_rng(seed)
     picked = sorted(rng.choice(len(prefixes), size=min(n_views, len(prefixes)), replace=False))
     K = folder_intrinsics(root).K
-    table = dataset_table(root)
+    table = dataset_table(root, prefixes)
     fig, axes = plt.subplots(len(picked), 4, figsize=(16, 3.1 * len(picked)), squeeze=False)
     for row, index in zip(axes, picked):
         prefix = prefixes[index]

@@ -240,7 +240,7 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     report = VerifyReport(root=os.fspath(root), depth_tolerance_mm=float(tolerance),
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
                           intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "
-                                      f"({source})"), table=dataset_table(root))
+                                      f"({source})"), table=dataset_table(root, all_prefixes))
     present = set(all_prefixes)
     for prefix in promised or ():
         if prefix not in present:

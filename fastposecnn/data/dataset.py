@@ -83,7 +83,7 @@ class NocsViews(torch.utils.data.Dataset):
                 if folder not in by_folder:
                     by_folder[folder] = dataset_io.dataset_intrinsics(folder, None, size)
                 self._view_intrinsics[prefix] = by_folder[folder]
-        self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
+        self.table = dataset_io.dataset_table(self.root, self.prefixes)   # each view's render's, one for all
 
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""
