@@ -14,6 +14,8 @@ class CategoryMesh:
     """One object model in the NOCS frame (tight box centred at the origin, diagonal 1, +y up).
 
     class_id: an id of the category table (nocs.categories). model_name: unique per model, no whitespace.
+    model_id: its `_meta.txt` / obj_models id when the source chose one (a mesh folder keeps them
+    unique), else None: derived from model_name (model_id_of).
     parts: tuple of (part_name, trimesh.Trimesh) in the NOCS frame; the mug's handle is "handle".
     extents: (3,) tight box extents of all parts together, NOCS units, norm 1.
     diagonal_m: the model's true box diagonal in metres when its file's unit is known, else None
@@ -27,6 +29,7 @@ class CategoryMesh:
     parts: tuple
     extents: np.ndarray
     diagonal_m: float | None = None
+    model_id: str | None = None
 
     @cached_property
     def mesh(self):
@@ -44,6 +47,17 @@ class CategoryMesh:
             if part_name == name:
                 return mesh
         raise KeyError(f"{self.model_name} has no part {name!r} (parts: {', '.join(self.part_names)})")
+
+
+def derived_model_id(model_name, synset):
+    """A model_name's id in `_meta.txt` and obj_models/<synset>/: without the leading
+    '<synset>/' folder, '/' and spaces as '_' ('box/s1/m' -> 's1/m' -> 's1_m')."""
+    return model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
+
+
+def model_id_of(mesh, synset):
+    """The id of a CategoryMesh of category `synset`: its own model_id, else derived_model_id."""
+    return mesh.model_id if mesh.model_id is not None else derived_model_id(mesh.model_name, synset)
 
 
 class MeshSource(Protocol):

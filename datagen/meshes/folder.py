@@ -21,13 +21,14 @@ their folder names (name and synset) are those of the source's category table (d
 """
 
 import collections
+import hashlib
 import os
 
 import numpy as np
 import trimesh
 import yaml
 
-from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_parts
+from datagen.meshes.category_mesh import CategoryMesh, box_problem, derived_model_id, normalise_parts
 from datagen.meshes.looks import attach_look
 from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
                                         turn_y_up)
@@ -62,11 +63,14 @@ def _category_of(rel_path, table=NOCS):
 
 
 def index_mesh_folder(root, table=NOCS):
-    """{class_id: [(path, model_name, mesh folder), ...]} of the mesh files under root, sorted by
-    path (mesh folder relative to root, see _category_of).
+    """{class_id: [(path, model_name, mesh folder, model_id or None), ...]} of the mesh files under
+    root, sorted by path (mesh folder relative to root, see _category_of).
 
     Files whose category cannot be told from the path are left out. model_names are unique and
-    contain no whitespace (a clash falls back to the path relative to root).
+    contain no whitespace (a clash falls back to the path relative to root). model_ids (the
+    `_meta.txt` and obj_models id, derived_model_id) are unique per class: ids that two files
+    would share ('box/s1/m.obj' and 'box/s1_m.obj' -> 's1_m') each get '-' and 8 hex digits of
+    their path's sha256, so every other id stays as derived (model_id None: derived on sampling).
     """
     root = os.fspath(root)
     entries = []
@@ -80,13 +84,33 @@ def index_mesh_folder(root, table=NOCS):
             found = _category_of(rel, table)
             if found is not None:
                 entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0], found[2]))
-    names = [e[2] for e in entries]
+    names = collections.Counter(e[2] for e in entries)
     index = {}
     for class_id, path, model_name, rel, group in entries:
-        if names.count(model_name) > 1:
+        if names[model_name] > 1:
             model_name = rel.replace(os.sep, "/")
         index.setdefault(class_id, []).append((path, "_".join(model_name.split()), group))
-    return index
+    return {class_id: _with_unique_ids(root, files, table.by_id(class_id).synset)
+            for class_id, files in index.items()}
+
+
+def _with_unique_ids(root, files, synset):
+    """[(path, model_name, group, model_id)] of one class's [(path, model_name, group)]: model_id
+    None (the derived id) but for ids two files share, made unique by their relative path's
+    digest; DataError naming both files if two still share one."""
+    derived = [derived_model_id(name, synset) for _, name, _ in files]
+    shared = collections.Counter(derived)
+    out, owner = [], {}
+    for (path, name, group), model_id in zip(files, derived):
+        chosen = None
+        if shared[model_id] > 1:
+            rel = os.path.relpath(path, root).replace(os.sep, "/")
+            model_id = chosen = model_id + "-" + hashlib.sha256(rel.encode()).hexdigest()[:8]
+        if model_id in owner:
+            raise DataError(path, f"model id {model_id!r} is also {owner[model_id]}'s: rename one")
+        owner[model_id] = path
+        out.append((path, name, group, chosen))
+    return out
 
 
 def read_folder_settings(path):
@@ -234,7 +258,7 @@ class FolderMeshSource:
 
     def _load(self, class_id, entry):
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""
-        path, model_name, _ = entry
+        path, model_name, _, model_id = entry
         if path in self._cache.skipped:
             return None
         if path in self._cache:
@@ -264,7 +288,7 @@ class FolderMeshSource:
         diagonal_m = None if unit.value is None else diagonal * unit.value
         self._decisions[path] = (up, unit, diagonal_m)
         item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,
-                            diagonal_m=diagonal_m)
+                            diagonal_m=diagonal_m, model_id=model_id)
         return self._cache.put(path, item)
 
     def sample(self, class_id, rng):

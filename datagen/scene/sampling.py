@@ -6,6 +6,7 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 
 import numpy as np
 
+from datagen.meshes.category_mesh import model_id_of
 from datagen.scene.distractors import DISTRACTOR_SYNSET, sample_distractor
 from datagen.scene.materials import object_materials, sample_table_material, table_texture
 from datagen.scene.description import Light, Scene, SceneObject
@@ -133,7 +134,7 @@ def sample_candidates(rng, cfg, mesh_source, scale_sampler):
         cid = int(rng.choice(available))
         mesh = mesh_source.sample(cid, rng)
         synset = mesh_source.table.by_id(cid).synset
-        model_id = mesh.model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
+        model_id = model_id_of(mesh, synset)
         scale_m = scale_sampler(cid, rng)  # drawn always: a known size does not shift later draws
         candidates.append((cid, synset, model_id, mesh.parts, np.asarray(mesh.extents, float),
                            scale_m if mesh.diagonal_m is None else float(mesh.diagonal_m)))

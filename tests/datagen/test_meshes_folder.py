@@ -151,3 +151,37 @@ def test_normalisation_is_exact_near_the_usable_limits():
         parts, extents = normalise_parts([("m", trimesh.Trimesh(box.vertices * scale, box.faces, process=False))])
         assert np.all(np.isfinite(parts[0][1].vertices))
         np.testing.assert_allclose(extents, np.array([1, 2, 3]) / np.sqrt(14), rtol=1e-12)
+
+
+OWN_TABLE = "categories:\n  - {name: box, symmetry: 2}\n  - {name: cup, symmetry: continuous}\n"
+TINY = ["--size", "64x48", "--quiet", "--views-per-scene", "1", "camera.distance_m=[0.6,0.7]",
+        "scene.distractors=[0,0]"]
+
+
+def test_a_nested_and_a_flat_file_of_one_derived_id_keep_their_own_models(tmp_path):
+    """box/s1/m.obj and box/s1_m.obj would both be 's1_m': each gets its own id (with its path's
+    digest), obj_models holds both models and scene.json's extents follow each id; ids no two
+    files share stay as derived (box/plain.obj -> plain)."""
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "box/s1/m.obj", box([0.1, 0.02, 0.02], [0, 0, 0]))
+    write(meshes / "box/s1_m.obj", box([0.02, 0.1, 0.05], [0, 0, 0]))
+    write(meshes / "box/plain.obj", box([0.05, 0.05, 0.05], [0, 0, 0]))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text("categories:\n  - {name: box, symmetry: 2}\n")
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 4, "--out", out, "scene.objects=[3,3]", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    ids = sorted(p.name for p in (out / "obj_models" / "out" / "box").iterdir())
+    assert len(ids) == 3 and "plain" in ids, ids
+    assert sorted(i for i in ids if i != "plain") == sorted(
+        i for i in ids if i.startswith("s1_m-") and len(i) == len("s1_m-") + 8)
+    import json
+    extents = {}
+    for scene in sorted(out.glob("0000*/scene.json")):
+        for obj in json.loads(scene.read_text())["objects"]:
+            extents.setdefault(obj["model_id"], set()).add(tuple(np.round(obj["extents"], 6)))
+    assert set(extents) == set(ids) and all(len(v) == 1 for v in extents.values()), extents
+    bboxes = {i: (out / "obj_models" / "out" / "box" / i / "bbox.txt").read_text() for i in ids}
+    assert len(set(bboxes.values())) == 3
