@@ -1,6 +1,5 @@
 """`datagen render` as a library call: shards, workers, resume, the dataset manifest, progress."""
 
-import json
 import multiprocessing as mp
 import os
 import shutil
@@ -15,12 +14,9 @@ from datagen.config import render_setup
 from datagen.interrupts import interrupts_remembered, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.worker import SceneWorker
+from datagen.output.manifest import claim_manifest
 from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
-from nocs.atomic import atomic_write_bytes
-from nocs.config import check_same_settings
-from nocs.dataset_io import MANIFEST_NAME
-from nocs.errors import DataError
 
 
 def shard_indices(n_scenes, shard, n_shards):
@@ -49,37 +45,6 @@ def manifest_of(setup, n_scenes):
         "categories": setup.table.manifest_entries(),
         "config": setup.config,
     }
-
-
-def has_scenes(out):
-    """True when `out` holds at least one finished scene folder (<scene:05d>)."""
-    return any(len(name) == 5 and name.isdigit() and os.path.isdir(os.path.join(out, name))
-               for name in os.listdir(out))
-
-
-def write_or_check_manifest(out, setup, n_scenes):
-    """Create the manifest, or check that an existing one was made with the same settings.
-
-    The check applies once the folder holds a finished scene: a manifest left by a run that
-    failed (or was killed) before its first scene blocks nothing and is simply rewritten. A
-    dataset may be extended (more scenes, same settings): the manifest then records the larger
-    count.
-    """
-    path = os.path.join(out, MANIFEST_NAME)
-    new = manifest_of(setup, n_scenes)
-    os.makedirs(out, exist_ok=True)
-    if os.path.exists(path) and has_scenes(out):
-        try:
-            with open(path) as f:
-                old = json.load(f)
-        except (OSError, json.JSONDecodeError) as err:
-            raise DataError(path, f"unreadable manifest ({err})") from None
-        if not isinstance(old, dict):
-            raise DataError(path, "unreadable manifest (not a JSON object)")
-        check_same_settings(path, old, new, "the folder holds data made with other settings",
-                            "resume with the same arguments or choose another --out", ignore=("scenes",))
-        new["scenes"] = max(int(old.get("scenes", 0)), int(n_scenes))
-    atomic_write_bytes(path, (json.dumps(new, indent=1, sort_keys=True) + "\n").encode())
 
 
 _WORKER = None
@@ -178,7 +143,16 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     views = setup.views_per_scene
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
     check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
-    write_or_check_manifest(out, setup, n_scenes)
+    claim = claim_manifest(out, manifest_of(setup, n_scenes))   # held while this run renders
+    try:
+        return _render_claimed(setup, out, indices, workers, progress, log)
+    finally:
+        claim.release()
+
+
+def _render_claimed(setup, out, indices, workers, progress, log):
+    """render_dataset's work once the folder's settings are claimed."""
+    views = setup.views_per_scene
     remove_stale_temporaries(out, indices)
     finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]
     repaired = [(i, why) for i in finished if (why := scene_damage(out, i, views))]
