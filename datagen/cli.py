@@ -184,8 +184,11 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
                             reuse=True)   # resumable: a folder with finished scenes is used
         if cfg["meshes"]["dir"]:
             from datagen.worker import mesh_source_of
-            for line in mesh_source_of(mesh_folder_spec(cfg), table).describe():
+            source = mesh_source_of(mesh_folder_spec(cfg), table)
+            for line in source.describe():
                 print(f"datagen: {line}", flush=True)
+            for line in source.coverage_warnings(cfg["scene"]["classes"]):
+                print(f"warning: {line}", file=sys.stderr, flush=True)
         shard, n_shards = args.shard
         summary = render_dataset(cfg, args.out, args.scenes, args.workers, shard, n_shards,
                                  progress=not args.quiet, log=print, table=table)

@@ -62,11 +62,12 @@ def _category_of(rel_path, table=NOCS):
     return None
 
 
-def index_mesh_folder(root, table=NOCS):
+def index_mesh_folder(root, table=NOCS, left_out=None):
     """{class_id: [(path, model_name, mesh folder, model_id or None), ...]} of the mesh files under
     root, sorted by path (mesh folder relative to root, see _category_of).
 
-    Files whose category cannot be told from the path are left out. model_names are unique and
+    Files whose category cannot be told from the path are left out (and their paths relative to
+    root appended to the list `left_out`, when given). model_names are unique and
     contain no whitespace (a clash falls back to the path relative to root). model_ids (the
     `_meta.txt` and obj_models id, derived_model_id) are unique per class: ids that two files
     would share ('box/s1/m.obj' and 'box/s1_m.obj' -> 's1_m') each get '-' and 8 hex digits of
@@ -84,6 +85,8 @@ def index_mesh_folder(root, table=NOCS):
             found = _category_of(rel, table)
             if found is not None:
                 entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0], found[2]))
+            elif left_out is not None:
+                left_out.append(rel)
     names = collections.Counter(e[2] for e in entries)
     index = {}
     for class_id, path, model_name, rel, group in entries:
@@ -221,7 +224,8 @@ class FolderMeshSource:
             raise DataError(self.root, "mesh folder not found")
         self.on_error = on_error
         self.cache_size = int(cache_size)
-        self._index = index_mesh_folder(self.root, table)
+        self.left_out = []     # mesh files (relative to root) of no category of the table
+        self._index = index_mesh_folder(self.root, table, self.left_out)
         if not self._index:
             raise DataError(self.root, "no mesh files (" + " ".join(MESH_EXTENSIONS)
                             + ") under a category or synset folder")
@@ -255,6 +259,26 @@ class FolderMeshSource:
 
     def __len__(self):
         return sum(len(v) for v in self._index.values())
+
+    def coverage_warnings(self, classes):
+        """Lines saying what of the folder and of `classes` (the class ids a render asks for) goes
+        unused: one per top folder holding mesh files of no category of the table (left out), one
+        per class with no mesh (never rendered). DataError when no class of `classes` has one."""
+        names = ", ".join(self.table.names)
+        lines = []
+        by_top = collections.Counter(rel.split(os.sep, 1)[0] if os.sep in rel else "." for rel in self.left_out)
+        for top, n in sorted(by_top.items()):
+            lines.append(f"{os.path.join(self.root, top)}{os.sep}: {n} mesh file{'s' * (n > 1)} of no "
+                         f"category (no folder named by one of the table's, nor a file name '<category>_...': "
+                         f"{names}): left out")
+        missing = [c for c in classes if c not in self._index]
+        if len(missing) == len(classes):
+            raise DataError(self.root, "no meshes of any category asked for ("
+                            + ", ".join(self.table.by_id(c).name for c in classes)
+                            + "): put them in folders named by the category")
+        lines += [f"{self.root}: no meshes of category {self.table.by_id(c).name}: it is not rendered"
+                  for c in missing]
+        return lines
 
     def _load(self, class_id, entry):
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""

@@ -185,3 +185,31 @@ def test_a_nested_and_a_flat_file_of_one_derived_id_keep_their_own_models(tmp_pa
     assert set(extents) == set(ids) and all(len(v) == 1 for v in extents.values()), extents
     bboxes = {i: (out / "obj_models" / "out" / "box" / i / "bbox.txt").read_text() for i in ids}
     assert len(set(bboxes.values())) == 3
+
+
+def test_unused_folders_and_categories_without_meshes_are_named(tmp_path):
+    """A folder of no category (stuff/) and a declared category with no meshes (cup) each give
+    one warning line naming it; the render goes on with box. No mesh of any category asked for
+    is a one-line error, nothing written."""
+    from clitools import assert_one_line_error, run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "box/a.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    write(meshes / "stuff/x.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    write(meshes / "stuff/deep/y.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text(OWN_TABLE)
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 1, "--out", out, *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warned) == 2, proc.stderr
+    assert str(meshes / "stuff") in warned[0] and "2 mesh files of no category" in warned[0]
+    assert "box, cup" in warned[0] and "left out" in warned[0]
+    assert warned[1].endswith("no meshes of category cup: it is not rendered")
+    meta = (out / "00000" / "0000_meta.txt").read_text().split()
+    assert "box" in meta and "cup" not in meta
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 1, "--out", tmp_path / "out2", "scene.classes=[2]", *TINY)
+    assert_one_line_error(proc, str(meshes), "no meshes of any category asked for (cup)")
+    assert not (tmp_path / "out2").exists()
