@@ -23,18 +23,19 @@ their folder names (name and synset) are those of the source's category table (d
 import collections
 import hashlib
 import os
+import warnings
 
 import numpy as np
 import trimesh
 import yaml
 
 from datagen.meshes.category_mesh import CategoryMesh, box_problem, derived_model_id, normalise_parts
-from datagen.meshes.looks import attach_look
+from datagen.meshes.looks import attach_look, unused_obj_assets
 from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
                                         turn_y_up)
 from nocs.categories import NOCS
 from nocs.dataset_io import walk_folders
-from nocs.errors import DataError
+from nocs.errors import DataError, SkippedInput
 from nocs.load_cache import LoadCache
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
@@ -307,8 +308,11 @@ class FolderMeshSource:
         split = handle_split(path, mesh) if self.table.by_id(class_id).handle else None
         pieces = [("model", mesh)] if split is None else [("model", split[0]), ("handle", split[1])]
         parts, extents = normalise_parts(pieces)    # `mesh` was turned y-up in place above
+        for name, why in unused_obj_assets(path):
+            warnings.warn(f"{path}: its material file or texture {name} is {why}: rendered "
+                          "without it", SkippedInput)     # here: once per process whoever loads it
         for _, part in parts:
-            attach_look(part)
+            attach_look(part, path)
         diagonal_m = None if unit.value is None else diagonal * unit.value
         self._decisions[path] = (up, unit, diagonal_m)
         item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,

@@ -5,11 +5,19 @@ Read from trimesh's visuals: OBJ + MTL (map_Kd textures, Kd colours; several mat
 into one texture atlas by trimesh), glTF / GLB PBR materials (baseColorTexture, baseColorFactor,
 metallicFactor, roughnessFactor), PLY / OBJ vertex colours (face colours are spread to vertices).
 Procedural meshes and files without any of these have no look (None).
+
+trimesh reads an OBJ's MTL files and textures from the OBJ's folder only and drops any other
+without a word: unused_obj_assets names them. Texture coordinates that are not finite leave the
+texture out (attach_look).
 """
 
+import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+
+from nocs.errors import SkippedInput
 
 _TRIMESH_DEFAULT_RGBA = (102, 102, 102, 255)  # trimesh's colour for "nothing was authored"
 
@@ -78,10 +86,59 @@ def mesh_look(mesh):
 LOOK_KEY = "datagen_look"  # where a loaded mesh keeps its MeshLook (Trimesh.metadata)
 
 
-def attach_look(mesh):
-    """Store mesh_look(mesh) in mesh.metadata (done once, when a mesh file is loaded)."""
-    mesh.metadata[LOOK_KEY] = mesh_look(mesh)
+def attach_look(mesh, path=None):
+    """Store mesh_look(mesh) in mesh.metadata (done once, when a mesh file is loaded). A texture
+    whose uv are not all finite is left out (the look keeps its base colour), with a SkippedInput
+    warning naming `path`."""
+    look = mesh_look(mesh)
+    if look is not None and look.uv is not None and not np.all(np.isfinite(look.uv)):
+        warnings.warn(f"{path}: non-finite (NaN or inf) texture coordinates: its texture is not "
+                      "used", SkippedInput, stacklevel=2)
+        look = MeshLook(base_color=look.base_color, metallic=look.metallic, roughness=look.roughness)
+    mesh.metadata[LOOK_KEY] = look
     return mesh
+
+
+def unused_obj_assets(path):
+    """[(name, why)] of the MTL files (`mtllib`) and textures (`map_Kd`) an OBJ file names that
+    trimesh does not read: an absolute path, one outside the OBJ's folder, or a missing file.
+    Other files: []."""
+    if not path.lower().endswith(".obj"):
+        return []
+    folder = os.path.dirname(os.path.abspath(path))
+    problems = []
+
+    def usable(name):
+        if os.path.isabs(name):
+            problems.append((name, "an absolute path"))
+        elif not os.path.abspath(os.path.join(folder, name)).startswith(folder + os.sep):
+            problems.append((name, "outside the mesh's folder"))
+        elif not os.path.isfile(os.path.join(folder, name)):
+            problems.append((name, "not found"))
+        else:
+            return True
+        return False
+
+    for mtl in _statements(path, "mtllib"):
+        if usable(mtl):
+            for texture in _statements(os.path.join(folder, mtl), "map_kd"):
+                usable(texture.split()[-1] if texture.startswith("-") else texture)
+    return problems
+
+
+def _statements(path, key):
+    """The rest of each line of text file `path` whose first word is `key` (any case)."""
+    try:
+        with open(path, errors="replace") as f:
+            lines = f.read(1 << 24).splitlines()
+    except OSError:
+        return []
+    out = []
+    for line in lines:
+        words = line.strip().split(None, 1)
+        if len(words) == 2 and words[0].lower() == key:
+            out.append(words[1].strip())
+    return out
 
 
 def look_of(mesh):

@@ -213,3 +213,42 @@ def test_unused_folders_and_categories_without_meshes_are_named(tmp_path):
                    "--scenes", 1, "--out", tmp_path / "out2", "scene.classes=[2]", *TINY)
     assert_one_line_error(proc, str(meshes), "no meshes of any category asked for (cup)")
     assert not (tmp_path / "out2").exists()
+
+
+TEXTURED_OBJ = ("mtllib {mtl}\nusemtl a\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nvt 0 0\nvt 1 0\n"
+                "vt 0 1\nvt {last}\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\nf 1/1 2/2 4/4\nf 2/2 3/3 4/4\n")
+
+
+def test_textures_trimesh_drops_and_non_finite_uv_are_named(tmp_path):
+    """A texture named by an absolute path, one outside the mesh's folder and uv of NaN / inf
+    each give one warning line naming the mesh (and the texture); the models are rendered
+    without those textures, and no non-finite number reaches obj_models."""
+    import cv2
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    (meshes / "box").mkdir(parents=True)
+    (meshes / "cup").mkdir()
+    elsewhere = tmp_path / "elsewhere.png"
+    for png in (elsewhere, meshes / "cup" / "in.png"):
+        cv2.imwrite(str(png), np.full((8, 8, 3), 200, np.uint8))
+    for mesh, texture in (("box/abs", str(elsewhere)), ("box/up", "../../elsewhere.png"),
+                          ("cup/nan", "in.png")):
+        (meshes / f"{mesh}.mtl").write_text(f"newmtl a\nKd 1 1 1\nmap_Kd {texture}\n")
+        last = "nan inf" if mesh == "cup/nan" else "1 1"
+        (meshes / f"{mesh}.obj").write_text(TEXTURED_OBJ.format(mtl=mesh.split("/")[1] + ".mtl", last=last))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text(OWN_TABLE)
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 3, "--out", out, "scene.objects=[3,3]", "materials.source=mesh", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = sorted(line for line in proc.stderr.splitlines() if line.startswith("warning: "))
+    assert len(warned) == 3, proc.stderr
+    assert str(meshes / "box" / "abs.obj") in warned[0] and f"{elsewhere} is an absolute path" in warned[0]
+    assert str(meshes / "box" / "up.obj") in warned[1] and "../../elsewhere.png is outside the mesh's folder" in warned[1]
+    assert str(meshes / "cup" / "nan.obj") in warned[2] and "non-finite (NaN or inf) texture coordinates" in warned[2]
+    models = list((out / "obj_models").rglob("model.obj"))
+    assert any("cup" in str(m) for m in models), models
+    for model in models:
+        text = model.read_text().lower()
+        assert "nan" not in text and "inf" not in text and "vt " not in text, model
