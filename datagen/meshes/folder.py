@@ -305,7 +305,13 @@ class FolderMeshSource:
         diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
         unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release,
                             table=self.table)
-        split = handle_split(path, mesh) if self.table.by_id(class_id).handle else None
+        category = self.table.by_id(class_id)
+        split = handle_split(path, mesh) if category.handle else None
+        if category.handle and split is None:
+            warnings.warn(f"{path}: category {category.name} has the handle rule but this mesh has no "
+                          "handle part (a GLB/glTF mesh or node named 'handle...'): no handle "
+                          "information, so every view labels it handle visible (symmetry none, as "
+                          "CAMERA's labels do)", SkippedInput)
         pieces = [("model", mesh)] if split is None else [("model", split[0]), ("handle", split[1])]
         parts, extents = normalise_parts(pieces)    # `mesh` was turned y-up in place above
         for name, why in unused_obj_assets(path):

@@ -252,3 +252,35 @@ def test_textures_trimesh_drops_and_non_finite_uv_are_named(tmp_path):
     for model in models:
         text = model.read_text().lower()
         assert "nan" not in text and "inf" not in text and "vt " not in text, model
+
+
+def test_a_mesh_without_a_handle_part_in_a_handle_category_is_named(tmp_path):
+    """cup has the handle rule: its OBJ (no handle part) gives one warning line naming it and is
+    labelled as having no handle information (visible, symmetry none); its GLB with a 'handle'
+    mesh gives no warning."""
+    import pickle
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "cup/plain.obj", trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16))
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16), geom_name="body")
+    scene.add_geometry(box([0.02, 0.05, 0.01], [0.05, 0, 0]), geom_name="handle")
+    scene.export(meshes / "cup" / "handled.glb")
+    (meshes / "meshes.yaml").write_text("up_axis: z\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text("categories:\n  - {name: cup, symmetry: continuous, handle: true}\n")
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 2, "--out", out, "scene.objects=[3,3]", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warned) == 1 and str(meshes / "cup" / "plain.obj") in warned[0], proc.stderr
+    assert "no handle part" in warned[0] and "handle visible (symmetry none" in warned[0]
+    plain = 0
+    for scene in ("00000", "00001"):
+        with open(out / scene / "0000_label.pkl", "rb") as f:
+            label = pickle.load(f)
+        for model, hv, order in zip(label["model_list"], label["handle_visibility"], label["symmetry_orders"]):
+            if model == "plain":
+                plain += 1
+                assert hv == 1 and order == 1
+    assert plain, "the plain cup was not labelled"
