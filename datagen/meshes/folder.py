@@ -21,19 +21,21 @@ their folder names (name and synset) are those of the source's category table (d
 """
 
 import collections
+import hashlib
 import os
+import warnings
 
 import numpy as np
 import trimesh
 import yaml
 
-from datagen.meshes.category_mesh import CategoryMesh, box_problem, normalise_parts
-from datagen.meshes.looks import attach_look
+from datagen.meshes.category_mesh import CategoryMesh, box_problem, derived_model_id, normalise_parts
+from datagen.meshes.looks import attach_look, unused_obj_assets
 from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
                                         turn_y_up)
 from nocs.categories import NOCS
 from nocs.dataset_io import walk_folders
-from nocs.errors import DataError
+from nocs.errors import DataError, SkippedInput
 from nocs.load_cache import LoadCache
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
@@ -61,12 +63,16 @@ def _category_of(rel_path, table=NOCS):
     return None
 
 
-def index_mesh_folder(root, table=NOCS):
-    """{class_id: [(path, model_name, mesh folder), ...]} of the mesh files under root, sorted by
-    path (mesh folder relative to root, see _category_of).
+def index_mesh_folder(root, table=NOCS, left_out=None):
+    """{class_id: [(path, model_name, mesh folder, model_id or None), ...]} of the mesh files under
+    root, sorted by path (mesh folder relative to root, see _category_of).
 
-    Files whose category cannot be told from the path are left out. model_names are unique and
-    contain no whitespace (a clash falls back to the path relative to root).
+    Files whose category cannot be told from the path are left out (and their paths relative to
+    root appended to the list `left_out`, when given). model_names are unique and
+    contain no whitespace (a clash falls back to the path relative to root). model_ids (the
+    `_meta.txt` and obj_models id, derived_model_id) are unique per class: ids that two files
+    would share ('box/s1/m.obj' and 'box/s1_m.obj' -> 's1_m') each get '-' and 8 hex digits of
+    their path's sha256, so every other id stays as derived (model_id None: derived on sampling).
     """
     root = os.fspath(root)
     entries = []
@@ -80,13 +86,35 @@ def index_mesh_folder(root, table=NOCS):
             found = _category_of(rel, table)
             if found is not None:
                 entries.append((found[0].id, path, found[1], os.path.splitext(rel)[0], found[2]))
-    names = [e[2] for e in entries]
+            elif left_out is not None:
+                left_out.append(rel)
+    names = collections.Counter(e[2] for e in entries)
     index = {}
     for class_id, path, model_name, rel, group in entries:
-        if names.count(model_name) > 1:
+        if names[model_name] > 1:
             model_name = rel.replace(os.sep, "/")
         index.setdefault(class_id, []).append((path, "_".join(model_name.split()), group))
-    return index
+    return {class_id: _with_unique_ids(root, files, table.by_id(class_id).synset)
+            for class_id, files in index.items()}
+
+
+def _with_unique_ids(root, files, synset):
+    """[(path, model_name, group, model_id)] of one class's [(path, model_name, group)]: model_id
+    None (the derived id) but for ids two files share, made unique by their relative path's
+    digest; DataError naming both files if two still share one."""
+    derived = [derived_model_id(name, synset) for _, name, _ in files]
+    shared = collections.Counter(derived)
+    out, owner = [], {}
+    for (path, name, group), model_id in zip(files, derived):
+        chosen = None
+        if shared[model_id] > 1:
+            rel = os.path.relpath(path, root).replace(os.sep, "/")
+            model_id = chosen = model_id + "-" + hashlib.sha256(rel.encode()).hexdigest()[:8]
+        if model_id in owner:
+            raise DataError(path, f"model id {model_id!r} is also {owner[model_id]}'s: rename one")
+        owner[model_id] = path
+        out.append((path, name, group, chosen))
+    return out
 
 
 def read_folder_settings(path):
@@ -197,7 +225,8 @@ class FolderMeshSource:
             raise DataError(self.root, "mesh folder not found")
         self.on_error = on_error
         self.cache_size = int(cache_size)
-        self._index = index_mesh_folder(self.root, table)
+        self.left_out = []     # mesh files (relative to root) of no category of the table
+        self._index = index_mesh_folder(self.root, table, self.left_out)
         if not self._index:
             raise DataError(self.root, "no mesh files (" + " ".join(MESH_EXTENSIONS)
                             + ") under a category or synset folder")
@@ -232,9 +261,29 @@ class FolderMeshSource:
     def __len__(self):
         return sum(len(v) for v in self._index.values())
 
+    def coverage_warnings(self, classes):
+        """Lines saying what of the folder and of `classes` (the class ids a render asks for) goes
+        unused: one per top folder holding mesh files of no category of the table (left out), one
+        per class with no mesh (never rendered). DataError when no class of `classes` has one."""
+        names = ", ".join(self.table.names)
+        lines = []
+        by_top = collections.Counter(rel.split(os.sep, 1)[0] if os.sep in rel else "." for rel in self.left_out)
+        for top, n in sorted(by_top.items()):
+            lines.append(f"{os.path.join(self.root, top)}{os.sep}: {n} mesh file{'s' * (n > 1)} of no "
+                         f"category (no folder named by one of the table's, nor a file name '<category>_...': "
+                         f"{names}): left out")
+        missing = [c for c in classes if c not in self._index]
+        if len(missing) == len(classes):
+            raise DataError(self.root, "no meshes of any category asked for ("
+                            + ", ".join(self.table.by_id(c).name for c in classes)
+                            + "): put them in folders named by the category")
+        lines += [f"{self.root}: no meshes of category {self.table.by_id(c).name}: it is not rendered"
+                  for c in missing]
+        return lines
+
     def _load(self, class_id, entry):
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""
-        path, model_name, _ = entry
+        path, model_name, _, model_id = entry
         if path in self._cache.skipped:
             return None
         if path in self._cache:
@@ -256,15 +305,24 @@ class FolderMeshSource:
         diagonal = float(np.linalg.norm(v.max(0) - v.min(0)))
         unit = decide_units(diagonal, class_id, settings["units"], normalised_layout=release,
                             table=self.table)
-        split = handle_split(path, mesh) if self.table.by_id(class_id).handle else None
+        category = self.table.by_id(class_id)
+        split = handle_split(path, mesh) if category.handle else None
+        if category.handle and split is None:
+            warnings.warn(f"{path}: category {category.name} has the handle rule but this mesh has no "
+                          "handle part (a GLB/glTF mesh or node named 'handle...'): no handle "
+                          "information, so every view labels it handle visible (symmetry none, as "
+                          "CAMERA's labels do)", SkippedInput)
         pieces = [("model", mesh)] if split is None else [("model", split[0]), ("handle", split[1])]
         parts, extents = normalise_parts(pieces)    # `mesh` was turned y-up in place above
+        for name, why in unused_obj_assets(path):
+            warnings.warn(f"{path}: its material file or texture {name} is {why}: rendered "
+                          "without it", SkippedInput)     # here: once per process whoever loads it
         for _, part in parts:
-            attach_look(part)
+            attach_look(part, path)
         diagonal_m = None if unit.value is None else diagonal * unit.value
         self._decisions[path] = (up, unit, diagonal_m)
         item = CategoryMesh(class_id=class_id, model_name=model_name, parts=parts, extents=extents,
-                            diagonal_m=diagonal_m)
+                            diagonal_m=diagonal_m, model_id=model_id)
         return self._cache.put(path, item)
 
     def sample(self, class_id, rng):

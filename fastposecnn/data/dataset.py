@@ -78,7 +78,7 @@ class NocsViews(torch.utils.data.Dataset):
         size = self._stored_size()
         self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, size)
         self.cameras, self._camera_of = view_cameras(self.root, self.prefixes, size, intrinsics)
-        self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
+        self.table = dataset_io.dataset_table(self.root, self.prefixes)   # each view's render's, one for all
 
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""

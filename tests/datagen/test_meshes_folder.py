@@ -151,3 +151,136 @@ def test_normalisation_is_exact_near_the_usable_limits():
         parts, extents = normalise_parts([("m", trimesh.Trimesh(box.vertices * scale, box.faces, process=False))])
         assert np.all(np.isfinite(parts[0][1].vertices))
         np.testing.assert_allclose(extents, np.array([1, 2, 3]) / np.sqrt(14), rtol=1e-12)
+
+
+OWN_TABLE = "categories:\n  - {name: box, symmetry: 2}\n  - {name: cup, symmetry: continuous}\n"
+TINY = ["--size", "64x48", "--quiet", "--views-per-scene", "1", "camera.distance_m=[0.6,0.7]",
+        "scene.distractors=[0,0]"]
+
+
+def test_a_nested_and_a_flat_file_of_one_derived_id_keep_their_own_models(tmp_path):
+    """box/s1/m.obj and box/s1_m.obj would both be 's1_m': each gets its own id (with its path's
+    digest), obj_models holds both models and scene.json's extents follow each id; ids no two
+    files share stay as derived (box/plain.obj -> plain)."""
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "box/s1/m.obj", box([0.1, 0.02, 0.02], [0, 0, 0]))
+    write(meshes / "box/s1_m.obj", box([0.02, 0.1, 0.05], [0, 0, 0]))
+    write(meshes / "box/plain.obj", box([0.05, 0.05, 0.05], [0, 0, 0]))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text("categories:\n  - {name: box, symmetry: 2}\n")
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 4, "--out", out, "scene.objects=[3,3]", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    ids = sorted(p.name for p in (out / "obj_models" / "out" / "box").iterdir())
+    assert len(ids) == 3 and "plain" in ids, ids
+    assert sorted(i for i in ids if i != "plain") == sorted(
+        i for i in ids if i.startswith("s1_m-") and len(i) == len("s1_m-") + 8)
+    import json
+    extents = {}
+    for scene in sorted(out.glob("0000*/scene.json")):
+        for obj in json.loads(scene.read_text())["objects"]:
+            extents.setdefault(obj["model_id"], set()).add(tuple(np.round(obj["extents"], 6)))
+    assert set(extents) == set(ids) and all(len(v) == 1 for v in extents.values()), extents
+    bboxes = {i: (out / "obj_models" / "out" / "box" / i / "bbox.txt").read_text() for i in ids}
+    assert len(set(bboxes.values())) == 3
+
+
+def test_unused_folders_and_categories_without_meshes_are_named(tmp_path):
+    """A folder of no category (stuff/) and a declared category with no meshes (cup) each give
+    one warning line naming it; the render goes on with box. No mesh of any category asked for
+    is a one-line error, nothing written."""
+    from clitools import assert_one_line_error, run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "box/a.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    write(meshes / "stuff/x.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    write(meshes / "stuff/deep/y.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text(OWN_TABLE)
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 1, "--out", out, *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warned) == 2, proc.stderr
+    assert str(meshes / "stuff") in warned[0] and "2 mesh files of no category" in warned[0]
+    assert "box, cup" in warned[0] and "left out" in warned[0]
+    assert warned[1].endswith("no meshes of category cup: it is not rendered")
+    meta = (out / "00000" / "0000_meta.txt").read_text().split()
+    assert "box" in meta and "cup" not in meta
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 1, "--out", tmp_path / "out2", "scene.classes=[2]", *TINY)
+    assert_one_line_error(proc, str(meshes), "no meshes of any category asked for (cup)")
+    assert not (tmp_path / "out2").exists()
+
+
+TEXTURED_OBJ = ("mtllib {mtl}\nusemtl a\nv 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nvt 0 0\nvt 1 0\n"
+                "vt 0 1\nvt {last}\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\nf 1/1 2/2 4/4\nf 2/2 3/3 4/4\n")
+
+
+def test_textures_trimesh_drops_and_non_finite_uv_are_named(tmp_path):
+    """A texture named by an absolute path, one outside the mesh's folder and uv of NaN / inf
+    each give one warning line naming the mesh (and the texture); the models are rendered
+    without those textures, and no non-finite number reaches obj_models."""
+    import cv2
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    (meshes / "box").mkdir(parents=True)
+    (meshes / "cup").mkdir()
+    elsewhere = tmp_path / "elsewhere.png"
+    for png in (elsewhere, meshes / "cup" / "in.png"):
+        cv2.imwrite(str(png), np.full((8, 8, 3), 200, np.uint8))
+    for mesh, texture in (("box/abs", str(elsewhere)), ("box/up", "../../elsewhere.png"),
+                          ("cup/nan", "in.png")):
+        (meshes / f"{mesh}.mtl").write_text(f"newmtl a\nKd 1 1 1\nmap_Kd {texture}\n")
+        last = "nan inf" if mesh == "cup/nan" else "1 1"
+        (meshes / f"{mesh}.obj").write_text(TEXTURED_OBJ.format(mtl=mesh.split("/")[1] + ".mtl", last=last))
+    (meshes / "meshes.yaml").write_text("up_axis: y\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text(OWN_TABLE)
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 3, "--out", out, "scene.objects=[3,3]", "materials.source=mesh", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = sorted(line for line in proc.stderr.splitlines() if line.startswith("warning: "))
+    assert len(warned) == 3, proc.stderr
+    assert str(meshes / "box" / "abs.obj") in warned[0] and f"{elsewhere} is an absolute path" in warned[0]
+    assert str(meshes / "box" / "up.obj") in warned[1] and "../../elsewhere.png is outside the mesh's folder" in warned[1]
+    assert str(meshes / "cup" / "nan.obj") in warned[2] and "non-finite (NaN or inf) texture coordinates" in warned[2]
+    models = list((out / "obj_models").rglob("model.obj"))
+    assert any("cup" in str(m) for m in models), models
+    for model in models:
+        text = model.read_text().lower()
+        assert "nan" not in text and "inf" not in text and "vt " not in text, model
+
+
+def test_a_mesh_without_a_handle_part_in_a_handle_category_is_named(tmp_path):
+    """cup has the handle rule: its OBJ (no handle part) gives one warning line naming it and is
+    labelled as having no handle information (visible, symmetry none); its GLB with a 'handle'
+    mesh gives no warning."""
+    import pickle
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "cup/plain.obj", trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16))
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16), geom_name="body")
+    scene.add_geometry(box([0.02, 0.05, 0.01], [0.05, 0, 0]), geom_name="handle")
+    scene.export(meshes / "cup" / "handled.glb")
+    (meshes / "meshes.yaml").write_text("up_axis: z\nunits: m\n")
+    (tmp_path / "cats.yaml").write_text("categories:\n  - {name: cup, symmetry: continuous, handle: true}\n")
+    out = tmp_path / "out"
+    proc = run_cli("datagen", "render", "--categories", tmp_path / "cats.yaml", "--meshes", meshes,
+                   "--scenes", 2, "--out", out, "scene.objects=[3,3]", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warned) == 1 and str(meshes / "cup" / "plain.obj") in warned[0], proc.stderr
+    assert "no handle part" in warned[0] and "handle visible (symmetry none" in warned[0]
+    plain = 0
+    for scene in ("00000", "00001"):
+        with open(out / scene / "0000_label.pkl", "rb") as f:
+            label = pickle.load(f)
+        for model, hv, order in zip(label["model_list"], label["handle_visibility"], label["symmetry_orders"]):
+            if model == "plain":
+                plain += 1
+                assert hv == 1 and order == 1
+    assert plain, "the plain cup was not labelled"
