@@ -7,6 +7,7 @@ All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or ma
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -215,6 +216,32 @@ def describing_folder(prefix: StrPath, root: StrPath,
             return folder
         folder = os.path.dirname(folder)
     return root
+
+
+def camera_folder(prefix: StrPath, root: StrPath) -> str:
+    """The folder whose camera (dataset_intrinsics) the view `prefix` under `root` is read with:
+    the nearest one at or above the view's folder whose manifest.json or intrinsics.txt states
+    one; where none does, the layout rule per view: the view's nearest `scene_<n>` folder (REAL's
+    camera), else `root` (CAMERA's), or, where `root` also holds REAL scenes (a pool of CAMERA and
+    REAL views), the view's top folder under `root` (CAMERA's)."""
+    root = os.path.normpath(os.fspath(root))
+    stated = describing_folder(prefix, root)
+    if stated != root or any(os.path.isfile(os.path.join(root, n))
+                             for n in (MANIFEST_NAME, INTRINSICS_FILE_NAME)):
+        return stated
+    folder, path = os.path.dirname(os.path.normpath(os.fspath(prefix))), []
+    while folder != root and folder.startswith(root + os.sep):
+        if _REAL_SCENE_DIR.match(os.path.basename(folder)):
+            return folder
+        path.append(folder)
+        folder = os.path.dirname(folder)
+    return path[-1] if path and _holds_real_scenes(root) else root
+
+
+@functools.lru_cache(maxsize=64)
+def _holds_real_scenes(root: str) -> bool:
+    """looks_like_real_layout(root), once per folder and process (camera_folder asks per view)."""
+    return looks_like_real_layout(root)
 
 
 def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool = False) -> Any:

@@ -29,8 +29,7 @@ from datagen.release.view_label import LABELLED_BY, label_view
 from datagen.shards import shard_indices
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
-from nocs.dataset_io import (INTRINSICS_FILE_NAME, MANIFEST_NAME, dataset_intrinsics, dataset_table,
-                             describing_folder, find_views, image_size)
+from nocs.dataset_io import camera_folder, dataset_intrinsics, dataset_table, find_views, image_size
 from nocs.errors import DataError
 from nocs.label_io import save_label
 from nocs.safe_pickle import read_pickle
@@ -58,9 +57,7 @@ def record_path(root: str, shard: int, n_shards: int) -> str:
 
 @lru_cache(maxsize=256)
 def _intrinsics(root: str, scene_dir: str, text: str | None, size: tuple[int, int]):
-    describing = describing_folder(os.path.join(scene_dir, "view"), root)
-    described = any(os.path.isfile(os.path.join(describing, n)) for n in (MANIFEST_NAME, INTRINSICS_FILE_NAME))
-    return dataset_intrinsics(describing if described or text else scene_dir, text, size)
+    return dataset_intrinsics(camera_folder(os.path.join(scene_dir, "view"), root), text, size)
 
 
 def existing_label(prefix: str) -> str | None:

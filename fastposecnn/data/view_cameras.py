@@ -1,8 +1,9 @@
 """The camera each view of a training or validation folder is read with, and where it came from.
 
 Each render folder (the nearest `manifest.json` or `intrinsics.txt` at or above a view:
-nocs.dataset_io.describing_folder, so a pool of linked renders keeps each render's camera) states
-its camera, or the layout rule gives one (REAL's for `scene_<n>` folders, else CAMERA's). An
+nocs.dataset_io.camera_folder, so a pool of linked renders keeps each render's camera) states
+its camera, or the layout rule gives one per view (REAL's for `scene_<n>` folders, else CAMERA's,
+also in a pool of both). An
 override (data.intrinsics) replaces every folder's; where it replaces a camera a folder states,
 the caller announces it (`overridden`).
 """
@@ -71,7 +72,7 @@ def view_cameras(root, prefixes, size, override=None):
             raise DataError(root, f"data.intrinsics: {err}") from None
     cameras, of_view = {}, {}
     for prefix in prefixes:
-        folder = dataset_io.describing_folder(prefix, root)
+        folder = dataset_io.camera_folder(prefix, root)
         if folder not in cameras:
             stated, stated_by = dataset_io.dataset_intrinsics(folder, None, size, with_source=True)
             cameras[folder] = FolderCamera(folder, stated if used is None else used,

@@ -28,7 +28,7 @@ from nocs import categories
 from nocs.atomic import publish_folder
 from nocs.cameras import (NAMED as NAMED_INTRINSICS, Intrinsics, check_principal_point, intrinsics_size,
                           parse_intrinsics, same_camera)
-from nocs.dataset_io import dataset_intrinsics, describing_folder, encode_color, read_color
+from nocs.dataset_io import camera_folder, dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
 from nocs.label_io import load_view_label
 from nocs.resize import resize_image
@@ -84,7 +84,7 @@ class GeometryRule:
 
     Intrinsics, and where they came from (Geometry.source):
     - a --dataset without --intrinsics: the camera the view's render folder states (its nearest
-      manifest.json or intrinsics.txt: nocs.dataset_io.describing_folder), else the layout rule;
+      manifest.json or intrinsics.txt: nocs.dataset_io.camera_folder), else the layout rule per view;
     - a preset (`camera`, `real`; CAMERA's without --intrinsics or --dataset): fitted to each
       image's size (nocs.cameras.preset_at_size: square pixels at another aspect ratio);
     - `fx,fy,cx,cy@WxH`: those of WxH images, rescaled exactly to images of that aspect ratio
@@ -154,7 +154,7 @@ class GeometryRule:
 
     def __call__(self, path, w, h):
         """Geometry of the image at `path`, w x h pixels (one per size and --dataset folder, cached)."""
-        folder = describing_folder(path, self.dataset) if self.dataset is not None else None
+        folder = camera_folder(path, self.dataset) if self.dataset is not None else None
         if (folder, w, h) not in self.cache:
             intr, source = self.intrinsics(path, w, h, folder)
             try:

@@ -218,3 +218,26 @@ def test_view_writers_decode_as_opencvs_own_files_did():
         expected = cv2.imdecode(theirs, cv2.IMREAD_UNCHANGED)
         assert decoded.dtype == expected.dtype, kind
         np.testing.assert_array_equal(decoded, expected, err_msg=kind)
+
+
+def test_a_pool_of_camera_and_real_views_reads_each_with_its_layouts_camera(tmp_path):
+    """No file states a camera (the NOCS release): the layout rule applies per view, so a pool of
+    CAMERA train and REAL train gives CAMERA's views CAMERA's camera and REAL's views REAL's."""
+    camera, real = tmp_path / "CAMERA" / "train", tmp_path / "Real" / "train"
+    for scene in (camera / "00000", camera / "00001", real / "scene_1", real / "scene_2"):
+        scene.mkdir(parents=True)
+    pool = tmp_path / "pool"
+    pool.mkdir()
+    (pool / "camera_train").symlink_to(camera)
+    (pool / "real_train").symlink_to(real)
+
+    def fx(root, view):
+        return io.dataset_intrinsics(io.camera_folder(str(view), str(root))).fx
+
+    assert fx(pool, pool / "camera_train" / "00001" / "0000") == 577.5
+    assert fx(pool, pool / "real_train" / "scene_2" / "0000") == pytest.approx(591.0125)
+    assert fx(camera, camera / "00000" / "0003") == 577.5
+    assert fx(real, real / "scene_1" / "0003") == pytest.approx(591.0125)
+    # a file that states a camera still wins over the layout rule
+    (real / "intrinsics.txt").write_text("500 500 319.5 239.5\n")
+    assert fx(pool, pool / "real_train" / "scene_2" / "0000") == 500.0
