@@ -11,9 +11,9 @@ label's pose lands on the NOCS map value, within 8-bit rounding plus a depth tol
 |K^-1 [u, v, 1] z / s ... - nocs| <= 0.5 / 255 + tol_mm * |K^-1 [u, v, 1]| / s (+ 1e-3 slack),
 for PIXEL_PASS_FRACTION of an instance's pixels. tol_mm = 0.5 for rendered depth (its rounding
 to whole millimetres); with sensor depth (REAL275: noise of a few mm, mixed depth at edges) use
-`sensor_depth` (SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION). The intrinsics are the
-folder's (nocs.dataset_io.dataset_intrinsics) unless given. A folder none of whose checked views
-labels an object fails too.
+`sensor_depth` (SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION). The intrinsics are each
+view's render's (nocs.dataset_io.camera_folder: a pool keeps each render's camera) unless
+given. A folder none of whose checked views labels an object fails too.
 """
 
 import collections
@@ -28,9 +28,9 @@ from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
 from datagen.output.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.atomic import check_not_overlapping
 from nocs.categories import NOCS
-from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, dataset_table,
-                             find_views, folder_intrinsics, read_color, read_coord, read_depth, read_mask,
-                             read_meta, view_prefix)
+from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, camera_folder,
+                             dataset_intrinsics, dataset_table, find_views, image_size, read_color,
+                             read_coord, read_depth, read_mask, read_meta, view_prefix)
 from nocs.errors import DataError
 from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
@@ -230,8 +230,15 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     expected = tuple(s for s in OPTIONAL_SUFFIXES
                      if promised is not None or any(os.path.exists(p + s) for p in all_prefixes))
     prefixes = all_prefixes[:max_views] if max_views else all_prefixes
-    found, source = folder_intrinsics(root, intrinsics, with_source=True)
-    K = found.K
+    cameras = {}      # folder -> (Intrinsics, source): each view's render's (a pool keeps each one's)
+
+    def camera_of(prefix):
+        folder = os.fspath(root) if intrinsics is not None else camera_folder(prefix, root)
+        if folder not in cameras:
+            cameras[folder] = dataset_intrinsics(folder, intrinsics, image_size(prefix + "_color.png"),
+                                                 with_source=True)
+        return cameras[folder][0]
+
     tolerance = depth_tolerance_mm if depth_tolerance_mm is not None else (
         SENSOR_DEPTH_TOLERANCE_MM if sensor_depth else RENDERED_DEPTH_TOLERANCE_MM)
     if not 0 <= tolerance <= MAX_DEPTH_TOLERANCE_MM:
@@ -239,14 +246,17 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
                          "(beyond, the NOCS check would accept poses off by an object's size)")
     report = VerifyReport(root=os.fspath(root), depth_tolerance_mm=float(tolerance),
                           pass_fraction=SENSOR_PASS_FRACTION if sensor_depth else PIXEL_PASS_FRACTION,
-                          intrinsics=(f"fx {found.fx:g} fy {found.fy:g} cx {found.cx:g} cy {found.cy:g} "
-                                      f"({source})"), table=dataset_table(root, all_prefixes))
+                          table=dataset_table(root, all_prefixes))
     present = set(all_prefixes)
     for prefix in promised or ():
         if prefix not in present:
             report.fail("files", os.path.relpath(prefix, report.root),
                         f"view missing ({prefix}_color.png not found; {MANIFEST_NAME} promises it)")
     for prefix in tqdm(prefixes, desc="verify", unit="view", disable=not progress):
-        verify_view(prefix, K, report, expected)
+        verify_view(prefix, camera_of(prefix).K, report, expected)
         report.views += 1
+    report.intrinsics = "; ".join(
+        f"fx {k.fx:g} fy {k.fy:g} cx {k.cx:g} cy {k.cy:g} ({source}"
+        + (f", {os.path.relpath(folder, root)}" if len(cameras) > 1 else "") + ")"
+        for folder, (k, source) in cameras.items())
     return report
