@@ -15,10 +15,10 @@ from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
 from datagen.tools.verify import MAX_DEPTH_TOLERANCE_MM, SENSOR_DEPTH_TOLERANCE_MM, SENSOR_PASS_FRACTION
 from nocs import categories
-from nocs.atomic import check_output_folder
 from nocs.cli_args import ArgumentParser, checked, finite_float, image_size, int_at_least
 from nocs.config import resolve_config
 from nocs.errors import exit_on_data_error
+from nocs.output_folder import check_output_folder
 
 
 def _at_most_views(value: int) -> None:
@@ -176,12 +176,12 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
     `finished()` is called once the work is complete, before the summary line."""
     if args.command == "render":
         with interrupts_deferred(exit_at_once=True):   # trimesh's imports would swallow a Ctrl-C
-            from datagen.run import render_dataset
+            from datagen.run import COMMAND, render_dataset
         table = render_table(args)
         cfg = render_config(args, table)
         check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
                                                           args.config, args.categories) if p],
-                            reuse=True)   # resumable: a folder with finished scenes is used
+                            command=COMMAND, reuse=True)   # resumable: its own earlier scenes are used
         if cfg["meshes"]["dir"]:
             from datagen.worker import mesh_source_of
             for line in mesh_source_of(mesh_folder_spec(cfg), table).describe():

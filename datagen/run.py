@@ -21,6 +21,9 @@ from nocs.atomic import atomic_write_bytes
 from nocs.config import check_same_settings
 from nocs.dataset_io import MANIFEST_NAME
 from nocs.errors import DataError
+from nocs.output_folder import mark_shared_folder
+
+COMMAND = "datagen render"
 
 
 def shard_indices(n_scenes, shard, n_shards):
@@ -178,6 +181,7 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     views = setup.views_per_scene
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
     check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
+    mark_shared_folder(out, COMMAND)             # its run marker (nocs.output_folder)
     write_or_check_manifest(out, setup, n_scenes)
     remove_stale_temporaries(out, indices)
     finished = [i for i in indices if os.path.isdir(scene_dir(out, i))]

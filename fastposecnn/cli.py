@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from nocs.atomic import check_output_folder
+from nocs.output_folder import check_output_folder
 from nocs.categories import CategoryTable
 from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least
 from nocs.errors import CommandFailed, DataError, UsageError, exit_on_data_error
@@ -178,7 +178,7 @@ def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | N
 @exit_on_data_error
 def infer_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.inference import collect_inputs, run_geometry, run_inference
-    from fastposecnn.inference.infer import COMMAND, LEGACY_RUN_FILES
+    from fastposecnn.inference.infer import COMMAND
 
     args = build_infer_parser().parse_args(argv)
     if args.oracle and args.dataset is None:
@@ -188,7 +188,7 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     # every file the run reads is an input the output folder may not hold (nor replace)
     inputs = ([args.dataset] if args.dataset else list(args.images)) + [
         p for p in (checkpoint, args.decode_config) if p]
-    check_output_folder(args.out, args.force, inputs, COMMAND, LEGACY_RUN_FILES)
+    check_output_folder(args.out, args.force, inputs, COMMAND)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)

@@ -11,16 +11,16 @@ import numpy as np
 
 from nocs.cli_args import ArgumentParser, finite_float
 from nocs.errors import UsageError, exit_on_data_error
-from metrics.compare.comparison import COMMAND as COMPARE_COMMAND, LEGACY_RUN_FILES as COMPARE_LEGACY_FILES, compare
+from metrics.compare.comparison import COMMAND as COMPARE_COMMAND, compare
 from metrics.evaluate import (DEFAULT_DEGREE_THRESHOLDS, collect_result_files, DEFAULT_IOU_POSE_THRESHOLD,
                               DEFAULT_IOU_THRESHOLDS, DEFAULT_SHIFT_THRESHOLDS, POSE_MODES, EvaluationResult, UnknownClasses,
                               evaluate)
 from metrics.iou3d import VARIANTS
 from metrics.compare.published import DATASETS, MODALITIES
-from nocs.atomic import check_output_folder
+from nocs.output_folder import check_output_folder
 from nocs.limits import check_memory_estimate
 from metrics.report.markdown import markdown_table
-from metrics.report.run_files import EVAL_COMMAND, EVAL_LEGACY_FILES, write_run
+from metrics.report.run_files import EVAL_COMMAND, write_run
 
 
 POSE_BYTES_PER_CELL = 8 * 8 * 4   # (degree, cm) cell: 8 class rows, float64, a few copies
@@ -90,7 +90,7 @@ def no_ground_truth(result: EvaluationResult) -> list[str]:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    check_output_folder(args.out, args.force, args.results, EVAL_COMMAND, EVAL_LEGACY_FILES)
+    check_output_folder(args.out, args.force, args.results, EVAL_COMMAND)
     n_deg = len(args.degrees if args.degrees is not None else DEFAULT_DEGREE_THRESHOLDS) + 1
     n_cm = len(args.shifts if args.shifts is not None else DEFAULT_SHIFT_THRESHOLDS) + 1
     check_memory_estimate(f"--degrees x --shifts ({n_deg} x {n_cm} cells per class)",
@@ -125,7 +125,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
 def run_compare(args: argparse.Namespace) -> int:
     if args.out:
-        check_output_folder(args.out, args.force, args.runs, COMPARE_COMMAND, COMPARE_LEGACY_FILES)
+        check_output_folder(args.out, args.force, args.runs, COMPARE_COMMAND)
     methods = args.methods.split(",") if args.methods else None
     _, text = compare(args.runs, args.dataset, args.out, args.force, args.modality, methods)
     print(text)

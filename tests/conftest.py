@@ -1,8 +1,18 @@
 """Fixtures shared by every test package (helpers for command-line tests: tests/clitools.py)."""
 
+import os
 import subprocess
 
 import pytest
+
+
+@pytest.fixture
+def umask_027():
+    """Run under umask 027 (not the usual 022), so modes show the umask was applied."""
+    old = os.umask(0o027)
+    yield
+    os.umask(old)
+
 
 @pytest.fixture
 def small_disk(tmp_path):

@@ -5,6 +5,7 @@ regular files; a symlink loop inside a dataset is walked once; killed runs' left
 Each refusal: one line naming the path, exit 2, no traceback, earlier files byte-identical."""
 
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from fastposecnn.checkpoint import save_checkpoint
 from fastposecnn.model import FastPoseCNN
 from fastposecnn.model.resnet import ResNetEncoder
 from fastposecnn.testing.toy_views import write_toy_dataset
-from nocs.atomic import RUN_MARKER, check_output_folder, remove_stale_temporaries
+from nocs.output_folder import RUN_MARKER, check_output_folder, remove_stale_temporaries, run_command_of
 from nocs.errors import DataError
 
 TINY_TRAIN = ["data.size=[64,48]", "data.workers=0", "data.augment=null", "model.pyramid_channels=8",
@@ -60,12 +61,33 @@ def test_force_never_replaces_a_folder_the_command_did_not_make(world, tmp_path)
     eval_before = snapshot(tmp_path / "ev")
     proc = run_cli("fpc-infer", "--checkpoint", world / "ckpt" / "tiny.pt", "--dataset", world / "data",
                    "--no-overlays", "--out", tmp_path / "ev", "--force")
-    assert_one_line_error(proc, "ev", "is not a folder this command made", "fpc-infer run")
+    assert_one_line_error(proc, "ev", "is not a folder this command made", "holds a run of fpc-metrics eval")
     assert snapshot(tmp_path / "ev") == eval_before
     # ... but its own earlier run is replaced
     proc = run_cli("fpc-metrics", "eval", world / "infer", "--out", tmp_path / "ev", "--force")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "ev" / "IoU_3D_AP_0.0-1.0.png").exists()
+
+
+def test_datagen_render_never_writes_into_another_commands_run_and_marks_its_own(world, tmp_path):
+    infer = tmp_path / "infer"
+    shutil.copytree(world / "infer", infer)
+    before = snapshot(infer)
+    tiny = ["--scenes", "1", "--size", "64x48", "--quiet", "scene.views=1"]
+    proc = run_cli("datagen", "render", "--out", infer, *tiny)
+    assert_one_line_error(proc, str(infer), "holds a run of fpc-infer", RUN_MARKER)
+    assert snapshot(infer) == before
+    render = tmp_path / "render"
+    proc = run_cli("datagen", "render", "--out", render, *tiny)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert run_command_of(render) == "datagen render"
+    rendered = snapshot(render)
+    proc = run_cli("datagen", "render", "--out", render, *tiny)        # a rerun resumes there
+    assert proc.returncode == 0 and "1 already there" in proc.stdout, proc.stderr[-2000:]
+    proc = run_cli("fpc-infer", "--checkpoint", world / "ckpt" / "tiny.pt", "--dataset", world / "data",
+                   "--no-overlays", "--out", render, "--force")         # its --force spares a render
+    assert_one_line_error(proc, str(render), "holds a run of datagen render")
+    assert snapshot(render) == rendered
 
 
 def test_out_dot_dot_with_force_is_refused_and_the_current_folder_survives(world, tmp_path):

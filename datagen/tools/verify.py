@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
 from datagen.output.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
-from nocs.atomic import check_not_overlapping
+from nocs.output_folder import check_not_overlapping
 from nocs.categories import NOCS
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, dataset_table,
                              find_views, folder_intrinsics, read_color, read_coord, read_depth, read_mask,

@@ -1,6 +1,6 @@
 """Inference over images or a NOCS-layout dataset, in three stages: batch (read, resize,
 normalise), decode (raw outputs -> detections in input-image pixels), write (result pickles,
-detections.json, overlays), published as one output folder (nocs.atomic.publish_folder). The
+detections.json, overlays), published as one output folder (nocs.output_folder.publish_folder). The
 stages overlap: the next batch is read and the previous results are written on two threads
 while the network runs (image decoding, resizing, drawing and PNG deflate release the GIL).
 
@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from nocs import categories
-from nocs.atomic import publish_folder
+from nocs.output_folder import publish_folder
 from nocs.cameras import NAMED as NAMED_INTRINSICS, Intrinsics, parse_intrinsics
 from nocs.dataset_io import dataset_intrinsics, encode_color, read_color
 from nocs.errors import DataError
@@ -37,7 +37,6 @@ from fastposecnn.preprocess import network_input
 
 
 COMMAND = "fpc-infer"
-LEGACY_RUN_FILES = ("detections.json", "infer_config.json")   # a run made before run markers
 
 
 @dataclass(frozen=True)
@@ -324,4 +323,4 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
         _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())
         return report
 
-    return publish_folder(out_dir, build, force, inputs, COMMAND, LEGACY_RUN_FILES)
+    return publish_folder(out_dir, build, force, inputs, COMMAND)

@@ -12,7 +12,8 @@ import torch
 import yaml
 
 import nocs
-from nocs.atomic import atomic_write_bytes, claim_output_folder, lock_run_folder, remove_stale_files
+from nocs.atomic import atomic_write_bytes, remove_stale_files
+from nocs.output_folder import claim_output_folder, lock_run_folder
 from nocs.config import check_same_settings
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
@@ -22,7 +23,6 @@ from fastposecnn.training.trainer import Trainer
 
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
 COMMAND = "fpc-train"
-LEGACY_RUN_FILES = ("run.json", "checkpoints")   # a run made before run markers (nocs.atomic)
 
 
 def check_resumable(cfg):
@@ -37,7 +37,7 @@ def check_resumable(cfg):
 
 
 def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
-    """The folder policy of fpc-train -> the folder's lock (nocs.atomic.FolderLock; hold it for
+    """The folder policy of fpc-train -> the folder's lock (nocs.output_folder.FolderLock; hold it for
     the run). --resume continues the run there; otherwise the folder must be absent or empty, or
     force replaces an earlier fpc-train run as a whole (never a mix of two, never a run another
     process is training). Every file the run reads (data, backbone weights, the --config file)
@@ -51,7 +51,7 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
         inputs = [p for p in (cfg["data"]["train"], cfg["data"]["val"], cfg["backbone_weights"],
                               cfg["init_weights"], config_path) if p]
         try:
-            lock = claim_output_folder(out, force, inputs, COMMAND, LEGACY_RUN_FILES)
+            lock = claim_output_folder(out, force, inputs, COMMAND)
         except DataError as err:
             if "not empty" in err.problem:
                 raise DataError(out, "holds an earlier run: use --resume to continue it, --force to "

@@ -21,12 +21,11 @@ from nocs.metric_names import HEADLINES
 from metrics.compare import plots as compare_plots, report as compare_report
 from metrics.compare.comparability import ALL_CLASSES, comparability, entry_settings, run_settings
 from metrics.compare.published import DATASETS, PUBLISHED_PATH, Published, load_published, select
-from nocs.atomic import publish_folder
+from nocs.output_folder import publish_folder
 from nocs.type_aliases import StrPath
 from metrics.report.run_files import RUN_JSON
 
 COMMAND = "fpc-metrics compare"
-LEGACY_RUN_FILES = ("comparison.csv", "differences.csv")   # a comparison made before run markers
 
 
 
@@ -195,5 +194,5 @@ def compare(run_folders: Any, dataset: str = "all", out_dir: StrPath | None = No
             f.write(compare_report.html(comp, tmp, plots))
 
     if out_dir is not None:
-        publish_folder(out_dir, build, force, run_folders, COMMAND, LEGACY_RUN_FILES)
+        publish_folder(out_dir, build, force, run_folders, COMMAND)
     return comp, text

@@ -1,7 +1,7 @@
 """Files of an evaluation run: the NOCS-compatible pickles, summary CSV, reports (Markdown, HTML), plots.
 
 Everything is built in a temporary folder beside the output folder and renamed into place
-(nocs.atomic.publish_folder), so the output folder is either complete or absent (or, with
+(nocs.output_folder.publish_folder), so the output folder is either complete or absent (or, with
 force=True, still the old one on error).
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from nocs import categories
-from nocs.atomic import publish_folder
+from nocs.output_folder import publish_folder
 from nocs.type_aliases import StrPath, Array
 from metrics.report import plots
 from metrics.report.eval_report import eval_html, eval_markdown, fmt_threshold
@@ -98,12 +98,11 @@ def _write_all(result: EvaluationResult, folder: StrPath, with_plots: bool) -> A
 
 
 EVAL_COMMAND = "fpc-metrics eval"
-EVAL_LEGACY_FILES = (RUN_JSON, "summary.csv")   # an eval run made before run markers
 
 
 def write_run(result: EvaluationResult, out_dir: StrPath, plots_too: bool = True, force: bool = False,
               inputs: Iterable[StrPath] = ()) -> Any:
-    """Write all files of `result` into out_dir atomically (nocs.atomic.publish_folder: the
+    """Write all files of `result` into out_dir atomically (nocs.output_folder.publish_folder: the
     output-folder policy, `inputs` may not overlap it); returns the file names written."""
     return publish_folder(out_dir, lambda tmp: _write_all(result, tmp, plots_too), force, inputs,
-                          EVAL_COMMAND, EVAL_LEGACY_FILES)
+                          EVAL_COMMAND)

@@ -21,6 +21,7 @@ from datagen.tools.verify import verify_dataset
 from nocs.dataset_io import read_coord, read_depth, read_mask, read_meta
 from nocs.errors import DataError
 from nocs.label_io import load_label, save_label
+from nocs.output_folder import RUN_MARKER, run_command_of
 from nocs.pose import make_RT
 
 KINDS = ("color.png", "mask.png", "coord.png", "depth.png", "meta.txt", "label.pkl")
@@ -39,7 +40,8 @@ def reference(tmp_path_factory):
 
 def test_layout_labels_and_manifest(reference):
     cfg, out = reference
-    assert sorted(os.listdir(out)) == ["00000", "00001", "00002", "manifest.json", "obj_models"]
+    assert sorted(os.listdir(out)) == [RUN_MARKER, "00000", "00001", "00002", "manifest.json", "obj_models"]
+    assert run_command_of(out) == "datagen render"
     for scene in ("00000", "00001", "00002"):
         names = sorted(os.listdir(out / scene))
         assert names == sorted([f"{v:04d}_{k}" for v in range(3) for k in KINDS] + ["files.json", "scene.json"])
@@ -114,7 +116,7 @@ def test_a_failing_scene_leaves_nothing_half_written(reference, tmp_path, monkey
     with pytest.raises(RuntimeError):
         render_dataset(cfg, str(out), 1, progress=False)
     # no scene folder, no temporary; the models (written first, each file atomically) are whole
-    assert sorted(os.listdir(out)) == ["manifest.json", "obj_models"]
+    assert sorted(os.listdir(out)) == [RUN_MARKER, "manifest.json", "obj_models"]
     for bbox in (out / "obj_models").rglob("bbox.txt"):
         assert np.loadtxt(bbox).shape == (2, 3) and (bbox.parent / "model.obj").is_file()
     assert not [p for p in out.rglob(".tmp-*")]
