@@ -275,6 +275,7 @@ class RenderSetup:
     background_kind: str      # 'images' | 'rgbd'
     backgrounds_dir: str | None  # images: a folder of pictures (None: procedural); rgbd: the frames'
     frames: Any               # rgbd: the datagen.rgbd.frames.FrameFolder; images: None
+    background_images: tuple[str, ...]  # images: the pictures' paths, checked regular files; () otherwise
     meshes: MeshFolderSpec | None  # None: the procedural meshes of the table's categories
     shading: str              # 'baked' | 'pbr'
     znear_m: float
@@ -302,6 +303,10 @@ def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
                                              "the RGB-D frames' intrinsics (rgbd.intrinsics)")
     else:
         intrinsics = camera_intrinsics(cfg)
+    images: tuple[str, ...] = ()
+    if kind == "images" and cfg["backgrounds"]["dir"]:
+        from datagen.scene.backgrounds import background_images
+        images = background_images(cfg["backgrounds"]["dir"])
     out_cfg = cfg["output"]
     subset = None
     if out_cfg["obj_models"]:
@@ -310,6 +315,7 @@ def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
         config=cfg, table=table, seed=int(cfg["seed"]), views_per_scene=int(cfg["scene"]["views"]),
         width_px=width, height_px=height, intrinsics=intrinsics,
         background_kind=kind, backgrounds_dir=cfg["backgrounds"]["dir"], frames=frames,
+        background_images=images,
         meshes=mesh_folder_spec(cfg),
         shading=cfg["lighting"]["shading"], znear_m=cfg["camera"]["znear_m"],
         zfar_m=cfg["camera"]["zfar_m"], shadows=bool(cfg["shadows"]["enabled"]),

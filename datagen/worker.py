@@ -62,7 +62,7 @@ class SceneWorker:
         if self.kind == "rgbd":
             self.frames = RGBDFrameSource(setup.frames, setup.config["rgbd"])
         else:
-            self.backgrounds = BackgroundSource(setup.width_px, setup.height_px, setup.backgrounds_dir)
+            self.backgrounds = BackgroundSource(setup.width_px, setup.height_px, setup.background_images)
         self.intrinsics = setup.intrinsics
         self.clock = StageClock()
         self._renderer = None

@@ -7,6 +7,7 @@ All readers raise nocs.errors.DataError('<file>: <problem>') on unreadable or ma
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -20,6 +21,7 @@ import numpy as np
 from nocs import categories
 from nocs.cameras import CAMERA, REAL, Intrinsics, parse_intrinsics
 from nocs.errors import ConfigError, DataError
+from nocs.image_header import check_image_bytes
 from nocs.input_files import read_bytes, read_text
 from nocs.png import encode_png
 from nocs.type_aliases import StrPath, Array
@@ -191,11 +193,26 @@ def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool 
     return dataset_intrinsics(root, text, size, with_source)
 
 
+@contextlib.contextmanager
+def _decoding(path: StrPath) -> Iterator[None]:
+    """Decoder failures (OpenCV's errors, running out of memory) -> DataError naming the file."""
+    try:
+        yield
+    except MemoryError:
+        raise DataError(path, "unreadable image (not enough memory to decode it)") from None
+    except cv2.error as err:
+        raise DataError(path, f"unreadable image ({getattr(err, 'err', None) or err})") from None
+
+
 def read_image(path: StrPath, flags: int = cv2.IMREAD_UNCHANGED) -> Array:
-    """The one image reader: decode a regular file (nocs.input_files) with OpenCV `flags`;
-    DataError naming the file when it is missing, not a regular file or not a readable image."""
-    data = read_bytes(path)
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags) if data else None
+    """The one image reader: decode a regular file (nocs.input_files) with OpenCV `flags`, once
+    its header is checked (nocs.image_header: a PNG, JPEG, BMP or WebP file, complete, each side
+    at most nocs.limits.MAX_IMAGE_SIDE_PX); DataError naming the file when it is missing, not a
+    regular file, refused by that check or not a readable image."""
+    with _decoding(path):
+        data = read_bytes(path)
+        check_image_bytes(path, data)
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
         raise DataError(path, "unreadable image")
     return img
@@ -223,7 +240,9 @@ def _check_size(img: Array, path: StrPath, size: tuple[int, int] | None) -> Arra
 def read_color(path: StrPath, size: tuple[int, int] | None = None) -> Array:
     """-> (H, W, 3) uint8 RGB. `size` (W, H) checks the image size."""
     img = read_image(path, cv2.IMREAD_COLOR)
-    return _check_size(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), path, size)  # ~7x faster than [..., ::-1]
+    with _decoding(path):
+        rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)               # ~7x faster than [..., ::-1]
+    return _check_size(rgb, path, size)
 
 
 def read_mask(path: StrPath, size: tuple[int, int] | None = None) -> Array:

@@ -98,6 +98,19 @@ def make_fifo(path):
     return path
 
 
+def png_claiming(width, height):
+    """The bytes of a valid PNG of a few dozen bytes (signature, IHDR and IEND with correct CRCs,
+    a tiny zlib IDAT) whose header claims width x height RGB pixels: a decompression bomb's."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"\x00" * 64)) + chunk(b"IEND", b""))
+
+
 def run_cli_in(cwd, *argv, env=None, timeout=300):
     """run_cli with `cwd` as the current folder (relative paths such as '--out ..')."""
     cmd = [os.path.join(BIN, str(argv[0]))] + [str(a) for a in argv[1:]]

@@ -7,7 +7,9 @@ import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
+from nocs.dataset_io import read_color
 from nocs.errors import DataError
+from nocs.image_header import check_image_file
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 
@@ -34,32 +36,40 @@ def procedural_background(rng, width, height):
     return np.clip(img * 255, 0, 255).astype(np.uint8)
 
 
-class BackgroundSource:
-    """Backgrounds at a fixed size: random crops of a folder's images, or procedural ones."""
+def background_images(directory):
+    """The sorted paths of the images (IMAGE_EXTENSIONS) under `directory`, each checked once
+    before the run (nocs.image_header.check_image_file: a regular file, not a FIFO or a folder so
+    named; a complete PNG, JPEG, BMP or WebP file of sides at most 16384 px). DataError naming
+    the folder when it is missing or holds none, or the first file that cannot be used."""
+    if not os.path.isdir(directory):
+        raise DataError(directory, "background folder not found")
+    paths = sorted(p for p in glob.glob(os.path.join(directory, "**", "*"), recursive=True)
+                   if p.lower().endswith(IMAGE_EXTENSIONS))
+    if not paths:
+        raise DataError(directory, "no background images (png/jpg/bmp/webp) in this folder")
+    for path in paths:
+        check_image_file(path)
+    return tuple(paths)
 
-    def __init__(self, width, height, directory=None):
+
+class BackgroundSource:
+    """Backgrounds at a fixed size: random crops of images (`paths`: background_images), or
+    procedural ones (no paths). The images are read by the one reader (nocs.dataset_io)."""
+
+    def __init__(self, width, height, paths=()):
         self.width, self.height = int(width), int(height)
-        self.paths = []
-        if directory:
-            if not os.path.isdir(directory):
-                raise DataError(directory, "background folder not found")
-            self.paths = sorted(p for p in glob.glob(os.path.join(directory, "**", "*"), recursive=True)
-                                if p.lower().endswith(IMAGE_EXTENSIONS))
-            if not self.paths:
-                raise DataError(directory, "no background images (png/jpg/bmp/webp) in this folder")
+        self.paths = list(paths)
 
     def sample(self, rng):
         """-> (H, W, 3) uint8 RGB background."""
         if not self.paths:
             return procedural_background(rng, self.width, self.height)
         path = self.paths[int(rng.integers(len(self.paths)))]
-        img = cv2.imread(path, cv2.IMREAD_COLOR)
-        if img is None:
-            raise DataError(path, "unreadable background image")
+        img = read_color(path)
         # Scale so the image covers the target, then take a random crop.
         f = max(self.width / img.shape[1], self.height / img.shape[0]) * float(rng.uniform(1.0, 1.3))
         img = cv2.resize(img, (max(self.width, round(img.shape[1] * f)),
                                max(self.height, round(img.shape[0] * f))), interpolation=cv2.INTER_AREA)
         y = int(rng.integers(img.shape[0] - self.height + 1))
         x = int(rng.integers(img.shape[1] - self.width + 1))
-        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width, ::-1])
+        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width])
