@@ -91,7 +91,7 @@ def test_corrupt_file_is_reported_by_path(tmp_path):
     with open(prefixes[1] + "_color.png", "wb") as f:
         f.write(b"not a png")
     sample = NocsViews(tmp_path)[1]
-    assert sample["bad"] == (prefixes[1] + "_color.png", "unreadable image")
+    assert sample["bad"] == (prefixes[1] + "_color.png", "unreadable image (not a PNG, JPEG, BMP or WebP file)")
 
 
 def test_missing_label_names_the_needed_files(tmp_path):
