@@ -305,7 +305,7 @@ def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
         intrinsics = camera_intrinsics(cfg)
     images: tuple[str, ...] = ()
     if kind == "images" and cfg["backgrounds"]["dir"]:
-        from datagen.scene.backgrounds import background_images
+        from datagen.scene.background_files import background_images
         images = background_images(cfg["backgrounds"]["dir"])
     out_cfg = cfg["output"]
     subset = None

@@ -1,18 +1,10 @@
 """Backgrounds behind the table: a user's folder of images, or procedural images."""
 
-import glob
-import os
-
 import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
 from nocs.dataset_io import read_color
-from nocs.errors import DataError
-from nocs.image_header import check_image_file
-
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
-
 
 BLOB_SCALE = 4  # blobs are drawn and blurred at 1/4 resolution (they are smooth), then upscaled
 
@@ -36,25 +28,9 @@ def procedural_background(rng, width, height):
     return np.clip(img * 255, 0, 255).astype(np.uint8)
 
 
-def background_images(directory):
-    """The sorted paths of the images (IMAGE_EXTENSIONS) under `directory`, each checked once
-    before the run (nocs.image_header.check_image_file: a regular file, not a FIFO or a folder so
-    named; a complete PNG, JPEG, BMP or WebP file of sides at most 16384 px). DataError naming
-    the folder when it is missing or holds none, or the first file that cannot be used."""
-    if not os.path.isdir(directory):
-        raise DataError(directory, "background folder not found")
-    paths = sorted(p for p in glob.glob(os.path.join(directory, "**", "*"), recursive=True)
-                   if p.lower().endswith(IMAGE_EXTENSIONS))
-    if not paths:
-        raise DataError(directory, "no background images (png/jpg/bmp/webp) in this folder")
-    for path in paths:
-        check_image_file(path)
-    return tuple(paths)
-
-
 class BackgroundSource:
     """Backgrounds at a fixed size: random crops of images (`paths`: background_images), or
-    procedural ones (no paths). The images are read by the one reader (nocs.dataset_io)."""
+    procedural ones (no paths; datagen.scene.background_files lists them). The images are read by the one reader (nocs.dataset_io)."""
 
     def __init__(self, width, height, paths=()):
         self.width, self.height = int(width), int(height)
