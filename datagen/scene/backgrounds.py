@@ -29,8 +29,9 @@ def procedural_background(rng, width, height):
 
 
 class BackgroundSource:
-    """Backgrounds at a fixed size: random crops of images (`paths`: background_images), or
-    procedural ones (no paths; datagen.scene.background_files lists them). The images are read by the one reader (nocs.dataset_io)."""
+    """Backgrounds at a fixed size: random crops of images (`paths`, as
+    datagen.scene.background_files lists them), read by the one reader (nocs.dataset_io), or
+    procedural ones (no paths)."""
 
     def __init__(self, width, height, paths=()):
         self.width, self.height = int(width), int(height)
