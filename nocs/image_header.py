@@ -75,7 +75,7 @@ def _jpeg(data: bytes) -> ImageHeader | None:
         if marker == 0xDA:                       # SOS: the scan starts
             if width is None or height is None:
                 return None
-            return ImageHeader("JPEG", width, height, data.find(b"\xff\xd9", pos + 2 + length) > 0)
+            return ImageHeader("JPEG", width, height, data.rfind(b"\xff\xd9") >= pos + 2 + length)
         pos += 2 + length
     return None if width is None or height is None else ImageHeader("JPEG", width, height, False)
 
