@@ -1,16 +1,10 @@
 """Backgrounds behind the table: a user's folder of images, or procedural images."""
 
-import glob
-import os
-
 import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
-from nocs.errors import DataError
-
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
-
+from nocs.dataset_io import read_color
 
 BLOB_SCALE = 4  # blobs are drawn and blurred at 1/4 resolution (they are smooth), then upscaled
 
@@ -35,31 +29,24 @@ def procedural_background(rng, width, height):
 
 
 class BackgroundSource:
-    """Backgrounds at a fixed size: random crops of a folder's images, or procedural ones."""
+    """Backgrounds at a fixed size: random crops of images (`paths`, as
+    datagen.scene.background_files lists them), read by the one reader (nocs.dataset_io), or
+    procedural ones (no paths)."""
 
-    def __init__(self, width, height, directory=None):
+    def __init__(self, width, height, paths=()):
         self.width, self.height = int(width), int(height)
-        self.paths = []
-        if directory:
-            if not os.path.isdir(directory):
-                raise DataError(directory, "background folder not found")
-            self.paths = sorted(p for p in glob.glob(os.path.join(directory, "**", "*"), recursive=True)
-                                if p.lower().endswith(IMAGE_EXTENSIONS))
-            if not self.paths:
-                raise DataError(directory, "no background images (png/jpg/bmp/webp) in this folder")
+        self.paths = list(paths)
 
     def sample(self, rng):
         """-> (H, W, 3) uint8 RGB background."""
         if not self.paths:
             return procedural_background(rng, self.width, self.height)
         path = self.paths[int(rng.integers(len(self.paths)))]
-        img = cv2.imread(path, cv2.IMREAD_COLOR)
-        if img is None:
-            raise DataError(path, "unreadable background image")
+        img = read_color(path)
         # Scale so the image covers the target, then take a random crop.
         f = max(self.width / img.shape[1], self.height / img.shape[0]) * float(rng.uniform(1.0, 1.3))
         img = cv2.resize(img, (max(self.width, round(img.shape[1] * f)),
                                max(self.height, round(img.shape[0] * f))), interpolation=cv2.INTER_AREA)
         y = int(rng.integers(img.shape[0] - self.height + 1))
         x = int(rng.integers(img.shape[1] - self.width + 1))
-        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width, ::-1])
+        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width])
