@@ -20,6 +20,9 @@ from nocs.config import Rule, boolean, list_of, number, one_of, optional, positi
 # datagen.meshes
 MATERIAL_SOURCES = ("mesh", "random", "mixed")
 PATTERNS = ("label", "stripes", "checks", "dots")
+DISTRACTOR_PATTERNS = PATTERNS + ("photo",)    # photo: a crop of a training photo (datagen.scene.photo_sets)
+DISTRACTOR_SHAPES = ("simple", "varied")       # datagen.scene.distractors, datagen.scene.clutter
+TABLE_TEXTURES = ("procedural", "varied")      # datagen.scene.materials.table_texture / varied_table_texture
 UP_AXES = ("y", "z", "auto")
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 UNITS = tuple(UNITS_M) + ("auto",)
@@ -35,6 +38,7 @@ DEFAULTS = {
         "look_at_jitter_m": 0.06,
         "in_view_margin": 0.06,          # object centres stay this fraction of the image inside it
         "tries": 60,
+        "aim_at_distractors": True,      # views keep distractor centres in the image too (False: objects only)
         "znear_m": 0.05,
         "zfar_m": 20.0,
     },
@@ -42,6 +46,13 @@ DEFAULTS = {
         "views": 10,                     # views per scene (CAMERA: 10)
         "objects": [3, 6],               # category objects per scene (inclusive range)
         "distractors": [0, 2],           # class-0 objects per scene (inclusive range)
+        "distractor_shapes": "simple",   # 'simple': box, sphere, cylinder, cone, capsule; 'varied': tori,
+                                         # extrusions, hulls, flat, thin, deformed, look-alikes (datagen.scene.clutter)
+        "distractor_scale_m": [0.08, 0.25],  # distractor box diagonal
+        "flying_distractors": 0.0,       # chance a distractor floats, randomly turned, above the table
+        "flying_height_m": [0.05, 0.5],  # gap between a flying distractor's bounding sphere and the table
+        "table_textures": "procedural",  # 'procedural': wood, tiles, speckle, plain; 'varied': also
+                                         # patterns and crops of the training photos
         "classes": [1, 2, 3, 4, 5, 6],
         "gap_m": 0.01,                   # minimum clearance between object footprints
         "placement_tries": 200,
@@ -67,6 +78,8 @@ DEFAULTS = {
     "backgrounds": {
         "dir": None,                     # images or RGB-D frames; procedural images when None
         "kind": "auto",                  # 'auto' | 'images' | 'rgbd' (colour + depth frames: mixed reality)
+        "photos": None,                  # None | 'training': crops of the built-in training photos
+                                         # (datagen.scene.photo_sets) when no folder is given
     },
     "rgbd": {                            # RGB-D backgrounds (datagen.rgbd.frames, datagen.rgbd.mixed_reality)
         "intrinsics": None,              # 'camera' | 'real' | 'fx,fy,cx,cy'; None: manifest, intrinsics.txt, layout
@@ -92,6 +105,8 @@ DEFAULTS = {
         "pattern_probability": 0.0,      # chance that a random-material part of a category object
                                          # wears a pattern (0: none, and renders as before)
         "patterns": ["label", "stripes", "checks", "dots"],
+        "distractor_pattern_probability": 0.0,  # chance that a distractor part wears a pattern or photo
+        "distractor_patterns": ["label", "stripes", "checks", "dots", "photo"],
     },
     "output": {
         "png_compression": 1,           # ISA-L deflate level of every PNG (nocs.png): 0 fastest .. 3
@@ -117,12 +132,15 @@ RULES = {
     "camera.elevation_deg": list_of(number(0, 90), length=2, ordered=True),
     "camera.roll_deg": list_of(number(-180, 180), length=2, ordered=True),
     "camera.look_at_jitter_m": number(0), "camera.in_view_margin": number(0, 0.49),
-    "camera.tries": _TRIES,
+    "camera.tries": _TRIES, "camera.aim_at_distractors": boolean(),
     "camera.znear_m": positive(), "camera.zfar_m": positive(),
     "scene.views": Rule(number(1, MAX_VIEWS_PER_SCENE, integer=True),
                         f"an integer 1..{MAX_VIEWS_PER_SCENE} (view files are named <view:04d>_*)"),
     "scene.objects": list_of(number(1, integer=True), length=2, ordered=True),
     "scene.distractors": _COUNT_RANGE,
+    "scene.distractor_shapes": one_of(*DISTRACTOR_SHAPES), "scene.distractor_scale_m": _RANGE_M,
+    "scene.flying_distractors": number(0, 1), "scene.flying_height_m": list_of(number(0), length=2, ordered=True),
+    "scene.table_textures": one_of(*TABLE_TEXTURES),
     "scene.classes": list_of(number(1, categories.MAX_CATEGORIES, integer=True), min_length=1),
     "scene.gap_m": number(0), "scene.placement_tries": _TRIES,
     "scene.table_size_m": _RANGE_M,
@@ -134,6 +152,7 @@ RULES = {
     "shadows.enabled": boolean(), "shadows.strength": list_of(number(0, 1), length=2, ordered=True),
     "shadows.softness": positive(),
     "backgrounds.dir": optional(text()), "backgrounds.kind": one_of("auto", "images", "rgbd"),
+    "backgrounds.photos": optional(one_of("training")),
     "rgbd.intrinsics": optional(INTRINSICS_RULE), "rgbd.depth_unit_mm": positive(),
     "rgbd.max_depth_m": positive(), "rgbd.plane_inlier_m": positive(),
     "rgbd.plane_iterations": _TRIES, "rgbd.plane_min_inlier_fraction": number(0, 1, lo_open=True),
@@ -144,6 +163,8 @@ RULES = {
     "meshes.up_axis": one_of(*UP_AXES), "meshes.units": one_of(*UNITS),
     "materials.source": one_of(*MATERIAL_SOURCES), "materials.pattern_probability": number(0, 1),
     "materials.patterns": list_of(one_of(*PATTERNS), min_length=1),
+    "materials.distractor_pattern_probability": number(0, 1),
+    "materials.distractor_patterns": list_of(one_of(*DISTRACTOR_PATTERNS), min_length=1),
     "output.png_compression": number(0, 3, integer=True), "output.obj_models": boolean(),
     "output.obj_models_subset": optional(text()),
 }
@@ -225,6 +246,9 @@ def _check_together(cfg: Mapping[str, Any], table: categories.CategoryTable, kin
             raise ConfigError(f"categories {', '.join(missing)}: no procedural generator; give their "
                               "meshes with --meshes DIR (DIR/<name>/<file>) or a generator in the table")
     check_clip_planes(cfg, kind)
+    if cfg["backgrounds"]["photos"] and cfg["backgrounds"]["dir"]:
+        raise ConfigError(f"backgrounds.photos {cfg['backgrounds']['photos']!r} and --backgrounds "
+                          f"{cfg['backgrounds']['dir']}: give one source of backgrounds, not both")
     most = cfg["scene"]["objects"][1] + cfg["scene"]["distractors"][1]
     if most > MAX_INSTANCES:
         raise ConfigError(f"scene.objects {cfg['scene']['objects']} and scene.distractors "
@@ -274,6 +298,7 @@ class RenderSetup:
     intrinsics: Intrinsics    # of the rendered images (the RGB-D frames' at the render size)
     background_kind: str      # 'images' | 'rgbd'
     backgrounds_dir: str | None  # images: a folder of pictures (None: procedural); rgbd: the frames'
+    background_photos: str | None  # images without a folder: a built-in photo set (photo_sets) or None
     frames: Any               # rgbd: the datagen.rgbd.frames.FrameFolder; images: None
     meshes: MeshFolderSpec | None  # None: the procedural meshes of the table's categories
     shading: str              # 'baked' | 'pbr'
@@ -309,7 +334,8 @@ def render_setup(cfg: dict[str, Any], out: str | os.PathLike[str],
     return RenderSetup(
         config=cfg, table=table, seed=int(cfg["seed"]), views_per_scene=int(cfg["scene"]["views"]),
         width_px=width, height_px=height, intrinsics=intrinsics,
-        background_kind=kind, backgrounds_dir=cfg["backgrounds"]["dir"], frames=frames,
+        background_kind=kind, backgrounds_dir=cfg["backgrounds"]["dir"],
+        background_photos=cfg["backgrounds"]["photos"], frames=frames,
         meshes=mesh_folder_spec(cfg),
         shading=cfg["lighting"]["shading"], znear_m=cfg["camera"]["znear_m"],
         zfar_m=cfg["camera"]["zfar_m"], shadows=bool(cfg["shadows"]["enabled"]),

@@ -62,7 +62,8 @@ class SceneWorker:
         if self.kind == "rgbd":
             self.frames = RGBDFrameSource(setup.frames, setup.config["rgbd"])
         else:
-            self.backgrounds = BackgroundSource(setup.width_px, setup.height_px, setup.backgrounds_dir)
+            self.backgrounds = BackgroundSource(setup.width_px, setup.height_px, setup.backgrounds_dir,
+                                                setup.background_photos)
         self.intrinsics = setup.intrinsics
         self.clock = StageClock()
         self._renderer = None
@@ -96,9 +97,10 @@ class SceneWorker:
         if not self.setup.shadows:
             return None
         return {o.inst_id: shadow_stamp(o.parts, o.scale_m, strength, self.setup.shadow_softness)
-                for o in objects}
+                for o in objects if not o.flying}
 
     def _shadowed(self, rgb, stamps, objects, cam2world, surface):
+        objects = [o for o in objects if not o.flying]  # contact shadows: objects on the surface only
         if stamps is None or not objects:
             return rgb
         occlusion, box = shadow_occlusion_box([stamps[o.inst_id] for o in objects], objects, cam2world,

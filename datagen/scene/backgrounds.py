@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
+from datagen.scene.photo_sets import cover_crop, photo_crop, photo_set
 from nocs.errors import DataError
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
@@ -35,11 +36,13 @@ def procedural_background(rng, width, height):
 
 
 class BackgroundSource:
-    """Backgrounds at a fixed size: random crops of a folder's images, or procedural ones."""
+    """Backgrounds at a fixed size: random crops of a folder's images, of one of the built-in photo
+    sets (datagen.scene.photo_sets: `photos='training'`), or procedural ones."""
 
-    def __init__(self, width, height, directory=None):
+    def __init__(self, width, height, directory=None, photos=None):
         self.width, self.height = int(width), int(height)
         self.paths = []
+        self.photos = photo_set(photos) if photos else ()
         if directory:
             if not os.path.isdir(directory):
                 raise DataError(directory, "background folder not found")
@@ -50,16 +53,12 @@ class BackgroundSource:
 
     def sample(self, rng):
         """-> (H, W, 3) uint8 RGB background."""
+        if self.photos:
+            return photo_crop(rng, self.photos, self.width, self.height)
         if not self.paths:
             return procedural_background(rng, self.width, self.height)
         path = self.paths[int(rng.integers(len(self.paths)))]
         img = cv2.imread(path, cv2.IMREAD_COLOR)
         if img is None:
             raise DataError(path, "unreadable background image")
-        # Scale so the image covers the target, then take a random crop.
-        f = max(self.width / img.shape[1], self.height / img.shape[0]) * float(rng.uniform(1.0, 1.3))
-        img = cv2.resize(img, (max(self.width, round(img.shape[1] * f)),
-                               max(self.height, round(img.shape[0] * f))), interpolation=cv2.INTER_AREA)
-        y = int(rng.integers(img.shape[0] - self.height + 1))
-        x = int(rng.integers(img.shape[1] - self.width + 1))
-        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width, ::-1])
+        return np.ascontiguousarray(cover_crop(rng, img, self.width, self.height)[:, :, ::-1])

@@ -42,6 +42,7 @@ class SceneObject:
     R_obj2world: np.ndarray      # (3, 3)
     t_obj2world_m: np.ndarray    # (3,)
     materials: tuple             # one Material per part
+    flying: bool = False         # floats above the table, turned at random (no contact shadow)
 
 
 @dataclass(frozen=True)

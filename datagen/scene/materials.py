@@ -10,6 +10,7 @@ import numpy as np
 from datagen.config import MATERIAL_SOURCES, PATTERNS
 from datagen.meshes.looks import look_of
 from datagen.scene.description import Material
+from datagen.scene.photo_sets import TRAINING_PHOTOS, photo_crop
 
 
 def random_color(rng, saturation=(0.0, 0.9), value=(0.15, 0.95)):
@@ -63,12 +64,27 @@ def sample_pattern(rng, cfg_materials, part_name):
     return (str(kind), int(seed)) if hit and part_name != "handle" else ()
 
 
+def sample_distractor_pattern(rng, cfg_materials):
+    """() or (kind, seed): a pattern (or 'photo': a crop of a training photo) for one distractor
+    part, drawn with probability materials.distractor_pattern_probability among
+    materials.distractor_patterns. Draws nothing when the probability is 0 (the default)."""
+    probability = float(cfg_materials["distractor_pattern_probability"])
+    if probability <= 0:
+        return ()
+    hit = rng.uniform() < probability
+    kind, seed = rng.choice(cfg_materials["distractor_patterns"]), rng.integers(2**31)
+    return (str(kind), int(seed)) if hit else ()
+
+
 def pattern_texture(pattern, base_rgb):
     """(PATTERN_TEXTURE_PX, PATTERN_TEXTURE_PX, 3) uint8 texture of a pattern (kind, seed) over the
-    part's base colour: u runs around the object, v from its base (row -1) to its top (row 0)."""
+    part's base colour: u runs around the object, v from its base (row -1) to its top (row 0).
+    Kind 'photo': a crop of one of the training photos (datagen.scene.photo_sets), no base colour."""
     kind, seed = pattern
     rng = np.random.default_rng(seed)
     n = PATTERN_TEXTURE_PX
+    if kind == "photo":
+        return photo_crop(rng, TRAINING_PHOTOS, n, n)
     base = np.asarray(base_rgb[:3], float) * 255
     ink, paper = np.array(random_color(rng)) * 255, np.array(random_color(rng, value=(0.6, 1.0))) * 255
     v, u = np.mgrid[0:n, 0:n] / n
@@ -121,12 +137,13 @@ def wrapped_uv(vertices, faces):
 
 def object_materials(rng, parts, class_id, cfg_materials):
     """One Material per (name, Trimesh) part of an object: sampled, then its mesh's own look per
-    materials.source (part_material), then maybe a pattern (category objects, random materials:
-    sample_pattern; the pattern replaces the colour bands)."""
+    materials.source (part_material), then maybe a pattern (random materials; category objects:
+    sample_pattern, distractors: sample_distractor_pattern; the pattern replaces the colour bands)."""
     out = []
     for name, mesh in parts:
         material = part_material(sample_object_material(rng), mesh, cfg_materials["source"])
-        pattern = sample_pattern(rng, cfg_materials, name) if class_id > 0 else ()
+        pattern = (sample_pattern(rng, cfg_materials, name) if class_id > 0
+                   else sample_distractor_pattern(rng, cfg_materials))
         if pattern and not material.from_mesh:
             material = dataclasses.replace(material, vertex_bands=(), pattern=pattern)
         out.append(material)
@@ -164,6 +181,19 @@ def table_texture(rng, size=256):
         t = 0.1 * rng.random((size, size))
     img = base * (1 - t[..., None]) + other * t[..., None]
     return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def varied_table_texture(rng, size=256):
+    """(size, size, 3) uint8 table, floor or desk texture (scene.table_textures: varied): a
+    procedural one (table_texture), a pattern over a random colour, or a crop of a training photo
+    (wood, brick, grass, ...), a third each."""
+    kind = int(rng.integers(3))
+    if kind == 0:
+        return table_texture(rng, size)
+    if kind == 1:
+        pattern = (PATTERNS[int(rng.integers(len(PATTERNS)))], int(rng.integers(2**31)))
+        return cv2.resize(pattern_texture(pattern, random_color(rng)), (size, size), interpolation=cv2.INTER_AREA)
+    return photo_crop(rng, TRAINING_PHOTOS, size, size)
 
 
 def sample_table_material(rng):

@@ -6,8 +6,10 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 
 import numpy as np
 
+from datagen.scene.clutter import sample_clutter_shape
 from datagen.scene.distractors import DISTRACTOR_SYNSET, sample_distractor
-from datagen.scene.materials import object_materials, sample_table_material, table_texture
+from datagen.scene.materials import (object_materials, sample_table_material, table_texture,
+                                     varied_table_texture)
 from datagen.scene.description import Light, Scene, SceneObject
 from nocs.pose import project, rotation_x, rotation_y
 
@@ -74,8 +76,10 @@ def sample_views(rng, objects, cfg_camera, n_views, K, width, height):
     """One OpenCV camera-to-world pose per view, looking down at the objects.
 
     Each view tries `tries` random poses and keeps the first that sees every object centre,
-    else the one that sees the most.
+    else the one that sees the most (camera.aim_at_distractors false: the category objects' only).
     """
+    if not cfg_camera["aim_at_distractors"]:
+        objects = [o for o in objects if o.class_id > 0] or objects
     centres = np.array([o.t_obj2world_m for o in objects]) if objects else np.zeros((1, 3))
     middle = centres.mean(axis=0)
     poses = []
@@ -121,6 +125,41 @@ def resting_pose(extents, scale_m, xz, yaw):
     return R, t
 
 
+def random_rotation(rng):
+    """(3, 3) rotation uniform over SO(3) (a normalised Gaussian quaternion)."""
+    w, x, y, z = (q := rng.normal(size=4)) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def sample_flying(rng, candidates, cfg_scene):
+    """Per candidate: None (it stands on the table) or (R_obj2world (3, 3), height_m) of a
+    distractor floating, randomly turned, its bounding sphere height_m above the table, with
+    probability scene.flying_distractors. Draws nothing when that is 0 (the default)."""
+    probability = float(cfg_scene["flying_distractors"])
+    if probability <= 0:
+        return [None] * len(candidates)
+    out = []
+    for candidate in candidates:
+        hit, R = rng.uniform() < probability, random_rotation(rng)
+        height = float(rng.uniform(*cfg_scene["flying_height_m"]))
+        out.append((R, height) if hit and candidate[0] == 0 else None)
+    return out
+
+
+def flying_pose(fly, scale_m, xz):
+    """(R_obj2world, t_obj2world_m) of a flying distractor (sample_flying's (R, height_m)) above
+    (x, z): its centre is its bounding sphere's (box diagonal scale_m) radius above that height."""
+    R, height_m = fly
+    return R, np.array([xz[0], height_m + 0.5 * scale_m, xz[1]])
+
+
+def sample_distractor_shape(rng, shapes):
+    """(model_id, normalised mesh) of a distractor: scene.distractor_shapes 'simple' or 'varied'."""
+    return sample_clutter_shape(rng) if shapes == "varied" else sample_distractor(rng)
+
+
 def sample_candidates(rng, cfg, mesh_source, scale_sampler):
     """The objects a scene may hold, before placement: a list of
     (class_id, synset, model_id, parts, extents (3,), scale_m), category objects then distractors."""
@@ -138,9 +177,9 @@ def sample_candidates(rng, cfg, mesh_source, scale_sampler):
         candidates.append((cid, synset, model_id, mesh.parts, np.asarray(mesh.extents, float),
                            scale_m if mesh.diagonal_m is None else float(mesh.diagonal_m)))
     for _ in range(n_dis):
-        model_id, mesh = sample_distractor(rng)
+        model_id, mesh = sample_distractor_shape(rng, sc["distractor_shapes"])
         candidates.append((0, DISTRACTOR_SYNSET, model_id, (("body", mesh),),
-                           mesh.extents.astype(float), float(rng.uniform(0.08, 0.25))))
+                           mesh.extents.astype(float), float(rng.uniform(*sc["distractor_scale_m"]))))
     return candidates
 
 
@@ -153,10 +192,12 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
     rng = scene_rng(cfg["seed"], index)
     sc = cfg["scene"]
     candidates = sample_candidates(rng, cfg, mesh_source, scale_sampler)
-    radii = [footprint_radius_m(c[4], c[5]) for c in candidates]
+    flying = sample_flying(rng, candidates, sc)
+    radii = [0.5 * c[5] if fly is not None else footprint_radius_m(c[4], c[5])
+             for c, fly in zip(candidates, flying)]
     spots = place_on_table(radii, rng, sc["gap_m"], int(sc["placement_tries"]))
     objects = []
-    for (cid, synset, model_id, parts, extents, scale), spot in zip(candidates, spots):
+    for (cid, synset, model_id, parts, extents, scale), spot, fly in zip(candidates, spots, flying):
         # yaw and materials are drawn before an object that found no spot is dropped, so that
         # every candidate consumes the same random numbers: whether one object fits does not
         # change the draws (and so the look) of the objects after it.
@@ -164,12 +205,12 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
         materials = object_materials(rng, parts, cid, cfg["materials"])
         if spot is None:
             continue
-        R, t = resting_pose(extents, scale, spot, yaw)
+        R, t = resting_pose(extents, scale, spot, yaw) if fly is None else flying_pose(fly, scale, spot)
         objects.append(SceneObject(len(objects) + 1, cid, synset, model_id, parts, extents,
-                                   float(scale), R, t, materials))
+                                   float(scale), R, t, materials, flying=fly is not None))
     width, height = cfg["image"]["width"], cfg["image"]["height"]
     table = (float(rng.uniform(*sc["table_size_m"])), float(rng.uniform(*sc["table_size_m"])))
-    texture = table_texture(rng)
+    texture = varied_table_texture(rng) if sc["table_textures"] == "varied" else table_texture(rng)
     table_material = sample_table_material(rng)
     lights = sample_lights(rng, cfg["lighting"])
     ambient = float(rng.uniform(*cfg["lighting"]["ambient"]))
