@@ -49,6 +49,8 @@ DEFAULTS = {
         "distractor_shapes": "simple",   # 'simple': box, sphere, cylinder, cone, capsule; 'varied': tori,
                                          # extrusions, hulls, flat, thin, deformed, look-alikes (datagen.scene.clutter)
         "distractor_scale_m": [0.08, 0.25],  # distractor box diagonal
+        "interleave_distractors": False,  # place objects and distractors in a random order (True:
+                                         # distractors among the objects; False: objects first, in the middle)
         "flying_distractors": 0.0,       # chance a distractor floats, randomly turned, above the table
         "flying_height_m": [0.05, 0.5],  # gap between a flying distractor's bounding sphere and the table
         "table_textures": "procedural",  # 'procedural': wood, tiles, speckle, plain; 'varied': also
@@ -139,7 +141,7 @@ RULES = {
     "scene.objects": list_of(number(1, integer=True), length=2, ordered=True),
     "scene.distractors": _COUNT_RANGE,
     "scene.distractor_shapes": one_of(*DISTRACTOR_SHAPES), "scene.distractor_scale_m": _RANGE_M,
-    "scene.flying_distractors": number(0, 1), "scene.flying_height_m": list_of(number(0), length=2, ordered=True),
+    "scene.interleave_distractors": boolean(), "scene.flying_distractors": number(0, 1), "scene.flying_height_m": list_of(number(0), length=2, ordered=True),
     "scene.table_textures": one_of(*TABLE_TEXTURES),
     "scene.classes": list_of(number(1, categories.MAX_CATEGORIES, integer=True), min_length=1),
     "scene.gap_m": number(0), "scene.placement_tries": _TRIES,

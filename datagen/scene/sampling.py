@@ -46,6 +46,18 @@ def place_on_table(radii_m, rng, gap_m, tries):
     return centres
 
 
+def place_mixed(radii_m, rng, cfg_scene):
+    """place_on_table in a random order (scene.interleave_distractors): distractors then find
+    spots among, in front of and behind the objects instead of only around them. Returns the
+    centres in the order of `radii_m`."""
+    order = rng.permutation(len(radii_m))
+    spots = place_on_table([radii_m[i] for i in order], rng, cfg_scene["gap_m"], int(cfg_scene["placement_tries"]))
+    out = [None] * len(radii_m)
+    for i, spot in zip(order, spots):
+        out[i] = spot
+    return out
+
+
 def look_at_cam2world(eye, target, roll_rad):
     """(4, 4) OpenCV camera-to-world pose at `eye` looking at `target`, world +y up, rolled."""
     z = target - eye
@@ -195,7 +207,8 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
     flying = sample_flying(rng, candidates, sc)
     radii = [0.5 * c[5] if fly is not None else footprint_radius_m(c[4], c[5])
              for c, fly in zip(candidates, flying)]
-    spots = place_on_table(radii, rng, sc["gap_m"], int(sc["placement_tries"]))
+    spots = place_mixed(radii, rng, sc) if sc["interleave_distractors"] else \
+        place_on_table(radii, rng, sc["gap_m"], int(sc["placement_tries"]))
     objects = []
     for (cid, synset, model_id, parts, extents, scale), spot, fly in zip(candidates, spots, flying):
         # yaw and materials are drawn before an object that found no spot is dropped, so that
