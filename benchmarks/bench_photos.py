@@ -18,12 +18,12 @@ import os
 import subprocess
 import sys
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
+from datagen.scene.photo_sets import write_photo_folder  # noqa: E402
 from metrics.evaluate import evaluate  # noqa: E402
 from nocs.results_io import load_result  # noqa: E402
 
@@ -35,22 +35,8 @@ PRED_KEYS = ("pred_class_ids", "pred_scores", "pred_RTs", "pred_scales", "pred_b
 
 
 def write_photos(folder):
-    """Write the photos as PNG files into folder -> their names."""
-    import matplotlib.cbook
-    import skimage.data
-
-    os.makedirs(folder, exist_ok=True)
-    photos = {name: getattr(skimage.data, name)() for name in SKIMAGE_PHOTOS}
-    photos["stereo_motorcycle"] = photos["stereo_motorcycle"][0]          # the left image
-    hopper = matplotlib.cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)
-    photos["grace_hopper"] = cv2.cvtColor(cv2.imread(str(hopper)), cv2.COLOR_BGR2RGB)
-    for name, rgb in photos.items():
-        rgb = np.asarray(rgb)
-        if rgb.ndim == 2:
-            rgb = np.repeat(rgb[:, :, None], 3, 2)
-        rgb = rgb[:, :, :3].astype(np.uint8) if rgb.dtype == np.uint8 else (rgb[:, :, :3] * 255).astype(np.uint8)
-        cv2.imwrite(os.path.join(folder, f"{name}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    return sorted(photos)
+    """Write the photos as PNG files into folder -> their names (datagen.scene.photo_sets reads them)."""
+    return write_photo_folder(folder, SKIMAGE_PHOTOS + ("grace_hopper",))
 
 
 def infer(args, inputs, out):

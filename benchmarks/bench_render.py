@@ -20,7 +20,12 @@ and where a view's CPU time goes.
 - The RGB-D mode runs on frames made by datagen.testing.sensor_frames (12 frames, 3 captures, at the
   benchmark size; frames are analysed once per worker and cached, as a small capture folder is).
 
-    python benchmarks/bench_render.py [--scenes 16] [--size 640x480] [--modes synthetic rgbd]
+- The clutter mode (`--modes synthetic clutter`) renders configs/datagen/clutter.yaml (5-30 varied,
+  textured distractors, photo backgrounds, cameras 0.3-3 m) on the synthetic table; the modes'
+  end-to-end runs are interleaved (each worker count runs every mode before the next), so that a
+  shared machine's load falls on them alike.
+
+    python benchmarks/bench_render.py [--scenes 16] [--size 640x480] [--modes synthetic rgbd clutter]
 """
 
 import argparse
@@ -36,10 +41,14 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.results_md import update_section  # noqa: E402
-from datagen.config import DEFAULTS, render_setup  # noqa: E402
+from datagen.config import DEFAULTS, RULES, render_setup  # noqa: E402
 from datagen.run import render_dataset  # noqa: E402
 from datagen.worker import SceneWorker  # noqa: E402
 from nocs.cameras import CAMERA  # noqa: E402
+from nocs.config import resolve_config  # noqa: E402
+
+CLUTTER_YAML = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "datagen",
+                            "clutter.yaml")
 
 STAGES = ("sample", "raster", "composite", "shadows", "labels", "encode (writer thread)",
           "obj_models (writer thread)")
@@ -148,7 +157,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenes", type=int, default=16)
     p.add_argument("--size", default="640x480")
-    p.add_argument("--modes", nargs="+", default=["synthetic", "rgbd"], choices=["synthetic", "rgbd"])
+    p.add_argument("--modes", nargs="+", default=["synthetic", "rgbd"], choices=["synthetic", "rgbd", "clutter"])
     p.add_argument("--no-write", action="store_true", help="do not update RESULTS.md")
     args = p.parse_args(argv)
     cfg = copy.deepcopy(DEFAULTS)
@@ -160,18 +169,23 @@ def main(argv=None):
         if "rgbd" in args.modes:
             make_frames(cfg, frames_dir)
             configs["rgbd"] = rgbd_config(cfg, frames_dir)
+        if "clutter" in args.modes:
+            configs["clutter"] = resolve_config(DEFAULTS, CLUTTER_YAML, [f"image.width={cfg['image']['width']}",
+                                                                        f"image.height={cfg['image']['height']}"], RULES)
         raster = raster_fps(cfg, range(min(args.scenes, 8)))
         rows, splits, encodes = [], {}, {}
-        for mode in args.modes:
-            mcfg = configs[mode]
-            short = end_to_end(mcfg, 2, 2)
-            for workers in (1, 2):
-                rate, seconds, n = end_to_end(mcfg, args.scenes, workers)
+        short = {mode: end_to_end(configs[mode], 2, 2) for mode in args.modes}
+        for workers in (1, 2):
+            for mode in args.modes:           # interleaved: every mode at this worker count
+                rate, seconds, n = end_to_end(configs[mode], args.scenes, workers)
                 steady = ""
                 if workers == 2:
-                    steady_rate = (n - short[2]) / max(seconds - short[1], 1e-9)
+                    steady_rate = (n - short[mode][2]) / max(seconds - short[mode][1], 1e-9)
                     steady = f"{steady_rate:.1f}"
                 rows.append((mode, workers, rate, steady))
+        rows.sort(key=lambda r: args.modes.index(r[0]))
+        for mode in args.modes:
+            mcfg = configs[mode]
             lp = os.environ.get("LP_NUM_THREADS")
             os.environ["LP_NUM_THREADS"] = "1"
             splits[mode], encodes[mode] = stage_split(mcfg, min(args.scenes, 4))
