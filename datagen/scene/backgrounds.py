@@ -4,6 +4,7 @@ import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
+from datagen.scene.photo_sets import cover_crop, photo_crop, photo_set
 from nocs.dataset_io import read_color
 
 BLOB_SCALE = 4  # blobs are drawn and blurred at 1/4 resolution (they are smooth), then upscaled
@@ -30,23 +31,20 @@ def procedural_background(rng, width, height):
 
 class BackgroundSource:
     """Backgrounds at a fixed size: random crops of images (`paths`, as
-    datagen.scene.background_files lists them), read by the one reader (nocs.dataset_io), or
-    procedural ones (no paths)."""
+    datagen.scene.background_files lists them), read by the one reader (nocs.dataset_io), of one
+    of the built-in photo sets (datagen.scene.photo_sets: `photos='training'`), or procedural
+    ones (neither)."""
 
-    def __init__(self, width, height, paths=()):
+    def __init__(self, width, height, paths=(), photos=None):
         self.width, self.height = int(width), int(height)
         self.paths = list(paths)
+        self.photos = photo_set(photos) if photos else ()
 
     def sample(self, rng):
         """-> (H, W, 3) uint8 RGB background."""
+        if self.photos:
+            return photo_crop(rng, self.photos, self.width, self.height)
         if not self.paths:
             return procedural_background(rng, self.width, self.height)
         path = self.paths[int(rng.integers(len(self.paths)))]
-        img = read_color(path)
-        # Scale so the image covers the target, then take a random crop.
-        f = max(self.width / img.shape[1], self.height / img.shape[0]) * float(rng.uniform(1.0, 1.3))
-        img = cv2.resize(img, (max(self.width, round(img.shape[1] * f)),
-                               max(self.height, round(img.shape[0] * f))), interpolation=cv2.INTER_AREA)
-        y = int(rng.integers(img.shape[0] - self.height + 1))
-        x = int(rng.integers(img.shape[1] - self.width + 1))
-        return np.ascontiguousarray(img[y:y + self.height, x:x + self.width])
+        return np.ascontiguousarray(cover_crop(rng, read_color(path), self.width, self.height))
