@@ -211,6 +211,13 @@ def network_source(model, device, amp=None, full_resolution=False):
 def batches(items, geometry_of, batch_size, device):
     """Stage 1: -> (items, input-size colour images, geometries, batch dict) per chunk of at
     most `batch_size` consecutive images processed at one size."""
+    return frame_batches(((item, read_color(item.path)) for item in items), geometry_of, batch_size, device)
+
+
+def frame_batches(frames, geometry_of, batch_size, device):
+    """Stage 1 over (item, (H, W, 3) uint8 RGB image) pairs (image files read, a video's frames):
+    -> (items, images, geometries, batch dict) per chunk of at most `batch_size` consecutive
+    images processed at one size."""
     def batch(chunk):
         items, colors, geoms = zip(*chunk)
         return list(items), list(colors), list(geoms), {
@@ -220,8 +227,7 @@ def batches(items, geometry_of, batch_size, device):
             "prefixes": [it.prefix for it in items], "paths": [it.path for it in items]}
 
     chunk = []
-    for item in items:
-        color = read_color(item.path)
+    for item, color in frames:
         geometry = geometry_of(item.path, color.shape[1], color.shape[0])
         if chunk and (len(chunk) == batch_size or chunk[0][2].processed_wh != geometry.processed_wh):
             yield batch(chunk)
@@ -258,9 +264,9 @@ def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu"):
     return [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
 
 
-def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=None):
-    """JSON-ready dict of one image's detections (class names from `table`), with the input
-    intrinsics `intr` and where they came from."""
+def detection_list(det, table=categories.NOCS):
+    """JSON-ready list of one image's detections (numpy dict in input pixels; class names from
+    `table`): class, score, pose RT (4, 4), NOCS extents, size in metres, box, centroid."""
     dets = []
     for i in range(len(det["class_ids"])):
         cid = int(det["class_ids"][i])
@@ -271,9 +277,15 @@ def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=No
                      "size_m": np.round(det["sizes_m"][i], 6).tolist(),
                      "bbox_y1x1y2x2": [int(v) for v in det["bboxes"][i]],
                      "centroid_px": np.round(det["centroids"][i], 3).tolist()})
+    return dets
+
+
+def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=None):
+    """JSON-ready dict of one image's detections (class names from `table`), with the input
+    intrinsics `intr` and where they came from."""
     return {"image_id": item.image_id, "image_path": item.path,
             "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "intrinsics_source": intrinsics_source,
-            "detections": dets}
+            "detections": detection_list(det, table)}
 
 
 def _write(folder, rel, data):
@@ -298,6 +310,50 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays, table=cate
     return detections_json(item, det, intr, table, geometry.source)
 
 
+def overlapped(stream, infer, write, timings=None):
+    """The stage loop of fpc-infer: stage 1 (next(stream), on a reader thread, one batch ahead),
+    infer(batch) on this thread, write(batch, infer's value) on a writer thread (at most 3
+    batches held). Yields write's values in stream order. timings: a dict that gets the seconds
+    each stage was busy ("read", "infer", "write") added. On an error or Ctrl-C the write in
+    progress finishes, those queued are dropped: what was written is a prefix of the stream."""
+    timings = {} if timings is None else timings
+
+    @contextlib.contextmanager
+    def timed(stage):
+        t0 = time.perf_counter()
+        yield
+        timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
+
+    def read_next():
+        with timed("read"):
+            return next(stream, None)
+
+    def timed_write(got, value):
+        with timed("write"):
+            return write(got, value)
+
+    reader = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-read")
+    writer = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-write")
+    written = collections.deque()        # write futures, in stream order
+    try:
+        ahead = reader.submit(read_next)     # one batch in flight: next() is serial
+        while True:
+            got = ahead.result()
+            if got is None:
+                break
+            ahead = reader.submit(read_next)
+            with timed("infer"):
+                value = infer(got)
+            written.append(writer.submit(timed_write, got, value))
+            while written and (len(written) > 2 or written[0].done()):
+                yield written.popleft().result()
+        while written:
+            yield written.popleft().result()
+    finally:
+        reader.shutdown(wait=True, cancel_futures=True)
+        writer.shutdown(wait=True, cancel_futures=True)
+
+
 def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
                   with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None,
                   timings=None, table=categories.NOCS):
@@ -309,56 +365,30 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
     Returns the JSON dict. timings: a dict that gets the seconds each stage was busy ("read",
     "infer", "write"; they overlap, so their sum exceeds the wall time) added. table: the
     category table of the class ids (the checkpoint's)."""
-    timings = {} if timings is None else timings
+    def infer(got):
+        chunk, _, geoms, batch = got
+        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device)
+        for geometry in geoms:
+            sizes[geometry] = sizes.get(geometry, 0) + 1
+        return dets
 
-    @contextlib.contextmanager
-    def timed(stage):
-        t0 = time.perf_counter()
-        yield
-        timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
+    def write_chunk(tmp, got, dets):
+        chunk, colors, geoms, _ = got
+        return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table)
+                for item, color, det, geometry in zip(chunk, colors, dets, geoms)]
 
-    def read_next(stream):
-        with timed("read"):
-            return next(stream, (None,) * 4)
-
-    def write_chunk(tmp, chunk, colors, dets, geoms):
-        with timed("write"):
-            return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table)
-                    for item, color, det, geometry in zip(chunk, colors, dets, geoms)]
+    sizes = {}                           # Geometry -> images processed with it
 
     def build(tmp):
         report = {"run": dict(run_info or {}), "images": []}
-        sizes = {}                       # Geometry -> images processed with it
         show = progress if progress is not None else len(items) > 1
-        reader = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-read")
-        writer = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-write")
-        written = collections.deque()    # write futures, in input order (at most 3 batches held)
-        try:
-            with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
-                def collect_oldest():
-                    done = written.popleft().result()
+        with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
+            stream = batches(items, geometry_of, batch_size, device)
+            with contextlib.closing(overlapped(stream, infer, lambda got, dets: write_chunk(tmp, got, dets),
+                                               timings)) as stages:   # closed (threads joined) on Ctrl-C too
+                for done in stages:
                     report["images"].extend(done)
                     bar.update(len(done))
-
-                stream = batches(items, geometry_of, batch_size, device)
-                ahead = reader.submit(read_next, stream)   # one batch in flight: next() is serial
-                while True:
-                    chunk, colors, geoms, batch = ahead.result()
-                    if chunk is None:
-                        break
-                    ahead = reader.submit(read_next, stream)
-                    with timed("infer"):
-                        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device)
-                    for geometry in geoms:
-                        sizes[geometry] = sizes.get(geometry, 0) + 1
-                    written.append(writer.submit(write_chunk, tmp, chunk, colors, dets, geoms))
-                    while written and (len(written) > 2 or written[0].done()):
-                        collect_oldest()
-                while written:
-                    collect_oldest()
-        finally:                         # an error or Ctrl-C: finish the write in progress, drop the rest
-            reader.shutdown(wait=True, cancel_futures=True)
-            writer.shutdown(wait=True, cancel_futures=True)
         first = next(iter(sizes))
         report["run"].update({"device": str(device), "batch": batch_size,
                               "input_size_wh": list(first.input_wh),
