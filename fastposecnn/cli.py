@@ -2,6 +2,7 @@
 
     fpc-train --config FILE [key=value ...] [--resume | --force] [--skip-bad] [--backbone-weights PATH]
     fpc-infer [--checkpoint CKPT] (--images DIR|FILE ... | --dataset DIR) --out DIR [--force]
+    fpc-infer [--checkpoint CKPT] (--video FILE | --camera N) --out DIR [--force]
     fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
 """
 
@@ -25,6 +26,7 @@ from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkp
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
 DEFAULT_BATCH = 8   # fpc-infer's --batch at the checkpoint's size (e.g. 160x120): 1.4x the images/s of 1
+DEFAULT_STREAM_BATCH = 1   # --video / --camera: each frame as soon as it is read
 
 
 # ----------------------------------------------------------------------------- fpc-train
@@ -112,6 +114,11 @@ def build_infer_parser() -> ArgumentParser:
     src.add_argument("--images", nargs="+", metavar="PATH", help="image files and/or folders")
     src.add_argument("--dataset", metavar="DIR",
                      help="NOCS-layout folder: GT from each view's _label.pkl goes into the results")
+    src.add_argument("--video", metavar="FILE",
+                     help="a video file OpenCV reads: writes overlay.mp4 and detections.jsonl (one "
+                          "JSON line per frame); Ctrl-C stops it and keeps the frames done")
+    src.add_argument("--camera", metavar="N", type=int_at_least(0),
+                     help="capture device N, as --video until Ctrl-C")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (one run; see --force)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder as a whole")
     p.add_argument("--intrinsics", default=None, type=intrinsics_text,
@@ -122,7 +129,7 @@ def build_infer_parser() -> ArgumentParser:
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int_at_least(1), default=None,
                    help="images per forward pass (default: 8 at the checkpoint's size, else 1; "
-                        "the detections do not depend on it)")
+                        "1 for --video / --camera; the detections do not depend on it)")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
                    help="size the network sees: WxH (every input resized to it), 'checkpoint' "
                         "(default: the size it was trained at; an input of another aspect ratio "
@@ -186,23 +193,31 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
         raise UsageError("--oracle needs --dataset (it reads each view's mask and _label.pkl)")
     device = args.device
     checkpoint = None if args.oracle else args.checkpoint or SHIPPED_CHECKPOINT
+    stream = args.video is not None or args.camera is not None
     # every file the run reads is an input the output folder may not hold (nor replace)
-    inputs = ([args.dataset] if args.dataset else list(args.images)) + [
-        p for p in (checkpoint, args.decode_config) if p]
+    inputs = ([args.dataset] if args.dataset else [args.video] if args.video else
+              [] if stream else list(args.images)) + [p for p in (checkpoint, args.decode_config) if p]
     check_output_folder(args.out, args.force, inputs, COMMAND, LEGACY_RUN_FILES)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
-    items = collect_inputs(args.images, args.dataset)
+    items = None if stream else collect_inputs(args.images, args.dataset)
+    capture = None
+    if stream:             # a bad video is refused before the checkpoint loads
+        from fastposecnn.inference.video import open_camera, open_video
+        capture = open_video(args.video) if args.video is not None else open_camera(args.camera)
     source, info, trained_size, table, ckpt = make_source(args, device)
     decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
     if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
-        args.batch = DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1
-    batch = min(args.batch, len(items))
+        args.batch = (DEFAULT_STREAM_BATCH if stream else
+                      DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1)
+    batch = args.batch if stream else min(args.batch, len(items))
     geometry = run_geometry(args.intrinsics, args.dataset, processing_size(args.size, trained_size),
                             fit=not isinstance(args.size, tuple),
                             check=lambda w, h: check_network_memory(f"--size {w}x{h} with --batch {batch}",
                                                                     w, h, batch, INFER_BYTES_PER_PX))
+    if stream:
+        return _infer_stream(args, capture, source, geometry, decode_kwargs, info, inputs, table)
     report = run_inference(items, source, args.out, geometry, decode_kwargs=decode_kwargs,
                            batch_size=args.batch, device=device, with_gt=args.dataset is not None,
                            overlays=not args.no_overlays, run_info=info, force=args.force,
@@ -212,3 +227,25 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     print(f"fpc-infer: {len(report['images'])} image(s), {n} detection(s) at {sizes} -> {args.out}")
     print(intrinsics_summary(report["run"]))
     return 0
+
+
+def _infer_stream(args: argparse.Namespace, capture: Any, source: Any, geometry: Any,
+                  decode_kwargs: dict[str, Any], info: dict[str, Any], inputs: list[str],
+                  table: CategoryTable) -> int:
+    """--video / --camera: run_stream, then its summary and frames/s. Exit status 0; 130 when
+    Ctrl-C stopped a video file before its end (the frames done are published)."""
+    from nocs.cameras import Intrinsics
+    from fastposecnn.inference.video import run_stream
+
+    record = run_stream(capture, source, args.out, geometry, decode_kwargs=decode_kwargs,
+                        batch_size=args.batch, device=args.device, overlays=not args.no_overlays,
+                        run_info=info, force=args.force, inputs=inputs, table=table)
+    steady = record["steady_frames_per_s"]
+    print(f"fpc-infer: {record['frames']} frame(s), {record['detections']} detection(s) at "
+          + "{}x{}".format(*record["processed_size_wh"]) + f" -> {args.out}"
+          + (" (stopped by Ctrl-C)" if record["stopped"] else ""))
+    print(f"fpc-infer: {record['frames_per_s']:.1f} frames/s over the stream"
+          + (f", {steady:.1f} frames/s steady (past the first tenth)" if steady else "")
+          + "; intrinsics {}@{}x{} ({})".format(Intrinsics(**record["intrinsics"]).text(),
+                                                 *record["input_size_wh"], record["intrinsics_source"]))
+    return 130 if record["stopped"] and not capture.live else 0
