@@ -201,7 +201,7 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     decode_kwargs = decode_config(args.decode_config, args.overrides)
-    items = None if stream else collect_inputs(args.images, args.dataset)
+    items = [] if stream else collect_inputs(args.images, args.dataset)
     capture = None
     if stream:             # a bad video is refused before the checkpoint loads
         from fastposecnn.inference.video import open_camera, open_video
