@@ -53,7 +53,7 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: one per core)")
     p.add_argument("--checkpoint", default=None)
     p.add_argument("--batches", nargs="+", type=int, default=[1, 4],
-                   help="--batch values timed (1 is the stream default)")
+                   help="--batch values timed (4 is the stream default)")
     p.add_argument("--repeats", type=int, default=3, help="whole-command runs per --batch value (median)")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_video"))
     p.add_argument("--write", action="store_true", help="write the section of benchmarks/RESULTS.md")

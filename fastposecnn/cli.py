@@ -26,7 +26,7 @@ from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkp
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
 DEFAULT_BATCH = 8   # fpc-infer's --batch at the checkpoint's size (e.g. 160x120): 1.4x the images/s of 1
-DEFAULT_STREAM_BATCH = 1   # --video / --camera: each frame as soon as it is read
+DEFAULT_STREAM_BATCH = 4   # --video / --camera: 1.6x the frames/s of 1 (bench_video.py, loaded 2 cores), 0.1 s latency at 30 frames/s
 
 
 # ----------------------------------------------------------------------------- fpc-train
@@ -129,7 +129,7 @@ def build_infer_parser() -> ArgumentParser:
     p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
     p.add_argument("--batch", type=int_at_least(1), default=None,
                    help="images per forward pass (default: 8 at the checkpoint's size, else 1; "
-                        "1 for --video / --camera; the detections do not depend on it)")
+                        "4 for --video / --camera; the detections do not depend on it)")
     p.add_argument("--size", type=_size_arg, default="checkpoint", metavar="WxH",
                    help="size the network sees: WxH (every input resized to it), 'checkpoint' "
                         "(default: the size it was trained at; an input of another aspect ratio "
