@@ -1,6 +1,8 @@
 """`fpc-train` and `fpc-infer`: thin command lines over fastposecnn.training and .inference.
 
-    fpc-train --config FILE [key=value ...] [--resume | --force] [--skip-bad] [--backbone-weights PATH]
+    fpc-train --config FILE [key=value ...] [--force] [--skip-bad] [--backbone-weights PATH] [--device D]
+    fpc-train --resume RUN [key=value ...]   (the run's saved config.yaml, then the overrides)
+    fpc-train ... --print-config             (the resolved config as YAML; nothing else is done)
     fpc-infer [--checkpoint CKPT] (--images DIR|FILE ... | --dataset DIR) --out DIR [--force]
     fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
 """
@@ -13,14 +15,15 @@ from collections.abc import Sequence
 from typing import Any
 
 import torch
+import yaml
 
 from nocs.atomic import check_output_folder
 from nocs.categories import CategoryTable
 from nocs.cli_args import ArgumentParser, checked, image_size, int_at_least, intrinsics_text
 from nocs.errors import CommandFailed, DataError, UsageError, exit_on_data_error
 from nocs.limits import check_image_size
-from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkpoint_decode,
-                                decode_config, train_config)
+from fastposecnn.config import (DEVICE_CHOICES, INFER_BYTES_PER_PX, check_network_memory,
+                                checkpoint_decode, decode_config, device_name, train_config)
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
@@ -38,16 +41,57 @@ def build_train_parser() -> ArgumentParser:
     p.add_argument("--config", help="YAML file (configs/train/*.yaml)")
     p.add_argument("overrides", nargs="*", metavar="key=value")
     again = p.add_mutually_exclusive_group()
-    again.add_argument("--resume", action="store_true",
-                       help="continue the run in output_dir from checkpoints/last_state.pt")
+    again.add_argument("--resume", nargs="?", const=True, default=False, metavar="RUN",
+                       help="continue the run in folder RUN from its checkpoints/last_state.pt, with "
+                            "its saved config.yaml (key=value overrides still apply; run_resume_N.json "
+                            "records the command line); a bare --resume continues output_dir with "
+                            "the config the rest of the command line gives")
     again.add_argument("--force", action="store_true",
                        help="replace an earlier run in output_dir as a whole")
     p.add_argument("--skip-bad", action="store_true",
                    help="leave out views with missing or corrupt files (counted and reported)")
     p.add_argument("--backbone-weights", metavar="PATH",
-                   help="torchvision ResNet ImageNet state dict (.pth) for the encoder "
-                        "(same as backbone_weights=PATH)")
+                   help="torchvision state dict (.pth) of the encoder named by model.backbone "
+                        "(e.g. ImageNet mobilenet_v2 or resnet18 weights; same as backbone_weights=PATH)")
+    p.add_argument("--device", type=_device_text, metavar="D",
+                   help=f"{DEVICE_CHOICES} (same as device=D; default auto)")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the resolved config (every key) as YAML and exit")
     return p
+
+
+def _device_text(text: str) -> str:
+    try:
+        return device_name(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def resolve_train_config(args: argparse.Namespace) -> tuple[dict[str, Any], str | None, bool]:
+    """(resolved config, the config file it started from, resume) of an fpc-train command line.
+    --resume RUN: RUN/config.yaml (the run's resolved config) <- overrides, output_dir RUN; an
+    old-style `--resume key=value` is an override and a bare --resume."""
+    overrides = list(args.overrides) + (["data.skip_bad=true"] if args.skip_bad else []) + (
+        [f"backbone_weights={args.backbone_weights}"] if args.backbone_weights else []) + (
+        [f"device={args.device}"] if args.device else [])
+    run, path = args.resume, args.config
+    if isinstance(run, str) and "=" in run:       # fpc-train ... --resume output_dir=RUN
+        overrides, run = [run] + overrides, True
+    if isinstance(run, str):
+        if args.config:
+            raise UsageError(f"--resume {run} continues with the run's config.yaml: leave out "
+                             f"--config (give changes as key=value)")
+        path = os.path.join(run, "config.yaml")
+        if not os.path.isfile(path):
+            raise DataError(path, "file not found: not a fpc-train run folder (nothing to resume)")
+        cfg = train_config(path, overrides)
+        if os.path.abspath(cfg["output_dir"]) != os.path.abspath(run):
+            given = [o for o in overrides if o.split("=", 1)[0].strip() == "output_dir"]
+            if given:
+                raise UsageError(f"--resume {run} with {given[-1]}: a resumed run stays in its folder")
+            cfg["output_dir"] = run                # the run folder was moved since
+        return cfg, path, True
+    return train_config(path, overrides), path, bool(run)
 
 
 @exit_on_data_error
@@ -55,13 +99,14 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     from fastposecnn.training import TrainingDiverged, train
 
     args = build_train_parser().parse_intermixed_args(argv)
-    extra = (["data.skip_bad=true"] if args.skip_bad else []) + (
-        [f"backbone_weights={args.backbone_weights}"] if args.backbone_weights else [])
-    cfg = train_config(args.config, list(args.overrides) + extra)
+    cfg, config_path, resume = resolve_train_config(args)
+    if args.print_config:
+        print(yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True), end="")
+        return 0
     if not cfg["data"]["train"]:
         raise DataError("data.train", "not set (give it in the config or as data.train=DIR)")
     try:
-        summary = train(cfg, resume=args.resume, force=args.force, config_path=args.config)
+        summary = train(cfg, resume=resume, force=args.force, config_path=config_path)
     except TrainingDiverged as err:
         last = os.path.join(cfg["output_dir"], "checkpoints", "last.pt")
         kept = f"; the last good checkpoint is {last}" if os.path.isfile(last) else ""
@@ -85,26 +130,11 @@ def _check_size(size: tuple[int, int] | str) -> None:
 _size_arg = checked(image_size(words=("checkpoint", "input")), _check_size)
 
 
-def device_arg(text: str) -> torch.device:
-    """Type of --device: torch.device of cpu | cuda | cuda:N, refused when not served here."""
-    try:
-        dev = torch.device(text)
-    except (RuntimeError, ValueError):
-        dev = None
-    if dev is None or dev.type not in ("cpu", "cuda"):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected cpu, cuda or cuda:N")
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise argparse.ArgumentTypeError(f"{text}: no CUDA device is available here")
-    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        raise argparse.ArgumentTypeError(f"{text}: only {torch.cuda.device_count()} CUDA device(s) here")
-    return dev
-
-
 def build_infer_parser() -> ArgumentParser:
     p = ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt); default: the shipped one, "
-                                        + os.path.relpath(SHIPPED_CHECKPOINT))
+                                        + SHIPPED_CHECKPOINT)
     p.add_argument("--oracle", action="store_true",
                    help="feed the dense targets built from each view's mask and label (--dataset) "
                         "through the same post-processing instead of the network: the decoding ceiling")
@@ -119,7 +149,7 @@ def build_infer_parser() -> ArgumentParser:
                         "(for WxH images, rescaled to others of that aspect ratio) | fx,fy,cx,cy (for "
                         "images of one size) (default: a --dataset's manifest or intrinsics file, "
                         "else camera)")
-    p.add_argument("--device", type=device_arg, default="cpu", help="cpu | cuda | cuda:N")
+    p.add_argument("--device", type=_device_text, default="cpu", help=f"{DEVICE_CHOICES} (default cpu)")
     p.add_argument("--batch", type=int_at_least(1), default=None,
                    help="images per forward pass (default: 8 at the checkpoint's size, else 1; "
                         "the detections do not depend on it)")
@@ -184,7 +214,13 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     args = build_infer_parser().parse_args(argv)
     if args.oracle and args.dataset is None:
         raise UsageError("--oracle needs --dataset (it reads each view's mask and _label.pkl)")
-    device = args.device
+    from fastposecnn.device import device_line, resolve_device
+    try:
+        device = resolve_device(args.device)
+    except ValueError as err:
+        raise UsageError(f"argument --device: {err}") from None
+    if args.device == "auto":
+        print(f"fpc-infer: {device_line(args.device, device)}", flush=True)
     checkpoint = None if args.oracle else args.checkpoint or SHIPPED_CHECKPOINT
     # every file the run reads is an input the output folder may not hold (nor replace)
     inputs = ([args.dataset] if args.dataset else list(args.images)) + [

@@ -13,7 +13,7 @@ from nocs.cameras import INTRINSICS_RULE
 from nocs.limits import check_image_size, check_memory_estimate
 from nocs.errors import DataError
 from nocs.metric_names import HEADLINES
-from nocs.config import (NULLABLE_SECTION, boolean, list_of, number, one_of, optional, positive,
+from nocs.config import (NULLABLE_SECTION, Rule, boolean, list_of, number, one_of, optional, positive,
                          resolve_config, text)
 
 MODEL = {
@@ -60,7 +60,8 @@ AUGMENT = {
 TRAIN = {
     "seed": 0,
     "output_dir": "out/train",
-    "device": "auto",                  # auto | cpu | cuda
+    "device": "auto",                  # auto | cpu | cuda | cuda:N (fastposecnn.device; auto: cuda
+                                       # where torch sees one, else cpu, said in one line)
     "amp": "bf16",                     # autocast dtype on CUDA: bf16 | fp16 | none (CPU: fp32)
     "deterministic": True,             # deterministic algorithms on CPU
     "threads": None,                   # torch CPU threads (None: torch's default, one per core)
@@ -122,6 +123,22 @@ TRAIN = {
     },
 }
 
+DEVICE_CHOICES = "auto, cpu, cuda or cuda:N"
+
+
+def device_name(value):
+    """'auto' | 'cpu' | 'cuda' | 'cuda:N' (N >= 0) as given, else ValueError: the grammar of
+    --device and the `device` key (whether it is served here: fastposecnn.device)."""
+    if value in ("auto", "cpu", "cuda"):
+        return value
+    kind, _, index = value.partition(":") if isinstance(value, str) else ("", "", "")
+    if kind != "cuda" or not index.isdigit() or index != str(int(index)):
+        raise ValueError(f"{value!r}: expected {DEVICE_CHOICES}")
+    return value
+
+
+DEVICE_RULE = Rule(device_name, DEVICE_CHOICES)
+
 _SIZE = optional(list_of(number(16, integer=True), length=2))
 _FRACTION = number(0, 1)
 _PAIR = list_of(number(0), length=2, ordered=True)
@@ -140,7 +157,7 @@ DECODE_RULES = {
 }
 TRAIN_RULES = {
     "seed": number(0, integer=True), "output_dir": text(),
-    "device": one_of("auto", "cpu", "cuda"), "amp": one_of("bf16", "fp16", "none"),
+    "device": DEVICE_RULE, "amp": one_of("bf16", "fp16", "none"),
     "threads": optional(positive(integer=True)),
     "data.train": optional(text()), "data.val": optional(text()),
     "data.size": _SIZE, "data.crop": _SIZE,

@@ -62,15 +62,20 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
     return lock
 
 
-def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None):
-    """Save the resolved config and run.json (seed, versions, command line, and `intrinsics`: the
-    camera each data folder was read with, Trainer.cameras) beside the outputs."""
+def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None, device=None, config_path=None):
+    """Save the resolved config and run.json (seed, versions, command line, the --config file, the
+    device used, optim.batch_size per rank and in total, and `intrinsics`: the camera each data
+    folder was read with, Trainer.cameras) beside the outputs."""
     atomic_write_bytes(os.path.join(out_dir, "config.yaml"),
                        yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True).encode())
+    world, batch = int(os.environ.get("WORLD_SIZE", "1")), cfg["optim"]["batch_size"]
     run = {"seed": cfg["seed"], "version": nocs.__version__, "torch": torch.__version__,
            "python": sys.version.split()[0], "argv": sys.argv,
-           "world_size": int(os.environ.get("WORLD_SIZE", "1")),
+           "world_size": world, "config_file": config_path,
+           "batch_size": {"per_rank": batch, "ranks": world, "total": batch * world},
            "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    if device is not None:
+        run["device"] = str(device)
     if intrinsics is not None:
         run["intrinsics"] = intrinsics
     if resumed_step is not None:
@@ -105,7 +110,8 @@ def train(cfg, resume=False, force=False, config_path=None):
             lock = prepare_output_dir(trainer.cfg, resume, force, config_path)  # num_classes resolved
         trainer.hooks = standard_hooks(trainer, resume)
         if trainer.main:
-            write_run_files(trainer.cfg, trainer.out_dir, trainer.step if resume else None, trainer.cameras)
+            write_run_files(trainer.cfg, trainer.out_dir, trainer.step if resume else None, trainer.cameras,
+                            trainer.device, config_path)
         summary = trainer.run()
     except BaseException:
         if lock is not None and not resume:

@@ -7,6 +7,7 @@ import torch
 import torch.distributed as dist
 
 from nocs.errors import ConfigError
+from fastposecnn.device import device_line, resolve_device
 
 
 def distributed_context():
@@ -24,16 +25,16 @@ def end_distributed(world):
         dist.destroy_process_group()
 
 
-def select_device(name, local_rank=0):
-    """'auto' | 'cpu' | 'cuda' -> torch.device (ConfigError when CUDA is asked for but absent)."""
-    if name == "auto":
-        name = "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda":
-        if not torch.cuda.is_available():
-            raise ConfigError("device: cuda requested but torch sees no CUDA device (use device=cpu)")
-        torch.cuda.set_device(local_rank)
-        return torch.device("cuda", local_rank)
-    return torch.device("cpu")
+def select_device(name, local_rank=0, world=1, announce=False):
+    """The device of a run's `device` key (fastposecnn.device.resolve_device; ConfigError when
+    it is not served here); announce: print the line saying which device it is."""
+    try:
+        device = resolve_device(name, local_rank, world)
+    except ValueError as err:
+        raise ConfigError(f"device = {name!r}: {err}") from None
+    if announce:
+        print(f"fpc-train: {device_line(name, device)}", flush=True)
+    return device
 
 
 def autocast(device, amp):

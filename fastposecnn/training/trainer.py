@@ -70,8 +70,8 @@ class Trainer:
     def __init__(self, cfg, hooks=()):
         self.cfg = copy.deepcopy(cfg)
         self.rank, self.world, local = distributed_context()
-        self.device = select_device(cfg["device"], local)
         self.main = self.rank == 0
+        self.device = select_device(cfg["device"], local, self.world, announce=self.main)
         self.out_dir = cfg["output_dir"]
         self.ckpt_dir = os.path.join(self.out_dir, "checkpoints")
         if cfg["threads"]:

@@ -181,7 +181,7 @@ def test_fpc_infer_device_and_intrinsics_checks(data, tmp_path):
     base = ["--checkpoint", data / "tiny.pt", "--dataset", data / "val", "--out", tmp_path / "o"]
     for device in ("gpu0", "meta"):
         proc = run_cli("fpc-infer", *base, "--device", device)
-        assert_one_line_error(proc, f"argument --device: {device!r}", "expected cpu, cuda or cuda:N")
+        assert_one_line_error(proc, f"argument --device: {device!r}", "expected auto, cpu, cuda or cuda:N")
     for text, words in (("-500,500,320,240", ("fx and fy must be positive",)),
                         ("0,500,320,240", ("fx and fy must be positive",)),
                         ("inf,500,320,240", ("finite",)), ("500,500,nan,240", ("finite",))):
