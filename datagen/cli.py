@@ -11,6 +11,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import yaml
+
 from datagen.config import DEFAULTS, RULES, check_render_config, mesh_folder_spec
 from datagen.interrupts import interrupts_deferred
 from datagen.limits import MAX_PREVIEW_VIEWS, check_scene_count, check_side_px
@@ -61,8 +63,10 @@ def build_parser() -> ArgumentParser:
     p = ArgumentParser(prog="datagen", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a CAMERA-style dataset in the NOCS layout")
-    r.add_argument("--scenes", type=_scene_count, required=True, help="number of scenes (of all shards)")
-    r.add_argument("--out", required=True, help="output folder (a split, e.g. data/train)")
+    r.add_argument("--scenes", type=_scene_count, help="number of scenes (of all shards; required)")
+    r.add_argument("--out", help="output folder (a split, e.g. data/train; required)")
+    r.add_argument("--print-config", action="store_true",
+                   help="print the resolved config (every key) as YAML and exit (no --scenes, --out)")
     r.add_argument("--config", help="YAML file overriding the defaults (configs/datagen/*.yaml)")
     r.add_argument("--seed", type=int_at_least(0), help="run seed (each scene's seed derives from it)")
     r.add_argument("--workers", type=_positive_int, default=1, help="render processes")
@@ -172,6 +176,10 @@ def parse_arguments(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error(f"unrecognized arguments: {' '.join(stray)}")
     if extra:
         args.overrides = list(args.overrides) + extra
+    if args.command == "render" and not args.print_config:   # required unless only printing
+        missing = [flag for flag, value in (("--scenes", args.scenes), ("--out", args.out)) if value is None]
+        if missing:
+            parser.error(f"the following arguments are required: {', '.join(missing)}")
     return args
 
 
@@ -198,6 +206,9 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
             from datagen.run import render_dataset
         table = render_table(args)
         cfg = render_config(args, table)
+        if args.print_config:
+            print(yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True), end="")
+            return 0
         check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
                                                           args.config, args.categories) if p],
                             reuse=True)   # resumable: a folder with finished scenes is used

@@ -69,7 +69,9 @@ def build_parser() -> ArgumentParser:
                     help="translation thresholds, cm (default 0:15:0.5; 100 is appended)")
     ev.add_argument("--iou-pose-threshold", type=finite_float(0, 1), default=DEFAULT_IOU_POSE_THRESHOLD,
                     help="3D IoU of the pose-only pre-filter (default 0.1)")
-    ev.add_argument("--classes", default=None, help="comma-separated class names or ids (default all)")
+    ev.add_argument("--classes", nargs="+", default=None, metavar="CLASS",
+                    help="class names or ids, space- or comma-separated (bottle mug, bottle,mug; "
+                         "default all)")
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     cp = sub.add_parser("compare", help="compare eval runs with each other and the published numbers")
     cp.add_argument("runs", nargs="+", help="fpc-metrics eval output folders")
@@ -97,7 +99,7 @@ def run_eval(args: argparse.Namespace) -> int:
                           POSE_BYTES_PER_CELL * n_deg * n_cm)
     files = collect_result_files(args.results)
     # names and ids of the category table the results carry (evaluate reads it): checked there
-    classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
+    classes = [c.strip() for c in ",".join(args.classes).split(",") if c.strip()] if args.classes else None
     try:
         result = evaluate(
             files,
@@ -108,7 +110,7 @@ def run_eval(args: argparse.Namespace) -> int:
             iou_pose_threshold=args.iou_pose_threshold, classes=classes, skip_bad=args.skip_bad,
             progress=True)
     except UnknownClasses as err:
-        raise UsageError(f"argument --classes: {args.classes!r}: {err}") from None
+        raise UsageError(f"argument --classes: {' '.join(args.classes)!r}: {err}") from None
     for msg in result.skipped:
         print(f"warning: {msg} (skipped)", file=sys.stderr)
     for name in no_ground_truth(result):

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.cli import main
+import yaml
+
+from clitools import assert_one_line_error, run_cli
+from datagen.cli import main, parse_arguments, render_config
 
 
 def _render(out, *extra):
@@ -72,6 +75,25 @@ def test_bad_arguments_exit_2_before_anything_is_written(tmp_path, capsys, args,
         main(["render", "--scenes", "1", "--out", str(tmp_path / "o"), *args])
     assert err.value.code == 2 and message in capsys.readouterr().err
     assert not os.path.exists(tmp_path / "o")
+
+
+def test_print_config_prints_the_resolved_config_and_writes_nothing(tmp_path):
+    recipe = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                          "configs", "datagen", "small.yaml")
+    out = tmp_path / "o"
+    proc = run_cli("datagen", "render", "--config", recipe, "--size", "64x48", "scene.views=3",
+                   "--seed", "7", "--out", out, "--print-config")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    printed = yaml.safe_load(proc.stdout)
+    args = parse_arguments(["render", "--config", recipe, "--size", "64x48", "scene.views=3", "--seed", "7",
+                            "--print-config"])
+    assert printed == render_config(args)
+    assert printed["image"] == {**printed["image"], "width": 64, "height": 48}
+    assert printed["scene"]["views"] == 3 and printed["seed"] == 7
+    assert not out.exists()
+    assert_one_line_error(run_cli("datagen", "render", "--out", out), "required: --scenes")
+    assert_one_line_error(run_cli("datagen", "render", "--scenes", "1"), "required: --out")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("override, message", [

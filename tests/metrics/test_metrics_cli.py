@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from clitools import assert_one_line_error, run_cli
 from metrics.cli import main, parse_thresholds
 from metrics.testing import random_results as fixtures
 
@@ -62,6 +63,17 @@ def test_eval_options_show_in_names_and_report(results_dir, tmp_path):
     assert "per-axis" in report and "pose with detection" in report
     record = json.loads((out / "evaluation.json").read_text())
     assert record["classes"] == [1, 6] and list(record["summary_percent"]) == ["bottle", "mug", "mean"]
+
+
+def test_eval_classes_take_names_apart_or_comma_separated_as_the_readme_writes(results_dir, tmp_path):
+    for n, classes in enumerate((["bottle", "mug"], ["bottle,mug"], ["mug", "bottle,"])):
+        out = tmp_path / f"eval{n}"
+        proc = run_cli("fpc-metrics", "eval", results_dir, "--out", out, "--classes", *classes, "--no-plots")
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert json.loads((out / "evaluation.json").read_text())["classes"] == [1, 6]
+    proc = run_cli("fpc-metrics", "eval", results_dir, "--out", tmp_path / "bad", "--classes", "bottle", "plate")
+    assert_one_line_error(proc, "--classes", "plate")
+    assert not (tmp_path / "bad").exists() or not os.listdir(tmp_path / "bad")
 
 
 def test_bad_file_fails_with_its_name_and_leaves_nothing(results_dir, tmp_path, capsys):
