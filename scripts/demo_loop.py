@@ -28,9 +28,9 @@ sys.path.insert(0, ROOT)
 from nocs.dataset_io import MANIFEST_NAME  # noqa: E402
 
 
-def step(title, args, log_dir):
-    """Run one console script of this project, its output in <log_dir>/<name>.log; exit on failure."""
-    name = title.replace(" ", "_").replace("(", "").replace(")", "")
+def step(title, args, log_dir, name):
+    """Run one console script of this project, its output in <log_dir>/<name>.log (a plain file
+    name, e.g. fpc-infer_loop); exit on failure."""
     t0 = time.perf_counter()
     print(f"== {title}", flush=True)
     os.makedirs(log_dir, exist_ok=True)
@@ -47,10 +47,10 @@ def step(title, args, log_dir):
     print(f"   done in {time.perf_counter() - t0:.0f} s (log {os.path.relpath(log, ROOT)})", flush=True)
 
 
-def render(title, folder, scenes, size, seed, logs):
+def render(title, folder, scenes, size, seed, logs, name):
     if not os.path.isfile(os.path.join(folder, MANIFEST_NAME)):
         step(title, ["datagen", "render", "--scenes", scenes, "--out", folder, "--size", size,
-                     "--seed", seed, "--workers", "2", "--quiet"], logs)
+                     "--seed", seed, "--workers", "2", "--quiet"], logs, name)
 
 
 def mean_table(summary_csv, title):
@@ -83,30 +83,30 @@ def main(argv=None):
     w, h = (int(v) for v in args.size.lower().split("x"))
 
     print("-- 1. the loop: render, train briefly, infer, evaluate", flush=True)
-    render("datagen render (train)", train_dir, args.train_scenes, args.size, 100 + args.seed, logs)
-    render("datagen render (val)", val_dir, args.val_scenes, args.size, 200 + args.seed, logs)
+    render("datagen render (train)", train_dir, args.train_scenes, args.size, 100 + args.seed, logs, "datagen_render_train")
+    render("datagen render (val)", val_dir, args.val_scenes, args.size, 200 + args.seed, logs, "datagen_render_val")
     preview = os.path.join(out, "preview.png")
-    step("datagen preview", ["datagen", "preview", val_dir, "--out", preview, "--views", "4"], logs)
+    step("datagen preview", ["datagen", "preview", val_dir, "--out", preview, "--views", "4"], logs, "datagen_preview")
     run_dir = os.path.join(out, "train")
     step("fpc-train", ["fpc-train", "--config", os.path.join(ROOT, "configs", "train", "cpu_small.yaml"),
                        f"data.train={train_dir}", f"data.val={val_dir}", f"output_dir={run_dir}",
                        f"data.size=[{w},{h}]", "data.crop=null", "schedule.stage1_steps=0",
                        f"schedule.stage2_steps={args.steps}", f"schedule.val_every_steps={args.steps}",
-                       f"seed={args.seed}", "--force"], logs)
+                       f"seed={args.seed}", "--force"], logs, "fpc-train")
     loop_infer, loop_eval = os.path.join(out, "loop_infer"), os.path.join(out, "loop_eval")
     step("fpc-infer (the loop's checkpoint)", ["fpc-infer", "--checkpoint", os.path.join(run_dir, "checkpoints", "last.pt"),
                                                "--dataset", val_dir, "--out", loop_infer, "--batch", "4",
-                                               "--force"], logs)
-    step("fpc-metrics eval (the loop)", ["fpc-metrics", "eval", loop_infer, "--out", loop_eval, "--force"], logs)
+                                               "--force"], logs, "fpc-infer_loop")
+    step("fpc-metrics eval (the loop)", ["fpc-metrics", "eval", loop_infer, "--out", loop_eval, "--force"], logs, "fpc-metrics_eval_loop")
 
     print("-- 2. the shipped checkpoint on fresh 640x480 scenes", flush=True)
-    render("datagen render (held-out, 640x480)", held_dir, args.heldout_scenes, "640x480", 300 + args.seed, logs)
+    render("datagen render (held-out, 640x480)", held_dir, args.heldout_scenes, "640x480", 300 + args.seed, logs, "datagen_render_heldout")
     infer_dir, eval_dir, cmp_dir = (os.path.join(out, d) for d in ("infer", "eval", "compare"))
     step("fpc-infer (shipped checkpoint)", ["fpc-infer", "--dataset", held_dir, "--out", infer_dir,
-                                            "--batch", "4", "--force"], logs)
-    step("fpc-metrics eval (shipped)", ["fpc-metrics", "eval", infer_dir, "--out", eval_dir, "--force"], logs)
+                                            "--batch", "4", "--force"], logs, "fpc-infer_shipped")
+    step("fpc-metrics eval (shipped)", ["fpc-metrics", "eval", infer_dir, "--out", eval_dir, "--force"], logs, "fpc-metrics_eval_shipped")
     step("fpc-metrics compare", ["fpc-metrics", "compare", eval_dir, "--dataset", "CAMERA25", "--out", cmp_dir,
-                                 "--force"], logs)
+                                 "--force"], logs, "fpc-metrics_compare")
 
     print()
     mean_table(os.path.join(loop_eval, "summary.csv"), f"1. the loop: {args.steps} training steps, validation views")
