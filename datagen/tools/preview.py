@@ -6,6 +6,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 
 from datagen.limits import MAX_PREVIEW_VIEWS  # noqa: E402
@@ -31,6 +32,13 @@ def annotated_color(prefix, K, table=categories.NOCS):
     return img, label
 
 
+def class_legend(table, class_ids):
+    """[(name, (r, g, b) 0..1)] of the distinct classes in `class_ids`, by id: the legend of the
+    sheet (each class in the colour its boxes are drawn in, table.color_rgb)."""
+    return [(table.by_id(c).name, tuple(v / 255 for v in table.color_rgb(c)))
+            for c in sorted({int(c) for c in class_ids})]
+
+
 def write_preview(root, out=None, n_views=6, seed=0):
     """Write a PNG contact sheet of `n_views` (1..MAX_PREVIEW_VIEWS) random views of `root`
     (`seed` >= 0 picks them); returns its path. An `out` that is one of the folder's files
@@ -47,10 +55,13 @@ def write_preview(root, out=None, n_views=6, seed=0):
     picked = sorted(rng.choice(len(prefixes), size=min(n_views, len(prefixes)), replace=False))
     K = folder_intrinsics(root).K
     table = dataset_table(root)
-    fig, axes = plt.subplots(len(picked), 4, figsize=(16, 3.1 * len(picked)), squeeze=False)
+    height_in = 3.1 * len(picked) + 0.4                     # + a strip for the class legend
+    fig, axes = plt.subplots(len(picked), 4, figsize=(16, height_in), squeeze=False)
+    shown = []
     for row, index in zip(axes, picked):
         prefix = prefixes[index]
         img, label = annotated_color(prefix, K, table)
+        shown += list(label["class_ids"])
         mask = read_mask(prefix + "_mask.png").astype(float)
         mask[mask == BACKGROUND_MASK_VALUE] = np.nan
         depth = read_depth(prefix + "_depth.png").astype(float) / 1000.0
@@ -69,7 +80,12 @@ def write_preview(root, out=None, n_views=6, seed=0):
         for ax in row:
             ax.set_xticks([])
             ax.set_yticks([])
-    fig.tight_layout()
+    legend = class_legend(table, shown)
+    if legend:
+        fig.legend([Patch(facecolor=rgb, edgecolor=rgb) for _, rgb in legend], [n for n, _ in legend],
+                   loc="upper center", ncol=len(legend), frameon=False, fontsize=9,
+                   handlelength=1.5, handleheight=1.5, title="classes (box colours)", title_fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / height_in))
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)

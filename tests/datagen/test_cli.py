@@ -12,6 +12,8 @@ import yaml
 
 from clitools import assert_one_line_error, run_cli
 from datagen.cli import main, parse_arguments, render_config
+from datagen.tools.preview import class_legend
+from nocs import categories
 
 
 def _render(out, *extra):
@@ -43,6 +45,12 @@ def test_user_meshes_and_backgrounds_and_overrides(tmp_path, capsys):
     assert main(["preview", str(out), "--views", "2"]) == 0
     sheet = cv2.imread(str(out / "preview.png"))
     assert sheet is not None and sheet.shape[0] > 200
+    shown = sorted({int(c) for view in ("0000", "0001")
+                    for c in pickle.load(open(out / "00000" / f"{view}_label.pkl", "rb"))["class_ids"]})
+    assert [n for n, _ in class_legend(categories.NOCS, shown)] == [categories.NOCS.by_id(c).name for c in shown]
+    for cid in shown:   # the legend's patch: a solid block of the class's box colour
+        solid = np.all(sheet == categories.NOCS.color_rgb(cid)[::-1], axis=2).astype(np.uint8)
+        assert cv2.erode(solid, np.ones((8, 8), np.uint8)).any(), categories.NOCS.by_id(cid).name
     said = capsys.readouterr().out
     assert "verify" in said
     for name in ("bottle", "can"):  # trimesh's cylinders stand on z: found and turned upright
