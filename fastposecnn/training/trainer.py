@@ -91,7 +91,9 @@ class Trainer:
         if cfg["init_weights"]:
             self.init_from = init_from_checkpoint(self.model, cfg["init_weights"])
             self.model.backbone_start = self.init_from["backbone_start"]
-        self.model.to(self.device)
+        # channels_last, the layout of network_input's (B, 3, H, W) view of (B, H, W, 3) images:
+        # convolutions keep it, so each gradient has its parameter's strides (DDP's bucket views)
+        self.model.to(self.device, memory_format=torch.channels_last)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),
                                               cfg["optim"]["batch_size"], self.world)

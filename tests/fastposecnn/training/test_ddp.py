@@ -42,6 +42,7 @@ def torchrun(toy, out, probe_dir, *extra):
     env = dict(os.environ, OMP_NUM_THREADS="1", PYOPENGL_PLATFORM="egl")
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Grad strides do not match" not in proc.stderr, proc.stderr[-3000:]
     return {r: torch.load(os.path.join(probe_dir, f"rank{r}.pt"), weights_only=False) for r in (0, 1)}
 
 
@@ -72,7 +73,8 @@ def test_both_ranks_end_with_the_same_weights_and_only_rank_0_writes(run):
     assert sorted(os.listdir(out / "checkpoints")) == sorted(set(ranks[0]["writes"]))
     # each row once: one train row a step, validation at steps 1 (stage end), 2 and 3
     assert _rows(out, "train") == [1, 2, 3] and _rows(out, "val") == [1, 2, 3]
-    assert json.loads((out / "run.json").read_text())["world_size"] == 2
+    record = json.loads((out / "run.json").read_text())
+    assert record["world_size"] == 2 and record["batch_size"] == {"per_rank": 2, "ranks": 2, "total": 4}
     # the checkpoint is rank 0's model (buffers included), and it loads
     model, ckpt = load_checkpoint(out / "checkpoints" / "last.pt")
     assert ckpt["extra"]["step"] == 3

@@ -214,3 +214,23 @@ def test_init_weights_starts_from_a_checkpoint_and_records_it(toy, tmp_path):
                    "model.pyramid_channels=8", f"init_weights={source}"))
     with pytest.raises(DataError, match="init_weights"):
         _cfg(toy, tmp_path / "fourth", f"init_weights={source}", "backbone_weights=imagenet")
+
+
+@pytest.mark.parametrize("backbone", ["resnet18", "mobilenet_v2"])
+def test_every_gradient_has_its_parameters_strides(toy, tmp_path, backbone):
+    """DDP's bucket views take each parameter's strides: a gradient of other strides (channels_last
+    ones from the images' (B, H, W, 3) layout, e.g. MobileNetV2's depthwise weights) made torchrun
+    warn 'Grad strides do not match bucket view strides' and copy every step."""
+    from fastposecnn.data.collate import batch_to, collate
+    from fastposecnn.training.trainer import Trainer
+    trainer = Trainer(_cfg(toy, tmp_path / "o", f"model.backbone={backbone}", "schedule.stage1_steps=1",
+                           "schedule.stage2_steps=1"))
+    batch = batch_to(collate([trainer.train_set[i] for i in range(2)]), trainer.device)
+    for stage in ("mask", "all"):
+        if trainer.stage != stage:
+            trainer.enter_stage(stage)
+        trainer.train_step(batch)
+        grads = [(n, p) for n, p in trainer.model.named_parameters() if p.requires_grad]
+        assert grads and all(p.grad is not None for _, p in grads)
+        mismatched = [n for n, p in grads if p.grad.stride() != p.stride()]
+        assert mismatched == [], (stage, mismatched[:5])
