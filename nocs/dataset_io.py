@@ -246,18 +246,6 @@ def _holds_real_scenes(root: str) -> bool:
     return looks_like_real_layout(root)
 
 
-def folder_intrinsics(root: StrPath, text: str | None = None, with_source: bool = False) -> Any:
-    """dataset_intrinsics of the views under `root` at the size of their first `_color.png`."""
-    prefixes = find_views(root)
-    size = None
-    if prefixes:
-        size = image_size(prefixes[0] + "_color.png")
-    return dataset_intrinsics(root, text, size, with_source)
-
-
-RGBD_COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
-
-
 def paired_depth_path(color_path: StrPath) -> str | None:
     """The depth file that the RGB-D naming pairs with a colour file, or None for a name it
     does not pair: `<stem>_color.png` -> `<stem>_depth.png` beside it (NOCS / REAL275);
@@ -306,7 +294,6 @@ def image_size(path: StrPath, strict: bool = False) -> tuple[int, int] | None:
             raise
         return None
     return img.shape[1], img.shape[0]
-
 
 
 def _check_size(img: Array, path: StrPath, size: tuple[int, int] | None) -> Array:

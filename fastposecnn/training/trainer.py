@@ -71,8 +71,8 @@ class Trainer:
     def __init__(self, cfg, hooks=()):
         self.cfg = copy.deepcopy(cfg)
         self.rank, self.world, local = distributed_context()
-        self.device = select_device(cfg["device"], local)
         self.main = self.rank == 0
+        self.device = select_device(cfg["device"], local, self.world, announce=self.main)
         self.out_dir = cfg["output_dir"]
         self.ckpt_dir = os.path.join(self.out_dir, "checkpoints")
         if cfg["threads"]:
@@ -95,7 +95,9 @@ class Trainer:
         # [{path, kind}] the checkpoints record: data.train's parts, and what init_weights saw
         self.training_data = dataset_parts(cfg["data"]["train"]) + [
             {**part, "via": "init_weights"} for part in (self.init_from or {}).get("training_data") or []]
-        self.model.to(self.device)
+        # channels_last, the layout of network_input's (B, 3, H, W) view of (B, H, W, 3) images:
+        # convolutions keep it, so each gradient has its parameter's strides (DDP's bucket views)
+        self.model.to(self.device, memory_format=torch.channels_last)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),
                                               cfg["optim"]["batch_size"], self.world)

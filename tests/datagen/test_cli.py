@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from datagen.cli import main
+import yaml
+
+from clitools import assert_one_line_error, run_cli
+from datagen.cli import main, parse_arguments, render_config
+from datagen.tools.preview import class_legend
+from nocs import categories
 
 
 def _render(out, *extra):
@@ -40,6 +45,12 @@ def test_user_meshes_and_backgrounds_and_overrides(tmp_path, capsys):
     assert main(["preview", str(out), "--views", "2"]) == 0
     sheet = cv2.imread(str(out / "preview.png"))
     assert sheet is not None and sheet.shape[0] > 200
+    shown = sorted({int(c) for view in ("0000", "0001")
+                    for c in pickle.load(open(out / "00000" / f"{view}_label.pkl", "rb"))["class_ids"]})
+    assert [n for n, _ in class_legend(categories.NOCS, shown)] == [categories.NOCS.by_id(c).name for c in shown]
+    for cid in shown:   # the legend's patch: a solid block of the class's box colour
+        solid = np.all(sheet == categories.NOCS.color_rgb(cid)[::-1], axis=2).astype(np.uint8)
+        assert cv2.erode(solid, np.ones((8, 8), np.uint8)).any(), categories.NOCS.by_id(cid).name
     said = capsys.readouterr().out
     assert "verify" in said
     for name in ("bottle", "can"):  # trimesh's cylinders stand on z: found and turned upright
@@ -72,6 +83,25 @@ def test_bad_arguments_exit_2_before_anything_is_written(tmp_path, capsys, args,
         main(["render", "--scenes", "1", "--out", str(tmp_path / "o"), *args])
     assert err.value.code == 2 and message in capsys.readouterr().err
     assert not os.path.exists(tmp_path / "o")
+
+
+def test_print_config_prints_the_resolved_config_and_writes_nothing(tmp_path):
+    recipe = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                          "configs", "datagen", "small.yaml")
+    out = tmp_path / "o"
+    proc = run_cli("datagen", "render", "--config", recipe, "--size", "64x48", "scene.views=3",
+                   "--seed", "7", "--out", out, "--print-config")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    printed = yaml.safe_load(proc.stdout)
+    args = parse_arguments(["render", "--config", recipe, "--size", "64x48", "scene.views=3", "--seed", "7",
+                            "--print-config"])
+    assert printed == render_config(args)
+    assert printed["image"] == {**printed["image"], "width": 64, "height": 48}
+    assert printed["scene"]["views"] == 3 and printed["seed"] == 7
+    assert not out.exists()
+    assert_one_line_error(run_cli("datagen", "render", "--out", out), "required: --scenes")
+    assert_one_line_error(run_cli("datagen", "render", "--scenes", "1"), "required: --out")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("override, message", [
