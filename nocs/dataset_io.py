@@ -246,6 +246,9 @@ def _holds_real_scenes(root: str) -> bool:
     return looks_like_real_layout(root)
 
 
+RGBD_COLOR_EXTENSIONS = (".png", ".jpg", ".jpeg")
+
+
 def paired_depth_path(color_path: StrPath) -> str | None:
     """The depth file that the RGB-D naming pairs with a colour file, or None for a name it
     does not pair: `<stem>_color.png` -> `<stem>_depth.png` beside it (NOCS / REAL275);
