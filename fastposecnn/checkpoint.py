@@ -6,7 +6,8 @@ table's entries, nocs.categories.table_entries; absent = the NOCS six), state_di
 optional `extra` dict (training state: epoch, metrics, optimiser...). Floating weights may be
 stored in half precision (`save_checkpoint(..., half=True)`, for shipping); they load as float32.
 Loading rebuilds the model and refuses a checkpoint whose class names, table and class count
-disagree, or with non-finite weights.
+disagree, with non-finite weights, or with a stored setting its config rule refuses
+(fastposecnn.config.CHECKPOINT_RULES: the score threshold, training size, model config).
 """
 
 import hashlib
@@ -19,7 +20,7 @@ import torch
 from nocs import categories
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import ConfigError, DataError
-from fastposecnn.config import model_kwargs
+from fastposecnn.config import check_checkpoint_settings, model_kwargs
 from fastposecnn.model.fastposecnn import FastPoseCNN
 from fastposecnn.torch_files import load_torch_bytes, read_file_bytes
 
@@ -91,6 +92,7 @@ def read_checkpoint(path, data=None):
     if names != table.class_names:
         raise DataError(path, f"checkpoint made for classes {', '.join(map(str, names))}; "
                               f"its category table has {', '.join(table.class_names)}")
+    check_checkpoint_settings(ckpt, path)
     return ckpt
 
 

@@ -215,6 +215,38 @@ def train_config(path=None, overrides=()):
     return cfg
 
 
+# The settings a checkpoint stores that fpc-infer uses, under the rules their keys are set with
+# (one rule each: a value fpc-infer --set or fpc-train refuses is refused from a checkpoint too).
+CHECKPOINT_RULES = {
+    "extra.min_score": DECODE_RULES["min_score"],
+    "extra.train_config.data.size": TRAIN_RULES["data.size"],
+    "extra.train_config.val.min_instance_area": TRAIN_RULES["val.min_instance_area"],
+    **{f"model_config.{k}": rule for k, rule in MODEL_RULES.items()},
+}
+
+
+def check_checkpoint_settings(ckpt, path):
+    """DataError(path, '<key> = <value>: expected ...') naming the first stored setting of the
+    checkpoint dict `ckpt` that its rule (CHECKPOINT_RULES) refuses; an absent (null) one is
+    left to its fallback."""
+    for dotted, rule in CHECKPOINT_RULES.items():
+        node = ckpt
+        for part in dotted.split("."):
+            if node is None:
+                break
+            if not isinstance(node, dict):
+                raise DataError(path, f"checkpoint setting {dotted}: {part!r} lies under a "
+                                      f"{type(node).__name__}, not a mapping")
+            node = node.get(part)
+        if node is None:
+            continue
+        try:
+            rule(node)
+        except (ValueError, TypeError, OverflowError):
+            raise DataError(path, f"checkpoint setting {dotted} = {node!r}: expected "
+                                  f"{rule.expected}") from None
+
+
 def checkpoint_decode(decode_kwargs, checkpoint, scoring=False):
     """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
     min_area from its training config's val.min_instance_area (what it was validated and

@@ -227,6 +227,14 @@ def detections_json(item, det, intr, table=categories.NOCS):
             "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "detections": dets}
 
 
+def strict_json(obj, path):
+    """obj -> JSON bytes (RFC 8259: no NaN or Infinity); DataError naming `path` otherwise."""
+    try:
+        return json.dumps(obj, indent=1, allow_nan=False).encode()
+    except ValueError as err:
+        raise DataError(path, f"not written: {err}") from None
+
+
 def _write(folder, rel, data):
     path = os.path.join(folder, rel)
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -320,8 +328,8 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
                                          "images": n} for g, n in sizes.items()],
                               "decode": dict(decode_kwargs), "with_gt": with_gt})
         report["run"]["intrinsics_rule"] = geometry_of.describe()
-        _write(tmp, "detections.json", json.dumps(report, indent=1).encode())
-        _write(tmp, "infer_config.json", json.dumps(report["run"], indent=1).encode())
+        _write(tmp, "detections.json", strict_json(report, os.path.join(out_dir, "detections.json")))
+        _write(tmp, "infer_config.json", strict_json(report["run"], os.path.join(out_dir, "infer_config.json")))
         return report
 
     return publish_folder(out_dir, build, force, inputs, COMMAND, LEGACY_RUN_FILES)

@@ -114,6 +114,31 @@ def test_fpc_infer_refuses_a_checkpoint_with_non_finite_weights(data, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("where,key,value,shown", [
+    ("extra", "train_config", {"data": {"size": [0, 0]}}, "extra.train_config.data.size = [0, 0]"),
+    ("extra", "min_score", float("nan"), "extra.min_score = nan"),
+    ("extra", "min_score", 5.0, "extra.min_score = 5.0"),
+    ("extra", "train_config", {"val": {"min_instance_area": -3}}, "extra.train_config.val.min_instance_area = -3"),
+    ("model_config", "pad_multiple", 0, "model_config.pad_multiple = 0"),
+    ("extra", "train_config", ["not", "a", "mapping"], "extra.train_config"),
+])
+def test_fpc_infer_refuses_a_checkpoint_whose_stored_settings_break_their_rules(data, tmp_path, where, key,
+                                                                                value, shown):
+    """A checkpoint's settings meet the rules of the keys they were set with (--set min_score=5 is
+    refused, so is a checkpoint's 5.0): one line naming the file and the value, nothing written."""
+    ckpt = checkpoint_dict(FastPoseCNN(**TINY_MODEL))
+    ckpt[where][key] = value
+    torch.save(ckpt, tmp_path / "edited.pt")
+    for source in (["--images", data / "val" / "00000"], ["--dataset", data / "val"]):
+        proc = run_cli("fpc-infer", "--checkpoint", tmp_path / "edited.pt", *source, "--out", tmp_path / "o")
+        assert_one_line_error(proc, "edited.pt", shown)
+        assert not (tmp_path / "o").exists()
+    if value == 5.0:   # the same rule as on the command line
+        proc = run_cli("fpc-infer", "--checkpoint", data / "tiny.pt", "--images", data / "val" / "00000",
+                       "--out", tmp_path / "o", "--set", "min_score=5")
+        assert_one_line_error(proc, "min_score = 5", "expected null or a number >= 0 and <= 1")
+
+
 def test_resume_with_another_model_config_names_the_keys(data, first_run):
     before = snapshot(first_run)
     proc = run_cli("fpc-train", *TINY, "model.pyramid_channels=16", f"data.train={data / 'train'}",

@@ -232,6 +232,23 @@ def test_dataset_intrinsics_come_from_its_manifest(ckpt, tmp_path):
     assert cfg["intrinsics"]["fx"] == 300.0 and cfg["intrinsics"]["fy"] == 301.0
 
 
+def _strict_json(path):
+    """The JSON of `path`, refusing Python's NaN / Infinity extensions (RFC 8259 JSON only)."""
+    def refuse(name):
+        raise AssertionError(f"{path}: non-JSON constant {name}")
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_reports_are_strict_json_or_not_written(tmp_path):
+    from nocs.errors import DataError
+    from fastposecnn.inference.infer import strict_json
+
+    assert json.loads(strict_json({"a": [1.5, None]}, "x.json")) == {"a": [1.5, None]}
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(DataError, match=r"^x.json: not written: Out of range float"):
+            strict_json({"decode": {"min_score": bad}}, "x.json")
+
+
 def test_the_checkpoint_carries_its_default_score_threshold(dataset, tmp_path):
     """Without --set min_score, fpc-infer --images drops detections below the checkpoint's
     extra.min_score (0 where it has none) and records the threshold it used; a scored --dataset
@@ -247,7 +264,8 @@ def test_the_checkpoint_carries_its_default_score_threshold(dataset, tmp_path):
         inputs = os.path.join(dataset, "00000") if source == "images" else dataset
         assert main(["--checkpoint", str(ckpt), f"--{source}", inputs, "--out", str(out), "--no-overlays",
                      "--set", "min_area=4", *extra]) == 0
-        report = json.loads((out / "detections.json").read_text())
+        report = _strict_json(out / "detections.json")
+        assert _strict_json(out / "infer_config.json") == report["run"]
         return sum(len(im["detections"]) for im in report["images"]), report["run"]["decode"]["min_score"]
 
     n, used = detections(plain, "images")
