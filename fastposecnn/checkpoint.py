@@ -62,10 +62,10 @@ def checkpoint_dict(model, extra=None, half=False, table=categories.NOCS):
             "extra": extra or {}}
 
 
-def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
-    """Write `model` (a FastPoseCNN) and `extra` (picklable by torch's weights-only loader:
-    dicts, lists, numbers, strings, tensors) atomically to `path`, with its category table.
-    Refuses (ValueError) a model with non-finite weights or of another class count."""
+def checkpoint_bytes(path, model, extra=None, half=False, table=categories.NOCS):
+    """The bytes of the checkpoint file `path` of `model` (a FastPoseCNN) and `extra` (picklable
+    by torch's weights-only loader: dicts, lists, numbers, strings, tensors), with its category
+    table. Refuses (ValueError) a model with non-finite weights or of another class count."""
     bad = non_finite_parameters(model)
     if bad:
         raise ValueError(f"{path}: not saved, non-finite values in {bad[0]}")
@@ -74,7 +74,12 @@ def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
                          f"table of {table.num_classes}")
     buf = io.BytesIO()
     torch.save(checkpoint_dict(model, extra, half, table), buf)
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
+    """Write the checkpoint of checkpoint_bytes atomically to `path`."""
+    atomic_write_bytes(path, checkpoint_bytes(path, model, extra, half, table))
 
 
 def read_checkpoint(path, data=None):

@@ -96,6 +96,12 @@ TRAIN = {
         "plateau_patience": 3,         # validations without improvement
         "min_lr": 1.0e-7,
     },
+    "divergence": {                    # the run stops (exit 3; the last good checkpoint kept) at a
+                                       # step with a non-finite loss or gradient, or where
+        "loss_factor": 100.0,          # the loss is over this x the stage's first loss or x the
+        "window_steps": 50,            # median loss of the stage's previous window_steps steps,
+        "max_grad_norm": 1.0e6,        # or the gradient norm (before clipping) is over this;
+    },                                 # null: no such bound (fastposecnn.training.divergence)
     "schedule": {
         "stage1_epochs": 50.0,         # mask branch only (pose heads frozen, no voting)
         "stage2_epochs": 50.0,         # the whole model
@@ -157,6 +163,9 @@ TRAIN_RULES = {
     "optim.lr_schedule": one_of("plateau", "cosine"), "optim.warmup_steps": number(0, integer=True),
     "optim.plateau_factor": number(0, 1, lo_open=True), "optim.plateau_patience": number(0, integer=True),
     "optim.min_lr": number(0),
+    "divergence.loss_factor": optional(number(1, lo_open=True)),
+    "divergence.window_steps": positive(integer=True),
+    "divergence.max_grad_norm": optional(positive()),
     "schedule.stage1_epochs": number(0), "schedule.stage2_epochs": number(0),
     "schedule.stage1_steps": optional(number(0, integer=True)),
     "schedule.stage2_steps": optional(number(0, integer=True)),

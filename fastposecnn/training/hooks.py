@@ -10,9 +10,10 @@ import torch
 import torch.distributed as dist
 from tqdm import tqdm
 
-from fastposecnn.checkpoint import save_checkpoint
+from nocs.atomic import atomic_write_bytes
+from fastposecnn.checkpoint import checkpoint_bytes
 from fastposecnn.training.log import TrainLog
-from fastposecnn.training.state import load_state, save_state
+from fastposecnn.training.state import load_state, state_bytes
 
 
 class Hook:
@@ -117,12 +118,24 @@ class ValidationHook(Hook):
 
 class CheckpointHook(Hook):
     """checkpoints/last_state.pt and last.pt every schedule.ckpt_every_steps, at each stage's end,
-    at a new best (then best.pt too) and when stopping; never a model with non-finite values."""
+    at a new best (then best.pt too) and when stopping; never a model with non-finite values.
+
+    A step's files are written once the next step has passed the divergence rule (its loss and
+    gradient judge these weights: training.divergence), at the end of the run, or when it ends
+    otherwise (an error, Ctrl-C); a diverged run drops them, so the files kept are the last good
+    ones."""
 
     def __init__(self, log):
         self.log = log
+        self.pending = []            # [(path, bytes)] of the last checkpointed step, unwritten
+
+    def write_pending(self):
+        for path, data in self.pending:
+            atomic_write_bytes(path, data)
+        self.pending = []
 
     def after_step(self, trainer, terms, n_images):
+        self.write_pending()         # this step passed: the weights before it were good
         best = getattr(trainer, "is_best", False)
         if trainer.step % trainer.cfg["schedule"]["ckpt_every_steps"] and not (
                 trainer.at_stage_end() or best or trainer.stop):
@@ -131,12 +144,19 @@ class CheckpointHook(Hook):
         if not trainer.main:
             return
         self.log.write()
-        save_state(os.path.join(trainer.ckpt_dir, "last_state.pt"), trainer.state_dict())
         extra = {"step": trainer.step, "train_config": trainer.cfg,
                  "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from}
-        save_checkpoint(os.path.join(trainer.ckpt_dir, "last.pt"), trainer.model, extra, table=trainer.table)
-        if best:
-            save_checkpoint(os.path.join(trainer.ckpt_dir, "best.pt"), trainer.model, extra, table=trainer.table)
+        names = ["last.pt"] + (["best.pt"] if best else [])
+        self.pending = [(os.path.join(trainer.ckpt_dir, "last_state.pt"), state_bytes(trainer.state_dict()))] + [
+            (path, checkpoint_bytes(path, trainer.model, extra, table=trainer.table))
+            for path in (os.path.join(trainer.ckpt_dir, name) for name in names)]
+        if trainer.stop:
+            self.write_pending()
+
+    def after_train(self, trainer):
+        if trainer.diverged:
+            self.pending = []
+        self.write_pending()
 
 
 def standard_hooks(trainer, resume=False):

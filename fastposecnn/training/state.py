@@ -67,11 +67,16 @@ def set_rng_state(state):
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def save_state(path, state):
-    """torch.save `state` (dict) atomically."""
+def state_bytes(state):
+    """The bytes of a state file of `state` (dict)."""
     buf = io.BytesIO()
     torch.save(state, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_state(path, state):
+    """torch.save `state` (dict) atomically."""
+    atomic_write_bytes(path, state_bytes(state))
 
 
 STATE_KEYS = ("step", "epoch", "batch_in_epoch", "stage", "best", "model", "optimizer",

@@ -21,14 +21,11 @@ from fastposecnn.data.dataset import NocsViews
 from fastposecnn.model import build_model
 from fastposecnn.preprocess import network_input
 from fastposecnn.training import stages
+from fastposecnn.training.divergence import DivergenceCheck, TrainingDiverged
 from fastposecnn.training.losses import FastPoseLoss
 from fastposecnn.training.optim import make_optimizer
 from fastposecnn.training.runtime import autocast, distributed_context, select_device
 from fastposecnn.training.state import ResumableSampler, rng_state, set_rng_state
-
-
-class TrainingDiverged(RuntimeError):
-    """A non-finite loss term or gradient: str() names the step and the term."""
 
 
 def datasets(cfg):
@@ -81,6 +78,8 @@ class Trainer:
         self.total = self.s1 + self.s2
         self.step, self.epoch, self.batch_in_epoch = 0, 0, 0
         self.best = -math.inf
+        self.divergence = DivergenceCheck(cfg["divergence"])
+        self.diverged = False
         self.enter_stage("mask" if self.s1 > 0 else "all")
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.device.type == "cuda" and cfg["amp"] == "fp16")
         self.hooks = list(hooks)
@@ -91,6 +90,7 @@ class Trainer:
     def enter_stage(self, stage):
         """Freeze/unfreeze for `stage`, new optimiser and scheduler over its trainable parameters."""
         self.stage = stage
+        self.divergence.new_stage()
         stages.set_stage(self.model, stage)
         params = [p for p in self.model.parameters() if p.requires_grad]
         steps = self.s1 if stage == "mask" else self.s2
@@ -105,7 +105,7 @@ class Trainer:
                 "stage": self.stage, "best": self.best, "model": self.model.state_dict(),
                 "optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict(),
                 "scaler": self.scaler.state_dict(), "rng": rng_state(), "config": self.cfg,
-                "skipped": self.skipped}
+                "skipped": self.skipped, "divergence": self.divergence.state()}
 
     def load_state_dict(self, state):
         """Continue from a state of `state_dict` (the same model config: see check_resumable)."""
@@ -118,28 +118,30 @@ class Trainer:
         self.step, self.epoch, self.batch_in_epoch = state["step"], state["epoch"], state["batch_in_epoch"]
         self.best = state["best"]
         self.skipped.update(state.get("skipped", {}))
+        if "divergence" in state:    # (a state saved before the rule judged losses: none)
+            self.divergence.load(state["divergence"])
         set_rng_state(state["rng"])
 
     # -- one step
 
     def train_step(self, batch):
         """Forward, loss, backward, clipped optimiser step -> logged terms (+ "grad_norm").
-        Raises TrainingDiverged (before the step is applied) on a non-finite term or gradient."""
+        Raises TrainingDiverged (before the step is applied) when the step breaks the divergence
+        rule (training.divergence)."""
         stages.train_mode(self.model, self.stage)
         images = network_input(batch["image"], self.device)
         with autocast(self.device, self.cfg["amp"]):
             outputs = stages.stage_forward(self.net, images, self.stage, batch["K"].to(self.device))
         loss, terms = self.loss(outputs, batch, self.stage)
-        bad = [k for k, v in terms.items() if not math.isfinite(v)]
-        if bad:
-            raise TrainingDiverged(f"step {self.step + 1}: loss term {bad[0]!r} is {terms[bad[0]]}")
+        self.divergence.check_loss(self.step + 1, terms)
         self.optimizer.zero_grad(set_to_none=True)
         self.scaler.scale(loss).backward()
         self.scaler.unscale_(self.optimizer)
         params = [p for p in self.model.parameters() if p.requires_grad]
         norm = float(torch.nn.utils.clip_grad_norm_(params, self.cfg["optim"]["grad_clip_norm"]))
-        if not math.isfinite(norm) and not self.scaler.is_enabled():
-            raise TrainingDiverged(f"step {self.step + 1}: gradient norm is {norm} (loss {terms['loss']:.4g})")
+        if math.isfinite(norm) or not self.scaler.is_enabled():   # fp16: the scaler skips inf steps
+            self.divergence.check_grad_norm(self.step + 1, norm, terms["loss"])
+        self.divergence.passed(terms["loss"])
         terms["grad_norm"] = norm
         self.scaler.step(self.optimizer)
         self.scaler.update()
@@ -211,6 +213,9 @@ class Trainer:
                         hook.after_step(self, terms, len(batch["views"]) * self.world)
                     if self.stop:
                         break
+        except TrainingDiverged:
+            self.diverged = True      # the checkpoint hook drops what it has not written yet
+            raise
         finally:
             for hook in self.hooks:
                 hook.after_train(self)

@@ -83,24 +83,42 @@ def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
 
 
 def test_a_diverging_run_stops_with_one_line_and_keeps_the_last_good_checkpoint(data, tmp_path):
+    """A learning rate that grows (warm-up towards 1e6) makes the loss climb away from its start:
+    the run stops at the step breaking the rule (named), exit 3; the checkpoint kept is the last
+    one whose weights the next step judged good (that of step N-1 made the loss of step N)."""
     out = tmp_path / "div"
-    proc = run_cli("fpc-train", *TINY, "optim.lr=1e12", "optim.grad_clip_norm=1e12",
+    proc = run_cli("fpc-train", *TINY, "optim.lr=1e6", "optim.lr_schedule=cosine", "optim.warmup_steps=100000",
                    "schedule.stage1_steps=0", "schedule.stage2_steps=30", f"data.train={data / 'train'}",
                    f"output_dir={out}")
-    line = assert_one_line_error(proc, "diverged at step", code=3)
-    assert "loss term" in line or "gradient norm" in line or "non-finite values" in line
-    diverged_at = int(re.search(r"diverged at step (\d+)", line).group(1))
-    assert diverged_at >= 2, line      # (this run is deterministic: step 1 is good, step 2 is not)
+    line = assert_one_line_error(proc, "diverged at step", "(divergence.loss_factor)", code=3)
+    diverged_at = int(re.search(r"diverged at step (\d+): loss [0-9.e+]+ is over 100 x", line).group(1))
+    assert diverged_at >= 3, line
     last = out / "checkpoints" / "last.pt"
     assert f"the last good checkpoint is {last}" in line
-    # checkpoints every step: the one kept is of the step before the divergence, finite, loadable
     _, ckpt = load_checkpoint(last)
-    assert ckpt["extra"]["step"] == diverged_at - 1
-    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == diverged_at - 1
+    assert ckpt["extra"]["step"] == diverged_at - 2
+    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == diverged_at - 2
     assert not (out / "checkpoints" / "best.pt").exists()     # no validation set, so no best
+    assert not [n for n in os.listdir(out / "checkpoints") if n.startswith(".tmp-")]
     proc = run_cli("fpc-infer", "--checkpoint", last, "--dataset", data / "val",
                    "--out", tmp_path / "inf", "--no-overlays")
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_loss_that_jumps_a_millionfold_or_a_huge_gradient_is_divergence(data, tmp_path):
+    """The issue's run (optim.lr=1e6: the loss rises ~10^7-fold at step 2) stops there and writes
+    no checkpoint of the weights that made that loss; a gradient norm over divergence.max_grad_norm
+    stops a run too."""
+    out = tmp_path / "jump"
+    proc = run_cli("fpc-train", *TINY, "optim.lr=1e6", "schedule.stage1_steps=0", "schedule.stage2_steps=5",
+                   f"data.train={data / 'train'}", f"output_dir={out}")
+    line = assert_one_line_error(proc, "diverged at step 2: loss", "over 100 x the stage's first loss",
+                                 "(divergence.loss_factor)", code=3)
+    assert "last good checkpoint" not in line and not (out / "checkpoints").exists()
+    proc = run_cli("fpc-train", *TINY, "divergence.loss_factor=null", "divergence.max_grad_norm=1e-3",
+                   f"data.train={data / 'train'}", f"output_dir={tmp_path / 'grad'}")
+    assert_one_line_error(proc, "diverged at step 1: gradient norm", "is over 0.001",
+                          "(divergence.max_grad_norm; loss", code=3)
 
 
 def test_fpc_infer_refuses_a_checkpoint_with_non_finite_weights(data, tmp_path):

@@ -26,8 +26,7 @@ def _recorded(save):
     return record
 
 
-hooks.save_checkpoint = _recorded(hooks.save_checkpoint)
-hooks.save_state = _recorded(hooks.save_state)
+hooks.atomic_write_bytes = _recorded(hooks.atomic_write_bytes)   # the checkpoint and state files
 _run = Trainer.run
 
 
