@@ -12,7 +12,8 @@ import torch
 import yaml
 
 import nocs
-from nocs.atomic import atomic_write_bytes, claim_output_folder, lock_run_folder, remove_stale_files
+from nocs.atomic import (atomic_write_bytes, claim_output_folder, is_run_of, lock_run_folder,
+                         remove_stale_files)
 from nocs.config import check_same_settings
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
@@ -21,6 +22,7 @@ from fastposecnn.training.state import load_state
 from fastposecnn.training.trainer import Trainer
 
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
+CHECKPOINT_FILES = (STATE_FILE, os.path.join("checkpoints", "last.pt"), os.path.join("checkpoints", "best.pt"))
 COMMAND = "fpc-train"
 LEGACY_RUN_FILES = ("run.json", "checkpoints")   # a run made before run markers (nocs.atomic)
 
@@ -36,14 +38,24 @@ def check_resumable(cfg):
                         "resume with the run's config.yaml, or train into another output_dir")
 
 
+def is_unstarted_run(out_dir):
+    """True when out_dir holds an fpc-train run that saved no checkpoint (one killed before its
+    first: run.json, config.yaml, the log, a half-written temporary): nothing to resume."""
+    return (os.path.isdir(out_dir) and bool(os.listdir(out_dir))
+            and is_run_of(out_dir, COMMAND, LEGACY_RUN_FILES)
+            and not any(os.path.exists(os.path.join(out_dir, f)) for f in CHECKPOINT_FILES))
+
+
 def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
     """The folder policy of fpc-train -> the folder's lock (nocs.atomic.FolderLock; hold it for
     the run). --resume continues the run there; otherwise the folder must be absent or empty, or
     force replaces an earlier fpc-train run as a whole (never a mix of two, never a run another
-    process is training). Every file the run reads (data, backbone weights, the --config file)
-    counts as an input that the folder may not hold. Leftover temporary files of a killed run
-    are removed."""
+    process is training); a run that saved no checkpoint (is_unstarted_run) is replaced as with
+    force, with one warning line. Every file the run reads (data, backbone weights, the --config
+    file) counts as an input that the folder may not hold. Leftover temporary files of a killed
+    run are removed."""
     out = cfg["output_dir"]
+    unstarted = not resume and not force and is_unstarted_run(out)
     if resume:
         check_resumable(cfg)
         lock = lock_run_folder(out, COMMAND)
@@ -51,12 +63,15 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
         inputs = [p for p in (cfg["data"]["train"], cfg["data"]["val"], cfg["backbone_weights"],
                               cfg["init_weights"], config_path) if p]
         try:
-            lock = claim_output_folder(out, force, inputs, COMMAND, LEGACY_RUN_FILES)
+            lock = claim_output_folder(out, force or unstarted, inputs, COMMAND, LEGACY_RUN_FILES)
         except DataError as err:
             if "not empty" in err.problem:
                 raise DataError(out, "holds an earlier run: use --resume to continue it, --force to "
                                      "replace it, or another output_dir") from None
             raise
+        if unstarted:
+            print(f"warning: {out}: an earlier fpc-train run that saved no checkpoint (killed before "
+                  "its first); starting afresh in its place", file=sys.stderr)
     for folder in (out, os.path.join(out, "checkpoints")):
         remove_stale_files(folder)
     return lock

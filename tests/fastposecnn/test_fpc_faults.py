@@ -4,6 +4,9 @@ leave earlier outputs byte-identical."""
 
 import os
 import re
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -65,6 +68,52 @@ def test_a_plain_rerun_into_a_run_folder_is_refused_and_force_replaces_the_run(d
     proc = run_cli("fpc-train", *TINY, f"data.train={data / 'train'}", f"output_dir={stranger}", "--force")
     assert_one_line_error(proc, "photos", "not a folder this command made")
     assert (stranger / "holiday.jpg").read_bytes() == b"jpeg"
+
+
+# fpc-train as its console script runs it, SIGKILLed half-way through writing its first
+# checkpoint file (checkpoints/last_state.pt, the first file a checkpoint writes)
+KILLED_IN_FIRST_CHECKPOINT = """
+import os, signal, sys
+from nocs.atomic import atomic_path
+from fastposecnn.training import hooks
+
+def killed_while_writing(path, data):
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(data[:len(data) // 2])
+        os.kill(os.getpid(), signal.SIGKILL)
+
+hooks.atomic_write_bytes = killed_while_writing
+from fastposecnn.cli import train_main
+sys.argv[0] = "fpc-train"
+sys.exit(train_main(sys.argv[1:]))
+"""
+
+
+def test_a_run_killed_in_its_first_checkpoint_write_is_no_dead_end(data, tmp_path):
+    """What the kill leaves (run files, a half-written temporary, no checkpoint) is nothing to
+    resume: --resume says so and changes nothing; a plain start replaces it, with one warning."""
+    out = tmp_path / "killed"
+    args = [*TINY, f"data.train={data / 'train'}", f"output_dir={out}"]
+    proc = subprocess.run([sys.executable, "-c", KILLED_IN_FIRST_CHECKPOINT, *args], capture_output=True,
+                          text=True, env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
+    left = snapshot(out)
+    assert {".nocs-run", "run.json", "config.yaml"} <= set(left), sorted(left)
+    assert [n for n in left if n.startswith("checkpoints/")] and all(
+        n.startswith("checkpoints/.tmp-") for n in left if n.startswith("checkpoints/")), sorted(left)
+    proc = run_cli("fpc-train", *args, "--resume")
+    assert_one_line_error(proc, "last_state.pt", "nothing to resume (train without --resume)")
+    assert snapshot(out) == left
+    proc = run_cli("fpc-train", *args)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warnings = [l for l in proc.stderr.replace("\r", "\n").splitlines() if l.startswith("warning:")]
+    assert warnings == [f"warning: {out}: an earlier fpc-train run that saved no checkpoint (killed "
+                        "before its first); starting afresh in its place"], proc.stderr[-2000:]
+    now = snapshot(out)
+    assert {"checkpoints/last.pt", "checkpoints/last_state.pt"} <= set(now)
+    assert not [n for n in now if ".tmp-" in n] and now["run.json"] != left["run.json"]
+    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == 2
 
 
 def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
