@@ -14,7 +14,7 @@ import torch
 from nocs import dataset_io
 from nocs.cameras import Intrinsics
 from nocs.errors import DataError
-from nocs.label_io import LABEL_HINT, load_view_label
+from nocs.label_io import LABEL_HINT, load_label, load_view_label
 from nocs.resize import resize_image, resize_nearest
 from fastposecnn.data import augment
 from fastposecnn.data.targets import build_targets
@@ -84,6 +84,17 @@ class NocsViews(torch.utils.data.Dataset):
                     by_folder[folder] = dataset_io.dataset_intrinsics(folder, None, size)
                 self._view_intrinsics[prefix] = by_folder[folder]
         self.table = dataset_io.dataset_table(self.root)   # its manifest's, else the NOCS six
+
+    def has_instances(self):
+        """True when a readable label of the views holds an object instance (read until the first
+        one; views without objects are negatives, but a set of nothing else teaches no pose)."""
+        for prefix in self.prefixes:
+            try:
+                if load_label(prefix + "_label.pkl", self.table)["class_ids"]:
+                    return True
+            except DataError:       # reported (or skipped) where the view is read
+                continue
+        return False
 
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""

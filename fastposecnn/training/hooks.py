@@ -85,6 +85,7 @@ class ValidationHook(Hook):
 
     def __init__(self, log, validate_fn):
         self.log, self.validate_fn = log, validate_fn
+        self.said_none = False       # "no validation set" is said once
 
     def after_step(self, trainer, terms, n_images):
         trainer.is_best = False
@@ -111,9 +112,13 @@ class ValidationHook(Hook):
                 trainer.best, trainer.is_best = score, True
         if trainer.main:
             self.log.append(row)
-            headline = " ".join(f"{k} {row[k]:.1f}" for k in val["metrics"] if k in row)
-            tqdm.write(f"step {trainer.step} [{trainer.stage}] val: loss "
-                       f"{row.get('loss', float('nan')):.4f} {headline}")
+            if trainer.val_set is not None:
+                headline = " ".join(f"{k} {row[k]:.1f}" for k in val["metrics"] if k in row)
+                tqdm.write(f"step {trainer.step} [{trainer.stage}] val: loss {row['loss']:.4f} {headline}")
+            elif not self.said_none:
+                tqdm.write(f"step {trainer.step} [{trainer.stage}] no validation set (data.val is "
+                           "null): no validation metrics and no best.pt")
+                self.said_none = True
 
 
 class CheckpointHook(Hook):

@@ -34,6 +34,10 @@ def datasets(cfg):
     size = tuple(data["size"]) if data["size"] else None
     train = NocsViews(data["train"], size, data["intrinsics"], data["augment"], cfg["seed"],
                       data["skip_bad"], data["crop"], data["max_train_views"], data["zoom"])
+    if not train.has_instances():
+        raise DataError(data["train"], f"no object instance in the labels of its {len(train)} view(s): "
+                                       "nothing to learn masks and poses of (views without objects "
+                                       "train as negatives beside views with some)")
     val = None
     if data["val"]:
         val = NocsViews(data["val"], size, data["intrinsics"], None, cfg["seed"], data["skip_bad"],

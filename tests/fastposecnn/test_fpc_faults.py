@@ -116,6 +116,20 @@ def test_a_run_killed_in_its_first_checkpoint_write_is_no_dead_end(data, tmp_pat
     assert load_state(out / "checkpoints" / "last_state.pt")["step"] == 2
 
 
+def test_a_training_set_without_any_object_is_refused_and_empty_views_are_negatives(data, tmp_path):
+    empty = tmp_path / "empty"
+    write_toy_dataset(empty, 3, np.random.default_rng(3), size=(64, 48), n_objects=(0, 0))
+    out = tmp_path / "o"
+    proc = run_cli("fpc-train", *TINY, f"data.train={empty}", f"output_dir={out}")
+    assert_one_line_error(proc, f"{empty}: no object instance in the labels of its 3 view(s)")
+    assert not out.exists()
+    mixed = tmp_path / "mixed"      # views without objects beside views with some: they train
+    write_toy_dataset(mixed / "a", 2, np.random.default_rng(3), size=(64, 48), n_objects=(0, 0))
+    write_toy_dataset(mixed / "b", 1, np.random.default_rng(4), size=(64, 48))
+    proc = run_cli("fpc-train", *TINY, f"data.train={mixed}", f"output_dir={out}")
+    assert proc.returncode == 0 and "trained 2 steps" in proc.stdout, proc.stderr[-2000:]
+
+
 def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
     out = tmp_path / "o"
     for bad, words in (("optim.batch_size=two", ("optim.batch_size", "an integer")),

@@ -41,11 +41,14 @@ def _rows(out, kind="train"):
         return [r for r in csv.DictReader(f) if r["kind"] == kind]
 
 
-def test_few_steps_lower_the_loss_and_write_outputs(toy, tmp_path):
+def test_few_steps_lower_the_loss_and_write_outputs(toy, tmp_path, capsys):
     out = tmp_path / "run"
     summary = train(_cfg(toy, out, "schedule.stage1_steps=10", "schedule.stage2_steps=4",
                          "data.val=null"))
     assert summary["steps"] == 14
+    said = [l for l in capsys.readouterr().out.splitlines() if "step " in l and "val" in l]
+    assert said == ["step 10 [mask] no validation set (data.val is null): no validation metrics "
+                    "and no best.pt"]          # said once (validation points 10 and 14), no 'loss nan'
     rows = _rows(out)
     mask_ce = [float(r["mask_ce"]) for r in rows]
     assert np.mean(mask_ce[-3:]) < 0.8 * np.mean(mask_ce[:3])
