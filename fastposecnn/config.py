@@ -97,6 +97,12 @@ TRAIN = {
         "plateau_patience": 3,         # validations without improvement
         "min_lr": 1.0e-7,
     },
+    "divergence": {                    # the run stops (exit 3; the last good checkpoint kept) at a
+                                       # step with a non-finite loss or gradient, or where
+        "loss_factor": 100.0,          # the loss is over this x the stage's first loss or x the
+        "window_steps": 50,            # median loss of the stage's previous window_steps steps,
+        "max_grad_norm": 1.0e6,        # or the gradient norm (before clipping) is over this;
+    },                                 # null: no such bound (fastposecnn.training.divergence)
     "schedule": {
         "stage1_epochs": 50.0,         # mask branch only (pose heads frozen, no voting)
         "stage2_epochs": 50.0,         # the whole model
@@ -174,6 +180,9 @@ TRAIN_RULES = {
     "optim.lr_schedule": one_of("plateau", "cosine"), "optim.warmup_steps": number(0, integer=True),
     "optim.plateau_factor": number(0, 1, lo_open=True), "optim.plateau_patience": number(0, integer=True),
     "optim.min_lr": number(0),
+    "divergence.loss_factor": optional(number(1, lo_open=True)),
+    "divergence.window_steps": positive(integer=True),
+    "divergence.max_grad_norm": optional(positive()),
     "schedule.stage1_epochs": number(0), "schedule.stage2_epochs": number(0),
     "schedule.stage1_steps": optional(number(0, integer=True)),
     "schedule.stage2_steps": optional(number(0, integer=True)),
@@ -230,6 +239,38 @@ def train_config(path=None, overrides=()):
         raise DataError("init_weights", "set with backbone_weights: the checkpoint's weights would "
                                         "replace the encoder's start (give one of the two)")
     return cfg
+
+
+# The settings a checkpoint stores that fpc-infer uses, under the rules their keys are set with
+# (one rule each: a value fpc-infer --set or fpc-train refuses is refused from a checkpoint too).
+CHECKPOINT_RULES = {
+    "extra.min_score": DECODE_RULES["min_score"],
+    "extra.train_config.data.size": TRAIN_RULES["data.size"],
+    "extra.train_config.val.min_instance_area": TRAIN_RULES["val.min_instance_area"],
+    **{f"model_config.{k}": rule for k, rule in MODEL_RULES.items()},
+}
+
+
+def check_checkpoint_settings(ckpt, path):
+    """DataError(path, '<key> = <value>: expected ...') naming the first stored setting of the
+    checkpoint dict `ckpt` that its rule (CHECKPOINT_RULES) refuses; an absent (null) one is
+    left to its fallback."""
+    for dotted, rule in CHECKPOINT_RULES.items():
+        node = ckpt
+        for part in dotted.split("."):
+            if node is None:
+                break
+            if not isinstance(node, dict):
+                raise DataError(path, f"checkpoint setting {dotted}: {part!r} lies under a "
+                                      f"{type(node).__name__}, not a mapping")
+            node = node.get(part)
+        if node is None:
+            continue
+        try:
+            rule(node)
+        except (ValueError, TypeError, OverflowError):
+            raise DataError(path, f"checkpoint setting {dotted} = {node!r}: expected "
+                                  f"{rule.expected}") from None
 
 
 def checkpoint_decode(decode_kwargs, checkpoint, scoring=False):

@@ -14,7 +14,7 @@ import torch
 from nocs import dataset_io
 from nocs.cameras import Intrinsics
 from nocs.errors import DataError
-from nocs.label_io import LABEL_HINT, load_view_label
+from nocs.label_io import LABEL_HINT, load_label, load_view_label
 from nocs.resize import resize_image, resize_nearest
 from fastposecnn.data import augment
 from fastposecnn.data.targets import build_targets
@@ -79,6 +79,17 @@ class NocsViews(torch.utils.data.Dataset):
         self.intrinsics = dataset_io.dataset_intrinsics(self.root, intrinsics, size)
         self.cameras, self._camera_of = view_cameras(self.root, self.prefixes, size, intrinsics)
         self.table = dataset_io.dataset_table(self.root, self.prefixes)   # each view's render's, one for all
+
+    def has_instances(self):
+        """True when a readable label of the views holds an object instance (read until the first
+        one; views without objects are negatives, but a set of nothing else teaches no pose)."""
+        for prefix in self.prefixes:
+            try:
+                if load_label(prefix + "_label.pkl", self.table)["class_ids"]:
+                    return True
+            except DataError:       # reported (or skipped) where the view is read
+                continue
+        return False
 
     def _stored_size(self):
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""

@@ -4,6 +4,9 @@ leave earlier outputs byte-identical."""
 
 import os
 import re
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -67,6 +70,66 @@ def test_a_plain_rerun_into_a_run_folder_is_refused_and_force_replaces_the_run(d
     assert (stranger / "holiday.jpg").read_bytes() == b"jpeg"
 
 
+# fpc-train as its console script runs it, SIGKILLed half-way through writing its first
+# checkpoint file (checkpoints/last_state.pt, the first file a checkpoint writes)
+KILLED_IN_FIRST_CHECKPOINT = """
+import os, signal, sys
+from nocs.atomic import atomic_path
+from fastposecnn.training import hooks
+
+def killed_while_writing(path, data):
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(data[:len(data) // 2])
+        os.kill(os.getpid(), signal.SIGKILL)
+
+hooks.atomic_write_bytes = killed_while_writing
+from fastposecnn.cli import train_main
+sys.argv[0] = "fpc-train"
+sys.exit(train_main(sys.argv[1:]))
+"""
+
+
+def test_a_run_killed_in_its_first_checkpoint_write_is_no_dead_end(data, tmp_path):
+    """What the kill leaves (run files, a half-written temporary, no checkpoint) is nothing to
+    resume: --resume says so and changes nothing; a plain start replaces it, with one warning."""
+    out = tmp_path / "killed"
+    args = [*TINY, f"data.train={data / 'train'}", f"output_dir={out}"]
+    proc = subprocess.run([sys.executable, "-c", KILLED_IN_FIRST_CHECKPOINT, *args], capture_output=True,
+                          text=True, env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
+    left = snapshot(out)
+    assert {".nocs-run", "run.json", "config.yaml"} <= set(left), sorted(left)
+    assert [n for n in left if n.startswith("checkpoints/")] and all(
+        n.startswith("checkpoints/.tmp-") for n in left if n.startswith("checkpoints/")), sorted(left)
+    proc = run_cli("fpc-train", *args, "--resume")
+    assert_one_line_error(proc, "last_state.pt", "nothing to resume (train without --resume)")
+    assert snapshot(out) == left
+    proc = run_cli("fpc-train", *args)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warnings = [l for l in proc.stderr.replace("\r", "\n").splitlines() if l.startswith("warning:")]
+    assert warnings == [f"warning: {out}: an earlier fpc-train run that saved no checkpoint (killed "
+                        "before its first); starting afresh in its place"], proc.stderr[-2000:]
+    now = snapshot(out)
+    assert {"checkpoints/last.pt", "checkpoints/last_state.pt"} <= set(now)
+    assert not [n for n in now if ".tmp-" in n] and now["run.json"] != left["run.json"]
+    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == 2
+
+
+def test_a_training_set_without_any_object_is_refused_and_empty_views_are_negatives(data, tmp_path):
+    empty = tmp_path / "empty"
+    write_toy_dataset(empty, 3, np.random.default_rng(3), size=(64, 48), n_objects=(0, 0))
+    out = tmp_path / "o"
+    proc = run_cli("fpc-train", *TINY, f"data.train={empty}", f"output_dir={out}")
+    assert_one_line_error(proc, f"{empty}: no object instance in the labels of its 3 view(s)")
+    assert not out.exists()
+    mixed = tmp_path / "mixed"      # views without objects beside views with some: they train
+    write_toy_dataset(mixed / "a", 2, np.random.default_rng(3), size=(64, 48), n_objects=(0, 0))
+    write_toy_dataset(mixed / "b", 1, np.random.default_rng(4), size=(64, 48))
+    proc = run_cli("fpc-train", *TINY, f"data.train={mixed}", f"output_dir={out}")
+    assert proc.returncode == 0 and "trained 2 steps" in proc.stdout, proc.stderr[-2000:]
+
+
 def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
     out = tmp_path / "o"
     for bad, words in (("optim.batch_size=two", ("optim.batch_size", "an integer")),
@@ -83,24 +146,42 @@ def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
 
 
 def test_a_diverging_run_stops_with_one_line_and_keeps_the_last_good_checkpoint(data, tmp_path):
+    """A learning rate that grows (warm-up towards 1e6) makes the loss climb away from its start:
+    the run stops at the step breaking the rule (named), exit 3; the checkpoint kept is the last
+    one whose weights the next step judged good (that of step N-1 made the loss of step N)."""
     out = tmp_path / "div"
-    proc = run_cli("fpc-train", *TINY, "optim.lr=1e12", "optim.grad_clip_norm=1e12",
+    proc = run_cli("fpc-train", *TINY, "optim.lr=1e6", "optim.lr_schedule=cosine", "optim.warmup_steps=100000",
                    "schedule.stage1_steps=0", "schedule.stage2_steps=30", f"data.train={data / 'train'}",
                    f"output_dir={out}")
-    line = assert_one_line_error(proc, "diverged at step", code=3)
-    assert "loss term" in line or "gradient norm" in line or "non-finite values" in line
-    diverged_at = int(re.search(r"diverged at step (\d+)", line).group(1))
-    assert diverged_at >= 2, line      # (this run is deterministic: step 1 is good, step 2 is not)
+    line = assert_one_line_error(proc, "diverged at step", "(divergence.loss_factor)", code=3)
+    diverged_at = int(re.search(r"diverged at step (\d+): loss [0-9.e+]+ is over 100 x", line).group(1))
+    assert diverged_at >= 3, line
     last = out / "checkpoints" / "last.pt"
     assert f"the last good checkpoint is {last}" in line
-    # checkpoints every step: the one kept is of the step before the divergence, finite, loadable
     _, ckpt = load_checkpoint(last)
-    assert ckpt["extra"]["step"] == diverged_at - 1
-    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == diverged_at - 1
+    assert ckpt["extra"]["step"] == diverged_at - 2
+    assert load_state(out / "checkpoints" / "last_state.pt")["step"] == diverged_at - 2
     assert not (out / "checkpoints" / "best.pt").exists()     # no validation set, so no best
+    assert not [n for n in os.listdir(out / "checkpoints") if n.startswith(".tmp-")]
     proc = run_cli("fpc-infer", "--checkpoint", last, "--dataset", data / "val",
                    "--out", tmp_path / "inf", "--no-overlays")
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_loss_that_jumps_a_millionfold_or_a_huge_gradient_is_divergence(data, tmp_path):
+    """The issue's run (optim.lr=1e6: the loss rises ~10^7-fold at step 2) stops there and writes
+    no checkpoint of the weights that made that loss; a gradient norm over divergence.max_grad_norm
+    stops a run too."""
+    out = tmp_path / "jump"
+    proc = run_cli("fpc-train", *TINY, "optim.lr=1e6", "schedule.stage1_steps=0", "schedule.stage2_steps=5",
+                   f"data.train={data / 'train'}", f"output_dir={out}")
+    line = assert_one_line_error(proc, "diverged at step 2: loss", "over 100 x the stage's first loss",
+                                 "(divergence.loss_factor)", code=3)
+    assert "last good checkpoint" not in line and not (out / "checkpoints").exists()
+    proc = run_cli("fpc-train", *TINY, "divergence.loss_factor=null", "divergence.max_grad_norm=1e-3",
+                   f"data.train={data / 'train'}", f"output_dir={tmp_path / 'grad'}")
+    assert_one_line_error(proc, "diverged at step 1: gradient norm", "is over 0.001",
+                          "(divergence.max_grad_norm; loss", code=3)
 
 
 def test_fpc_infer_refuses_a_checkpoint_with_non_finite_weights(data, tmp_path):
@@ -112,6 +193,31 @@ def test_fpc_infer_refuses_a_checkpoint_with_non_finite_weights(data, tmp_path):
                    "--out", tmp_path / "o")
     assert_one_line_error(proc, "nan.pt", "non-finite weights", "heads.mask.weight")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("where,key,value,shown", [
+    ("extra", "train_config", {"data": {"size": [0, 0]}}, "extra.train_config.data.size = [0, 0]"),
+    ("extra", "min_score", float("nan"), "extra.min_score = nan"),
+    ("extra", "min_score", 5.0, "extra.min_score = 5.0"),
+    ("extra", "train_config", {"val": {"min_instance_area": -3}}, "extra.train_config.val.min_instance_area = -3"),
+    ("model_config", "pad_multiple", 0, "model_config.pad_multiple = 0"),
+    ("extra", "train_config", ["not", "a", "mapping"], "extra.train_config"),
+])
+def test_fpc_infer_refuses_a_checkpoint_whose_stored_settings_break_their_rules(data, tmp_path, where, key,
+                                                                                value, shown):
+    """A checkpoint's settings meet the rules of the keys they were set with (--set min_score=5 is
+    refused, so is a checkpoint's 5.0): one line naming the file and the value, nothing written."""
+    ckpt = checkpoint_dict(FastPoseCNN(**TINY_MODEL))
+    ckpt[where][key] = value
+    torch.save(ckpt, tmp_path / "edited.pt")
+    for source in (["--images", data / "val" / "00000"], ["--dataset", data / "val"]):
+        proc = run_cli("fpc-infer", "--checkpoint", tmp_path / "edited.pt", *source, "--out", tmp_path / "o")
+        assert_one_line_error(proc, "edited.pt", shown)
+        assert not (tmp_path / "o").exists()
+    if value == 5.0:   # the same rule as on the command line
+        proc = run_cli("fpc-infer", "--checkpoint", data / "tiny.pt", "--images", data / "val" / "00000",
+                       "--out", tmp_path / "o", "--set", "min_score=5")
+        assert_one_line_error(proc, "min_score = 5", "expected null or a number >= 0 and <= 1")
 
 
 def test_resume_with_another_model_config_names_the_keys(data, first_run):
