@@ -4,6 +4,7 @@
     fpc-infer [--checkpoint CKPT] (--images DIR|FILE ... | --dataset DIR) --out DIR [--force]
     fpc-infer --oracle --dataset DIR --out DIR   (labels' dense targets instead of the network)
     fpc-infer ... --depth [--depth-unit-mm MM]    (RGB-D: translations from each image's depth)
+    fpc-infer --checkpoint FILE.onnx ...          (ONNX Runtime: --backend torch|onnxruntime)
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from fastposecnn.config import (INFER_BYTES_PER_PX, check_network_memory, checkp
 
 SHIPPED_CHECKPOINT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "weights", "fastposecnn_cpu.pt")
 AMP = {"none": None, "fp16": torch.float16, "bf16": torch.bfloat16}
+BACKENDS = ("torch", "onnxruntime")
 DEFAULT_BATCH = 8   # fpc-infer's --batch at the checkpoint's size (e.g. 160x120): 1.4x the images/s of 1
 
 
@@ -128,6 +130,9 @@ def build_infer_parser() -> ArgumentParser:
                    help="size the network sees: WxH (every input resized to it), 'checkpoint' "
                         "(default: the size it was trained at; an input of another aspect ratio "
                         "gets that many pixels; intrinsics follow) or 'input' (no resizing)")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="what runs the network: torch (a .pt checkpoint) or onnxruntime (a "
+                        "fpc-export .onnx file); default: by the --checkpoint's suffix")
     p.add_argument("--amp", choices=sorted(AMP), default="none",
                    help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
@@ -188,17 +193,65 @@ def make_source(args: argparse.Namespace, device: torch.device
         table = dataset_table(args.dataset)
         return oracle_source(device, table), {"source": "oracle"}, None, table, None
     path = args.checkpoint or SHIPPED_CHECKPOINT
+    if backend_of(args) == "onnxruntime":
+        return onnx_run_source(args, path, device)
     data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
     model, ckpt = load_checkpoint(path, device, data=data)
     table = checkpoint_table(ckpt, path)
-    if args.dataset is not None and dataset_table(args.dataset) != table:
-        raise DataError(args.dataset, f"a dataset of other categories "
-                                      f"({', '.join(dataset_table(args.dataset).names)}) than the "
-                                      f"checkpoint's ({', '.join(table.names)}, {path})")
-    size = ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
+    check_dataset_table(args.dataset, table, path)
+    size = trained_size(ckpt)
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network",
             "checkpoint_record": checkpoint_provenance(ckpt, path, data)}
     return network_source(prepare_for_inference(model, inplace=True), device, AMP[args.amp]), info, size, table, ckpt
+
+
+def check_dataset_table(dataset: str | None, table: CategoryTable, path: str) -> None:
+    """Refuse a --dataset of other categories than the model's (file `path`)."""
+    from nocs.dataset_io import dataset_table
+
+    if dataset is not None and dataset_table(dataset) != table:
+        raise DataError(dataset, f"a dataset of other categories ({', '.join(dataset_table(dataset).names)}) "
+                                 f"than the checkpoint's ({', '.join(table.names)}, {path})")
+
+
+def trained_size(ckpt: dict[str, Any]) -> Any:
+    """The (W, H) a checkpoint dict (or an ONNX file's summary of one) was trained at, or None."""
+    return ((ckpt.get("extra") or {}).get("train_config") or {}).get("data", {}).get("size")
+
+
+def backend_of(args: argparse.Namespace) -> str:
+    """The run's network backend: --backend, else onnxruntime for a --checkpoint FILE.onnx, else
+    torch; UsageError where the checkpoint's kind or the other options do not fit it."""
+    from fastposecnn.inference.onnx_source import is_onnx_path
+
+    path = args.checkpoint or SHIPPED_CHECKPOINT
+    onnx_file = is_onnx_path(path)
+    backend = args.backend or ("onnxruntime" if onnx_file and not args.oracle else "torch")
+    if args.oracle and args.backend is not None:
+        raise UsageError("--backend: --oracle runs no network")
+    if backend == "onnxruntime" and not onnx_file:
+        raise UsageError(f"--backend onnxruntime runs an ONNX file, not {path} "
+                         "(make one with fpc-export CHECKPOINT --out FILE.onnx)")
+    if backend == "torch" and onnx_file and not args.oracle:
+        raise UsageError(f"--backend torch runs a .pt checkpoint, not the ONNX file {path}")
+    if backend == "onnxruntime" and args.amp != "none":
+        raise UsageError("--amp: the onnxruntime backend runs the exported float32 graph")
+    return backend
+
+
+def onnx_run_source(args: argparse.Namespace, path: str, device: torch.device
+                    ) -> tuple[Any, dict[str, Any], Any, CategoryTable, dict[str, Any] | None]:
+    """make_source's tuple for an fpc-export file run by ONNX Runtime (--threads intra-op
+    threads); the 'checkpoint' dict is the summary the file carries."""
+    from fastposecnn.checkpoint import checkpoint_provenance, checkpoint_table
+    from fastposecnn.inference.onnx_source import OnnxModel, onnx_source
+
+    model = OnnxModel(path, device, args.threads)
+    table = checkpoint_table(model.summary, path)
+    check_dataset_table(args.dataset, table, path)
+    info = {"checkpoint": path, "model_config": model.summary["model_config"], "source": "network",
+            "backend": "onnxruntime", "checkpoint_record": checkpoint_provenance(model.summary, path, model.data)}
+    return onnx_source(model, device), info, trained_size(model.summary), table, model.summary
 
 
 def processing_size(requested: tuple[int, int] | str, trained: Sequence[int] | None) -> tuple[int, int] | None:

@@ -48,5 +48,9 @@ def fpc_infer() -> Any:
     return _command("fastposecnn.cli", "infer_main")
 
 
+def fpc_export() -> Any:
+    return _command("fastposecnn.export.cli", "export_main")
+
+
 def fpc_metrics() -> Any:
     return _command("metrics.cli", "main")

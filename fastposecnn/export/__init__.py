@@ -1,0 +1,1 @@
+"""Deployment exports of a FastPoseCNN checkpoint: ONNX (`fpc-export`)."""
