@@ -1,0 +1,151 @@
+"""PyTorch against ONNX Runtime on the shipped checkpoint at its training size (160x120) -> the
+section "ONNX Runtime against PyTorch (bench_onnx.py)" of benchmarks/RESULTS.md (with --write).
+
+    python benchmarks/bench_onnx.py [--onnx FILE] [--threads 2] [--batches 1 8] [--runs 30]
+        [--images 40] [--repeats 3] [--write]
+
+Network only: the BatchNorm-folded network (channels_last) in stride form (what fpc-infer runs)
+under torch.inference_mode with --threads torch threads, against the fpc-export file in ONNX
+Runtime's CPU provider with --threads intra-op threads; median ms per image over --runs calls
+on random inputs. Whole command: `fpc-infer --images DIR --threads N --batch B` on --images
+160x120 renders (overlays on), the torch checkpoint against --checkpoint FILE.onnx, median wall
+seconds of --repeats runs; "rest" is the wall time less the network's share (start-up: imports
+and loading the model; reading, decoding, writing).
+"""
+
+import argparse
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from benchmarks import learning_runs as lr  # noqa: E402
+from benchmarks.results_md import update_section  # noqa: E402
+
+SECTION = "ONNX Runtime against PyTorch (bench_onnx.py)"
+
+
+def median_ms_per_image(call, batch, runs):
+    call()                                   # warm-up (allocations, ORT's first run)
+    call()
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(times)) / batch
+
+
+def network_times(onnx_path, threads, batches, runs):
+    """{(backend, batch): ms per image} and the largest |ONNX - PyTorch| output difference."""
+    import torch
+    from fastposecnn.checkpoint import load_checkpoint
+    from fastposecnn.cli import SHIPPED_CHECKPOINT
+    from fastposecnn.inference.onnx_source import OnnxModel
+    from fastposecnn.model.fuse import prepare_for_inference
+
+    torch.set_num_threads(threads)
+    model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT)
+    model = prepare_for_inference(model)
+    onnx_model = OnnxModel(onnx_path, threads=threads)
+    w, h = ckpt["extra"]["train_config"]["data"]["size"]
+    out, diff = {}, 0.0
+    for batch in batches:
+        images = torch.randn(batch, 3, h, w, generator=torch.Generator().manual_seed(batch))
+        K = torch.tensor([[144.375, 0.0, w / 2 - 0.5], [0.0, 144.375, h / 2 - 0.5], [0.0, 0.0, 1.0]]).expand(batch, 3, 3)
+        x_cl = images.contiguous(memory_format=torch.channels_last)
+        x_np, K_np = images.numpy(), K.contiguous().numpy()
+
+        def run_torch():
+            with torch.inference_mode():
+                return model(x_cl, full_resolution=False, K=K)
+
+        out[("torch", batch)] = median_ms_per_image(run_torch, batch, runs)
+        out[("onnxruntime", batch)] = median_ms_per_image(lambda: onnx_model.run(x_np, K_np), batch, runs)
+        ref, got = run_torch(), onnx_model.run(x_np, K_np)
+        diff = max([diff] + [float(np.abs(got[k] - ref[k].numpy()).max()) for k in got])
+    return out, diff, (w, h)
+
+
+def image_folder(out, count, size_wh):
+    renders = os.path.join(out, "renders")
+    lr.render(renders, (count + 9) // 10, size_wh, 7300)
+    folder = os.path.join(out, "images")
+    os.makedirs(folder, exist_ok=True)
+    for path in sorted(glob.glob(os.path.join(renders, "*", "*_color.png")))[:count]:
+        scene = os.path.basename(os.path.dirname(path))
+        shutil.copy(path, os.path.join(folder, f"{scene}_{os.path.basename(path)}"))
+    return folder
+
+
+def command_seconds(folder, out, checkpoint, threads, batch, repeats):
+    """Median wall seconds of the whole fpc-infer command."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--images", folder, "--out", out, "--force",
+                        "--threads", str(threads), "--batch", str(batch), *(["--checkpoint", checkpoint]
+                                                                           if checkpoint else [])],
+                       check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--onnx", default=None, help="an fpc-export file of the shipped checkpoint "
+                                                "(default: exported into --out)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--batches", nargs="+", type=int, default=[1, 8])
+    p.add_argument("--runs", type=int, default=30, help="network calls timed per case (median)")
+    p.add_argument("--images", type=int, default=40, help="images of the whole-command runs")
+    p.add_argument("--repeats", type=int, default=3, help="whole-command runs per case (median)")
+    p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_onnx"))
+    p.add_argument("--write", action="store_true", help="write the section of benchmarks/RESULTS.md")
+    args = p.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    onnx_path = args.onnx or os.path.join(args.out, "fastposecnn_cpu.onnx")
+    if not args.onnx and not os.path.isfile(onnx_path):
+        from fastposecnn.cli import SHIPPED_CHECKPOINT
+        from fastposecnn.export.onnx_export import export_onnx
+        t0 = time.perf_counter()
+        export_onnx(SHIPPED_CHECKPOINT, onnx_path)
+        print(f"exported {onnx_path} in {time.perf_counter() - t0:.0f} s")
+
+    net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs)
+    folder = image_folder(args.out, args.images, size)
+    with tempfile.TemporaryDirectory(dir=args.out) as tmp:
+        cmd = {(backend, b): command_seconds(folder, os.path.join(tmp, backend), ckpt, args.threads, b,
+                                             args.repeats)
+               for b in args.batches for backend, ckpt in (("torch", None), ("onnxruntime", onnx_path))}
+
+    n = args.images
+    rows = ["| batch | backend | network ms/image | network speed-up | command s | command images/s | "
+            "network share of the command s | rest s |", "|---|---|---|---|---|---|---|---|"]
+    for b in args.batches:
+        for backend in ("torch", "onnxruntime"):
+            ms, wall = net[(backend, b)], cmd[(backend, b)]
+            share = ms * n / 1000
+            rows.append(f"| {b} | {backend} | {ms:.2f} | {net[('torch', b)] / ms:.2f}x | {wall:.2f} | "
+                        f"{n / wall:.1f} | {share:.2f} | {wall - share:.2f} |")
+    body = "\n".join(
+        [f"The shipped checkpoint at its {size[0]}x{size[1]}, {args.threads} threads each (torch "
+         f"threads; ONNX Runtime intra-op threads, CPU provider); network: median of {args.runs} calls "
+         f"on random inputs, stride outputs, BatchNorm folded; command: `fpc-infer --images` of {n} "
+         f"renders at {size[0]}x{size[1]} (overlays on), median of {args.repeats} runs. Largest raw-"
+         f"output difference ONNX Runtime - PyTorch: {diff:.1e}. \"rest\": the command's wall time "
+         "less the network's (start-up, reading, decoding, writing).", ""] + rows)
+    print(body)
+    print(f"load average: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    if args.write:
+        update_section(SECTION, body)
+
+
+if __name__ == "__main__":
+    main()
