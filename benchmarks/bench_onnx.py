@@ -42,8 +42,15 @@ def median_ms_per_image(call, batch, runs):
     return 1000 * float(np.median(times)) / batch
 
 
-def network_times(onnx_path, threads, batches, runs):
-    """{(backend, batch): ms per image} and the largest |ONNX - PyTorch| output difference."""
+PROVIDERS = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvider",
+             "tensorrt": "TensorrtExecutionProvider"}
+
+
+def network_times(onnx_path, threads, batches, runs, provider="cpu", size_wh=None):
+    """{(backend, batch): ms per image}, the largest |ONNX - PyTorch| output difference and the
+    size (W, H) timed (default: the checkpoint's). provider cpu | cuda | tensorrt: ONNX Runtime's
+    execution provider (numpy in and out, so its host-device copies are timed); torch runs on
+    the GPU (inputs there already) for cuda and tensorrt."""
     import torch
     from fastposecnn.checkpoint import load_checkpoint
     from fastposecnn.cli import SHIPPED_CHECKPOINT
@@ -51,26 +58,39 @@ def network_times(onnx_path, threads, batches, runs):
     from fastposecnn.model.fuse import prepare_for_inference
 
     torch.set_num_threads(threads)
-    model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT)
+    device = torch.device("cpu" if provider == "cpu" else "cuda")
+    model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT, device)
     model = prepare_for_inference(model)
-    onnx_model = OnnxModel(onnx_path, threads=threads)
-    w, h = ckpt["extra"]["train_config"]["data"]["size"]
+    onnx_model = OnnxModel(onnx_path, threads=threads, providers=list(dict.fromkeys(
+        [PROVIDERS[provider], PROVIDERS["cuda"] if provider == "tensorrt" else PROVIDERS["cpu"], PROVIDERS["cpu"]])))
+    w, h = size_wh or ckpt["extra"]["train_config"]["data"]["size"]
     out, diff = {}, 0.0
     for batch in batches:
         images = torch.randn(batch, 3, h, w, generator=torch.Generator().manual_seed(batch))
         K = torch.tensor([[144.375, 0.0, w / 2 - 0.5], [0.0, 144.375, h / 2 - 0.5], [0.0, 0.0, 1.0]]).expand(batch, 3, 3)
-        x_cl = images.contiguous(memory_format=torch.channels_last)
+        x_dev = images.to(device).contiguous(memory_format=torch.channels_last)
         x_np, K_np = images.numpy(), K.contiguous().numpy()
 
         def run_torch():
             with torch.inference_mode():
-                return model(x_cl, full_resolution=False, K=K)
+                result = model(x_dev, full_resolution=False, K=K.to(device))
+            if device.type == "cuda":
+                torch.cuda.synchronize()
+            return result
 
         out[("torch", batch)] = median_ms_per_image(run_torch, batch, runs)
         out[("onnxruntime", batch)] = median_ms_per_image(lambda: onnx_model.run(x_np, K_np), batch, runs)
         ref, got = run_torch(), onnx_model.run(x_np, K_np)
-        diff = max([diff] + [float(np.abs(got[k] - ref[k].numpy()).max()) for k in got])
+        diff = max([diff] + [float(np.abs(got[k] - ref[k].cpu().numpy()).max()) for k in got])
     return out, diff, (w, h)
+
+
+def network_table(net, batches):
+    rows = ["| batch | backend | network ms/image | speed-up |", "|---|---|---|---|"]
+    for b in batches:
+        for backend in ("torch", "onnxruntime"):
+            rows.append(f"| {b} | {backend} | {net[(backend, b)]:.2f} | {net[('torch', b)] / net[(backend, b)]:.2f}x |")
+    return "\n".join(rows)
 
 
 def image_folder(out, count, size_wh):
@@ -108,6 +128,10 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3, help="whole-command runs per case (median)")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_onnx"))
     p.add_argument("--write", action="store_true", help="write the section of benchmarks/RESULTS.md")
+    p.add_argument("--provider", choices=sorted(PROVIDERS), default="cpu",
+                   help="ONNX Runtime's execution provider; cuda / tensorrt: the network on the GPU "
+                        "only, against torch on the GPU (scripts/gpu_check.sh), never written")
+    p.add_argument("--size", default=None, metavar="WxH", help="network size (default: the checkpoint's)")
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     onnx_path = args.onnx or os.path.join(args.out, "fastposecnn_cpu.onnx")
@@ -118,7 +142,19 @@ def main(argv=None):
         export_onnx(SHIPPED_CHECKPOINT, onnx_path)
         print(f"exported {onnx_path} in {time.perf_counter() - t0:.0f} s")
 
-    net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs)
+    size_wh = tuple(int(v) for v in args.size.split("x")) if args.size else None
+    if args.provider != "cpu":
+        import onnxruntime
+        if PROVIDERS[args.provider] not in onnxruntime.get_available_providers():
+            print(f"skipped: this onnxruntime has no {PROVIDERS[args.provider]} "
+                  f"(it has {', '.join(onnxruntime.get_available_providers())}; onnxruntime-gpu has CUDA)")
+            return
+        net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs, args.provider, size_wh)
+        print(f"ONNX Runtime {PROVIDERS[args.provider]} against torch on the GPU at {size[0]}x{size[1]}, "
+              f"median of {args.runs} calls; largest output difference {diff:.1e}\n"
+              + network_table(net, args.batches))
+        return
+    net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs, size_wh=size_wh)
     folder = image_folder(args.out, args.images, size)
     with tempfile.TemporaryDirectory(dir=args.out) as tmp:
         cmd = {(backend, b): command_seconds(folder, os.path.join(tmp, backend), ckpt, args.threads, b,

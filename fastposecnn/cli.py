@@ -106,7 +106,8 @@ def device_arg(text: str) -> torch.device:
 def build_infer_parser() -> ArgumentParser:
     p = ArgumentParser(prog="fpc-infer", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt); default: the shipped one, "
+    p.add_argument("--checkpoint", help="fastposecnn checkpoint (.pt), or its fpc-export file (.onnx: "
+                                        "run by ONNX Runtime); default: the shipped one, "
                                         + os.path.relpath(SHIPPED_CHECKPOINT))
     p.add_argument("--oracle", action="store_true",
                    help="feed the dense targets built from each view's mask and label (--dataset) "

@@ -6,6 +6,8 @@
 #   3. fpc-train throughput               (the paper's recipe and gpu.yaml, 30 steps each)
 #   4. torchrun DDP                       (2 processes; gloo on CPU where only one GPU is present)
 #   5. datagen render through the NVIDIA EGL driver (views/s at 640x480)
+#   6. ONNX Runtime's CUDA (and TensorRT) provider against torch on the GPU, network only
+#      (skipped where this onnxruntime has no such provider: the pinned one is CPU-only)
 # Usage: bash scripts/gpu_check.sh [OUT_DIR]   (results also under OUT_DIR, default out/gpu_check)
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -47,4 +49,16 @@ timeout 600 $BIN/torchrun --nproc_per_node 2 "$BIN/fpc-train" --config configs/t
 
 echo "== 5. datagen through the NVIDIA EGL"
 $PY benchmarks/bench_render.py --scenes 16 --size 640x480 --no-write 2>&1 | tail -6 | tee "$OUT/render.txt"
+echo "== 6. ONNX Runtime's GPU providers (network only; fpc-export of the shipped checkpoint)"
+if $PY -c "import onnxruntime as o, sys; sys.exit('CUDAExecutionProvider' not in o.get_available_providers())"; then
+  $BIN/fpc-export fastposecnn/weights/fastposecnn_cpu.pt --out "$OUT/fastposecnn_cpu.onnx" --force 2>&1 | tail -1
+  for provider in cuda tensorrt; do
+    for size in 160x120 640x480; do
+      $PY benchmarks/bench_onnx.py --onnx "$OUT/fastposecnn_cpu.onnx" --provider $provider --size $size \
+        --batches 1 8 --runs 50 2>&1 | tail -7 | tee "$OUT/onnx_${provider}_$size.txt"
+    done
+  done
+else
+  echo "skipped: onnxruntime has no CUDAExecutionProvider here (install onnxruntime-gpu)" | tee "$OUT/onnx_cuda.txt"
+fi
 echo "gpu_check: done -> $OUT"

@@ -77,12 +77,14 @@ def session_summary(session, path):
 
 class OnnxModel:
     """An fpc-export file opened in ONNX Runtime: `session`, `summary` (the checkpoint's part
-    fpc-infer reads: model_config, class_names, categories, extra), `path` and its bytes `data`."""
+    fpc-infer reads: model_config, class_names, categories, extra), `path` and its bytes `data`.
+    providers: ONNX Runtime's execution providers (default: providers_for(device))."""
 
-    def __init__(self, path, device=torch.device("cpu"), threads=None):
+    def __init__(self, path, device=torch.device("cpu"), threads=None, providers=None):
         self.path = path
         self.data = read_file_bytes(path, "ONNX file", missing="ONNX file not found")
-        self.session = onnx_session(self.data, path, providers_for(torch.device(device)), threads)
+        providers = providers_for(torch.device(device)) if providers is None else providers
+        self.session = onnx_session(self.data, path, providers, threads)
         self.summary = session_summary(self.session, path)
 
     def run(self, images, K):
