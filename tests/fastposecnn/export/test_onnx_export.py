@@ -16,7 +16,7 @@ from fastposecnn.export.onnx_export import FORMAT, KEY, OUTPUTS
 from fastposecnn.inference.onnx_source import OnnxModel
 from fastposecnn.model.fuse import prepare_for_inference
 from fastposecnn.preprocess import network_input
-from tests.clitools import assert_one_line_error
+from tests.clitools import assert_interrupted, assert_one_line_error, declared_entry_argv, signal_at
 from tests.fastposecnn.conftest import SHIPPED, run_export
 
 pytestmark = pytest.mark.slow
@@ -83,3 +83,11 @@ def test_bad_checkpoints_and_outputs_are_one_line(tmp_path, shipped_onnx):
     assert_one_line_error(run_export(SHIPPED, "--out", shipped_onnx), shipped_onnx, "exists")
     assert open(shipped_onnx, "rb").read() == before
     assert os.listdir(tmp_path) == ["junk.pt"]
+
+
+def test_ctrl_c_during_the_export_is_one_line_and_leaves_no_file(tmp_path):
+    out = tmp_path / "x.onnx"
+    # 8 s: past the imports and the checkpoint, inside torch.onnx's export (a minute on 2 cores)
+    proc = signal_at(declared_entry_argv("fpc-export") + [SHIPPED, "--out", out], 8)
+    assert_interrupted(proc)
+    assert os.listdir(tmp_path) == []
