@@ -182,7 +182,8 @@ def make_source(args: argparse.Namespace, device: torch.device
                 ) -> tuple[Any, dict[str, Any], Any, CategoryTable, dict[str, Any] | None]:
     """(raw-output source, run info, training size (W, H) or None, category table, checkpoint
     dict or None) of this run: the oracle (the --dataset's table), or the checkpoint's network
-    (BatchNorm folded, channels_last; the checkpoint's table, which a --dataset must share)."""
+    (BatchNorm folded, channels_last; the checkpoint's table, which a --dataset must share), run
+    by torch or, for an fpc-export file, ONNX Runtime (backend_of). The video path uses it too."""
     from fastposecnn.checkpoint import checkpoint_provenance, checkpoint_table, load_checkpoint
     from fastposecnn.torch_files import read_file_bytes
     from nocs.dataset_io import dataset_table
