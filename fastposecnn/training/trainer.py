@@ -66,6 +66,14 @@ def camera_record(train, val, announce=True):
     return record
 
 
+def lay_out_for_ddp(model):
+    """Parameters in channels_last, the layout of network_input's (B, 3, H, W) view of (B, H, W,
+    3) images: convolutions keep it, so each gradient has its parameter's strides, as DDP's bucket
+    views need ('Grad strides do not match bucket view strides' otherwise). Only under DDP: one
+    process keeps the layout its recorded training figures were made with."""
+    return model.to(memory_format=torch.channels_last)
+
+
 class Trainer:
     """One training run (see `train`): model, data, optimiser, counters; `run()` trains."""
 
@@ -96,9 +104,9 @@ class Trainer:
         # [{path, kind}] the checkpoints record: data.train's parts, and what init_weights saw
         self.training_data = dataset_parts(cfg["data"]["train"]) + [
             {**part, "via": "init_weights"} for part in (self.init_from or {}).get("training_data") or []]
-        # channels_last, the layout of network_input's (B, 3, H, W) view of (B, H, W, 3) images:
-        # convolutions keep it, so each gradient has its parameter's strides (DDP's bucket views)
-        self.model.to(self.device, memory_format=torch.channels_last)
+        self.model.to(self.device)
+        if self.world > 1:
+            lay_out_for_ddp(self.model)
         self.loss = FastPoseLoss(**loss_kwargs(cfg))
         self.s1, self.s2 = stages.stage_steps(cfg["schedule"], len(self.train_set),
                                               cfg["optim"]["batch_size"], self.world)

@@ -227,11 +227,13 @@ def test_init_weights_starts_from_a_checkpoint_and_records_it(toy, tmp_path):
 def test_every_gradient_has_its_parameters_strides(toy, tmp_path, backbone):
     """DDP's bucket views take each parameter's strides: a gradient of other strides (channels_last
     ones from the images' (B, H, W, 3) layout, e.g. MobileNetV2's depthwise weights) made torchrun
-    warn 'Grad strides do not match bucket view strides' and copy every step."""
+    warn 'Grad strides do not match bucket view strides' and copy every step. The trainer lays
+    the model out for DDP under torchrun (lay_out_for_ddp; test_ddp.py runs two ranks)."""
     from fastposecnn.data.collate import batch_to, collate
-    from fastposecnn.training.trainer import Trainer
+    from fastposecnn.training.trainer import Trainer, lay_out_for_ddp
     trainer = Trainer(_cfg(toy, tmp_path / "o", f"model.backbone={backbone}", "schedule.stage1_steps=1",
                            "schedule.stage2_steps=1"))
+    lay_out_for_ddp(trainer.model)
     batch = batch_to(collate([trainer.train_set[i] for i in range(2)]), trainer.device)
     for stage in ("mask", "all"):
         if trainer.stage != stage:
