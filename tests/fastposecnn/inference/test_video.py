@@ -168,3 +168,21 @@ def test_ctrl_c_publishes_the_frames_done_consistently(tmp_path):
     assert len(frames) == len(lines) == record["frames"]
     assert [line["frame"] for line in lines] == list(range(len(lines)))
     assert not list(tmp_path.glob(".tmp-*"))
+
+
+@pytest.mark.slow
+def test_a_video_runs_on_onnx_runtime_with_pytorchs_detections(orbit, shipped_onnx, tmp_path):
+    """The stream path takes its source from the same backend choice as --images (issue 32)."""
+    runs = {}
+    for name, extra in (("torch", []), ("onnx", ["--checkpoint", shipped_onnx])):
+        proc = run_cli("fpc-infer", "--video", orbit / "orbit.mp4", "--out", tmp_path / name,
+                       "--no-overlays", *extra)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        runs[name] = read_lines(tmp_path / name / "detections.jsonl")
+    assert len(runs["onnx"]) == FRAMES and sum(len(l["detections"]) for l in runs["onnx"]) >= FRAMES
+    for t, o in zip(runs["torch"], runs["onnx"]):
+        assert [(d["class_id"], d["bbox_y1x1y2x2"]) for d in o["detections"]] == \
+            [(d["class_id"], d["bbox_y1x1y2x2"]) for d in t["detections"]]
+        for a, b in zip(o["detections"], t["detections"]):
+            np.testing.assert_allclose(a["RT"], b["RT"], atol=1e-4)
+            np.testing.assert_allclose(a["score"], b["score"], atol=1e-4)
