@@ -139,9 +139,9 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     views = setup.views_per_scene
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
     check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
-    mark_shared_folder(out, COMMAND)             # its run marker (nocs.output_folder)
     claim = claim_manifest(out, manifest_of(setup, n_scenes))   # held while this run renders
     try:
+        mark_shared_folder(out, COMMAND)   # its run marker (nocs.output_folder), once the folder is its
         return _render_claimed(setup, out, indices, workers, progress, log)
     finally:
         claim.release()

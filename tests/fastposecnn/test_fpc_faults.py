@@ -136,7 +136,7 @@ def test_values_are_type_and_range_checked_before_anything_runs(data, tmp_path):
                        ("optim.batch_size=0", ("optim.batch_size", "> 0")),
                        ("data.size=[64]", ("data.size",)),
                        ("data.intrinsics=-5,5,1,1", ("data.intrinsics", "fx, fy > 0")),
-                       ("device=gpu", ("device", "one of auto, cpu, cuda"))):
+                       ("device=gpu", ("device", "expected auto, cpu, cuda or cuda:N"))):
         proc = run_cli("fpc-train", *TINY, bad, f"data.train={data / 'train'}", f"output_dir={out}")
         assert_one_line_error(proc, *words)
         assert not out.exists()
