@@ -7,14 +7,14 @@ own labels; then scored by fpc-infer --dataset and fpc-metrics eval like the ori
 import json
 import os
 import pickle
-import shutil
 
 import cv2
 import numpy as np
 import pytest
 
 from clitools import assert_one_line_error, run_cli
-from nocs.dataset_io import find_views, read_depth, read_meta
+from datagen.testing.release_layout import strip_to_release
+from nocs.dataset_io import find_views, read_depth
 from nocs.label_io import load_label
 
 SIZE = "320x240"
@@ -38,61 +38,6 @@ def camera_render(tmp_path_factory):
 @pytest.fixture(scope="module")
 def real_render(tmp_path_factory):
     return render(str(tmp_path_factory.mktemp("real") / "train"), "real", 12)
-
-
-def sensor_noise(depth_mm, rng):
-    """Axial Gaussian noise of 1.5 mm at 1 m growing with z^2, 3 % dropouts and a few holes."""
-    z = depth_mm.astype(np.float64)
-    noisy = z + rng.normal(size=z.shape) * 1.5 * (z / 1000.0) ** 2
-    noisy[rng.random(z.shape) < 0.03] = 0
-    h, w = z.shape
-    for _ in range(4):
-        y, x = rng.integers(0, h - 6), rng.integers(0, w - 6)
-        noisy[y:y + 6, x:x + 6] = 0
-    return np.where(z > 0, np.clip(np.rint(noisy), 0, 65535), 0).astype(np.uint16)
-
-
-def strip(render_dir, out, layout, noise=False):
-    """The release layout of a render: CAMERA `<scene>/<view>_*` + obj_models/train/..., or REAL
-    `scene_<n>/<view>_*` with `inst class name` meta lines + obj_models/real_train/<name>.{obj,txt}
-    (metric, as REAL's scanned models)."""
-    rng = np.random.default_rng(5)
-    scales = {}
-    for scene in sorted(d for d in os.listdir(render_dir) if d.isdigit()):
-        with open(os.path.join(render_dir, scene, "scene.json")) as f:
-            for o in json.load(f)["objects"]:
-                assert scales.setdefault(o["model_id"], o["scale_m"]) == o["scale_m"]
-        target = os.path.join(out, scene if layout == "camera" else f"scene_{int(scene) + 1}")
-        os.makedirs(target)
-        for name in sorted(os.listdir(os.path.join(render_dir, scene))):
-            src = os.path.join(render_dir, scene, name)
-            if name.endswith(("_color.png", "_coord.png", "_mask.png")):
-                shutil.copy(src, target)
-            elif name.endswith("_depth.png"):
-                depth = read_depth(src)
-                cv2.imwrite(os.path.join(target, name), sensor_noise(depth, rng) if noise else depth)
-            elif name.endswith("_meta.txt") and layout == "camera":
-                shutil.copy(src, target)
-            elif name.endswith("_meta.txt"):
-                lines = [f"{m.inst_id} {m.class_id} {m.model.split('/')[1]}\n" for m in read_meta(src)]
-                with open(os.path.join(target, name), "w") as f:
-                    f.writelines(lines)
-    models = os.path.join(out, "obj_models")
-    if layout == "camera":
-        shutil.copytree(os.path.join(render_dir, "obj_models"), models)
-        return models
-    os.makedirs(os.path.join(models, "real_train"))
-    for folder, _, files in os.walk(os.path.join(render_dir, "obj_models")):
-        if "model.obj" not in files:
-            continue
-        name = os.path.basename(folder)
-        with open(os.path.join(folder, "model.obj")) as f:
-            v = np.array([l.split()[1:4] for l in f if l.startswith("v ")], float) * [1, 1, -1]
-        v *= scales[name]
-        with open(os.path.join(models, "real_train", name + ".obj"), "w") as f:
-            f.writelines(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in v)
-        np.savetxt(os.path.join(models, "real_train", name + ".txt"), v.max(0) - v.min(0))
-    return models
 
 
 def rotation_error_deg(R1, R2, class_id):
@@ -144,7 +89,7 @@ def compare(render_dir, stand_in, stdout):
 def test_labels_recover_the_render_in_both_layouts(camera_render, real_render, tmp_path, layout, noise):
     render_dir = camera_render if layout == "camera" else real_render
     stand_in = str(tmp_path / "release")
-    models = strip(render_dir, stand_in, layout, noise)
+    models = strip_to_release(render_dir, stand_in, layout, noise)
     assert not any(n.endswith("_label.pkl") for _, _, f in os.walk(stand_in) for n in f)
     proc = run_cli("datagen", "labels", stand_in, "--models", models, "--quiet")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -163,7 +108,7 @@ def test_labels_recover_the_render_in_both_layouts(camera_render, real_render, t
 
 def test_rerun_skips_its_own_labels_and_keeps_others_unless_force(camera_render, tmp_path):
     stand_in = str(tmp_path / "release")
-    models = strip(camera_render, stand_in, "camera")
+    models = strip_to_release(camera_render, stand_in, "camera")
     first_view = find_views(stand_in)[0]
     foreign = {"class_ids": [], "instance_ids": [], "bboxes": np.zeros((0, 4)), "scales": np.zeros(0),
                "rotations": np.zeros((0, 3, 3)), "translations": np.zeros((0, 3)), "model_list": []}
@@ -185,7 +130,7 @@ def test_rerun_skips_its_own_labels_and_keeps_others_unless_force(camera_render,
 
 def test_shards_split_the_views(camera_render, tmp_path):
     stand_in = str(tmp_path / "release")
-    models = strip(camera_render, stand_in, "camera")
+    models = strip_to_release(camera_render, stand_in, "camera")
     for k in (1, 2):
         proc = run_cli("datagen", "labels", stand_in, "--models", models, "--quiet", "--shard", f"{k}/2")
         assert proc.returncode == 0, proc.stderr[-2000:]
@@ -198,7 +143,7 @@ def test_gt_results_are_taken_where_they_match(camera_render, tmp_path):
     """NOCS's result pickles (here: fpc-infer's, whose gt_RTs are the render's labels, one moved
     by 5 cm) give the pose where class and box match; a view without one is aligned, saying so."""
     stand_in = str(tmp_path / "release")
-    models = strip(camera_render, stand_in, "camera")
+    models = strip_to_release(camera_render, stand_in, "camera")
     views = find_views(stand_in)
     results = tmp_path / "nocs_results" / "val"
     results.mkdir(parents=True)
@@ -228,7 +173,7 @@ def test_gt_results_are_taken_where_they_match(camera_render, tmp_path):
 
 def test_bad_view_and_bad_instance_are_named_and_the_run_goes_on(camera_render, tmp_path):
     stand_in = str(tmp_path / "release")
-    models = strip(camera_render, stand_in, "camera")
+    models = strip_to_release(camera_render, stand_in, "camera")
     views = find_views(stand_in)
     with open(views[0] + "_depth.png", "wb") as f:
         f.write(b"not a png")
@@ -264,7 +209,7 @@ def test_labelled_stand_in_scores_as_the_original(camera_render, tmp_path):
     """fpc-infer --dataset (the shipped checkpoint) and fpc-metrics eval on the labelled stand-in
     give the original's APs within 0.5 (the same predictions, ground truth re-made)."""
     stand_in = str(tmp_path / "release")
-    models = strip(camera_render, stand_in, "camera", noise=True)
+    models = strip_to_release(camera_render, stand_in, "camera", noise=True)
     assert run_cli("datagen", "labels", stand_in, "--models", models, "--quiet").returncode == 0
     scores = []
     for name, folder in (("orig", camera_render), ("stand_in", stand_in)):
