@@ -4,8 +4,8 @@ commands a user runs (`datagen render`, `fpc-infer --dataset [--depth ...]`, the
 `fpc-metrics eval`: reference 3D IoU, pose-only AP), with each fpc-infer command's whole wall time
 (start to exit, the median of --repeats runs). Conditions: default 640x480 renders with their own
 depth; RGB-D composites over the real capture of datagen.testing.real_capture (Middlebury
-"Motorcycle", its stereo depth as the background's). Prints the table (mean AP, %); writes nothing
-to RESULTS.md. --fit instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the
+"Motorcycle", its stereo depth as the background's). Prints the table (mean AP, %); with --write
+also the section "RGB-D mode (bench_rgbd.py)" of RESULTS.md. --fit instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the
 oracle (exact masks, rotations, sizes) on renders of another seed (4242) and prints them.
 
     python benchmarks/bench_rgbd.py [--scenes 100] [--seed 90210] [--conditions default real]
@@ -26,6 +26,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
+from benchmarks.results_md import update_section  # noqa: E402
 from datagen.testing.real_capture import write_motorcycle_frames  # noqa: E402
 from metrics.evaluate import evaluate  # noqa: E402
 from nocs.categories import NOCS  # noqa: E402
@@ -93,6 +94,9 @@ def fit_surface_factors(out, scenes, seed):
     return {name: round(float(np.median(v)), 2) for name, v in sorted(ratios.items())}
 
 
+SECTION = "RGB-D mode (bench_rgbd.py)"
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", type=int, default=None, help="scenes (1 view each) per condition "
@@ -104,6 +108,7 @@ def main(argv=None):
     p.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
     p.add_argument("--repeats", type=int, default=1, help="runs of each command timed (the median)")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_rgbd"))
+    p.add_argument("--write", action="store_true", help="also write the table to RESULTS.md")
     args = p.parse_args(argv)
     if args.fit:
         print(fit_surface_factors(args.out, args.scenes or 40, 4242 if args.seed is None else args.seed))
@@ -125,6 +130,10 @@ def main(argv=None):
                          + f" | {wall:.2f} | {100 * (wall / base - 1):+.0f} % |")
             print(lines[-1], flush=True)
     print("\n".join(lines))
+    if args.write:
+        with open("/proc/loadavg") as f:
+            load = " ".join(f.read().split()[:3])
+        update_section(SECTION, lines[0] + f"; load average {load} at the end\n\n" + "\n".join(lines[1:]))
 
 
 if __name__ == "__main__":
