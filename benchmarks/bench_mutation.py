@@ -2,7 +2,7 @@
 that cover each module -> the section "Mutation testing (bench_mutation.py)" of benchmarks/RESULTS.md.
 
     python benchmarks/bench_mutation.py [--paths nocs/safe_pickle.py metrics/ ...] [--timeout S]
-                                        [--work DIR] [--no-record]
+                                        [--work DIR] [--recheck-survivors] [--no-record]
 
 Not part of CI: one module takes minutes to hours (one pytest run per mutant, one process).
 cosmic-ray is pinned in requirements-bench.txt (`make bench-mutation-setup` installs it into
@@ -11,21 +11,27 @@ never touched), and each mutant runs the module's covering tests (COVERING_TESTS
 rule tests/<package>/test_<module>.py) with -x; a module with no covering test is listed, not run.
 A mutant is killed when the tests fail, timed out when they run past --timeout (cosmic-ray counts
 that as killed; counted apart here), survived when they pass. Sessions are kept in --work, so a
-run stopped part-way resumes with the same --work. Survivors reviewed as harmless are explained
-in REVIEWED_SURVIVORS (by module, line and mutation); others are listed as "not reviewed".
+run stopped part-way resumes with the same --work; --recheck-survivors runs a kept session's
+survivors again against the checkout's current tests (after tests were added for them). Survivors reviewed as harmless are explained
+in REVIEWED_SURVIVORS (by module, line and mutation); others are listed as "not reviewed". The
+section keeps the rows (and survivors) of modules recorded earlier and not run this time.
 """
 
 import argparse
+import filecmp
 import glob
 import os
+import re
 import shutil
+import sqlite3
 import subprocess
 import sys
 import tempfile
 import time
+from datetime import datetime, timezone
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from benchmarks.results_md import update_section  # noqa: E402
+from benchmarks.results_md import RESULTS_PATH, update_section  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REQUIREMENTS = "requirements-bench.txt"
@@ -38,6 +44,10 @@ _POSTPROCESS_TESTS = ("tests/fastposecnn/postprocess/test_postprocess_voting.py"
                       "tests/fastposecnn/postprocess/test_postprocess_components.py")
 COVERING_TESTS = {
     "fastposecnn/postprocess/": _POSTPROCESS_TESTS,
+    # only the aggregate tests call these (the voting and component tests would run first, ~1 s
+    # per mutant for nothing)
+    "fastposecnn/postprocess/aggregate.py": ("tests/fastposecnn/postprocess/test_postprocess_aggregate.py",),
+    "fastposecnn/postprocess/compress.py": ("tests/fastposecnn/postprocess/test_postprocess_aggregate.py",),
     "nocs/label_io.py": ("tests/nocs/test_label_io.py", "tests/nocs/test_dataset_io.py"),
     "nocs/cameras.py": ("tests/nocs/test_dataset_io.py", "tests/nocs/test_cli_args.py"),
     "metrics/iou3d.py": ("tests/metrics/test_iou3d.py", "tests/metrics/test_symmetry_folds.py"),
@@ -49,6 +59,12 @@ COVERING_TESTS = {
 # cosmic-ray operators left out: they put random values in place of variables (a new mutant set
 # every `init`, so scores would not compare between runs)
 EXCLUDED_OPERATORS = ("core/VariableReplacer", "core/VariableInserter")
+
+_AP_BLOCKS = ("equivalent: the bound on a block's temporaries only sets how many columns (thresholds) "
+              "one block takes, at least 1, and the columns are independent, so every bound gives the "
+              "same APs (test_ap.py checks blocks of 3 columns and of 1)")
+_AP_EXTRA_STEPS = ("equivalent: the recall increments past the n_gt-th are never looked up (a class has "
+                   "at most n_gt true positives, so the TP count indexing them stops at n_gt)")
 
 # (module, line, operator) -> why the surviving mutant is harmless (an equivalent mutant, or one
 # whose difference no input of the module's contract reaches)
@@ -63,6 +79,40 @@ REVIEWED_SURVIVORS = {
     ("nocs/safe_pickle.py", 44, "core/NumberReplacer"):
         "equivalent: the first '.' after 'numpy.' lies at index 10 ('numpy.core.') or 11, so a "
         "search from 5, 6 or 7 finds the same one",
+    ("metrics/ap.py", 18, "core/NumberReplacer"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Add"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_BitAnd"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_BitOr"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_BitXor"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Div"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_FloorDiv"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Mod"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Mul"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Pow"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_RShift"): _AP_BLOCKS,
+    ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Sub"): _AP_BLOCKS,
+    ("metrics/ap.py", 28, "core/ReplaceBinaryOperator_Add_LShift"): _AP_EXTRA_STEPS,
+    ("metrics/ap.py", 28, "core/NumberReplacer"): _AP_EXTRA_STEPS,
+    ("metrics/ap.py", 42, "core/ReplaceComparisonOperator_Eq_LtE"):
+        "equivalent: n_gt is a count of ground truths, never negative",
+    ("metrics/ap.py", 44, "core/ReplaceComparisonOperator_Eq_LtE"):
+        "equivalent: N is a row count, never negative",
+    ("metrics/ap.py", 48, "core/NumberReplacer"): _AP_BLOCKS,
+    ("metrics/ap.py", 58, "core/NumberReplacer"):
+        "equivalent: the value put at non-TP rows is multiplied by their weight 0 (no recall step), and "
+        "a TP row's running maximum is a precision > 0, above any value <= 0 put there",
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Add"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_BitAnd"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_BitOr"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_BitXor"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_LShift"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Mod"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Mul"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Pow"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_RShift"): _AP_BLOCKS,
+    ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Sub"): _AP_BLOCKS,
+    ("metrics/ap.py", 67, "core/ReplaceComparisonOperator_Eq_LtE"):
+        "equivalent: tp is (N,) or (T, N); a 0-d tp is no table of predictions either way",
 }
 
 
@@ -120,8 +170,24 @@ def _tool(name):
     return path
 
 
-def run_module(module, work, timeout, env):
-    """Mutate one module in a copy under `work` -> dict of counts and survivors."""
+def recheck_survivors(module, tree, session):
+    """Refresh the copy `tree` from the checkout and make the session's survivors pending again.
+
+    The mutants are positions in the module's text, so the module must be the one mutated.
+    """
+    if not filecmp.cmp(os.path.join(ROOT, module), os.path.join(tree, module), shallow=False):
+        sys.exit(f"error: {module}: changed since its session in {os.path.dirname(tree)} was made; "
+                 "start a new session (another --work) to mutate the new text")
+    copy_checkout(tree)
+    with sqlite3.connect(session) as db:
+        db.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'")
+
+
+def run_module(module, work, timeout, env, recheck=False):
+    """Mutate one module in a copy under `work` -> dict of counts and survivors.
+
+    recheck: run the survivors of a kept session again against the checkout's current tests.
+    """
     tests = covering_tests(module)
     row = {"module": module, "tests": tests, "killed": 0, "survived": 0, "timeout": 0,
            "incompetent": 0, "survivors": [], "seconds": 0.0}
@@ -139,6 +205,8 @@ def run_module(module, work, timeout, env):
         subprocess.run([_tool("cosmic-ray"), "init", config, session + ".part"], cwd=tree, env=env, check=True)
         subprocess.run([_tool("cr-filter-operators"), session + ".part", config], cwd=tree, env=env, check=True)
         os.replace(session + ".part", session)
+    elif recheck:
+        recheck_survivors(module, tree, session)
     subprocess.run([_tool("cosmic-ray"), "exec", config, session], cwd=tree, env=env, check=True)
     spent = session + ".seconds"        # summed over the runs that worked on this session
     row["seconds"] = time.perf_counter() - start + (float(open(spent).read()) if os.path.exists(spent) else 0)
@@ -162,7 +230,44 @@ def run_module(module, work, timeout, env):
     return row
 
 
+_ROW = re.compile(r"^\| `(?P<module>[^`]+)` \| (?P<tests>[^|]*) \| (?P<killed>\d+) \| (?P<survived>\d+) "
+                  r"\| (?P<timeout>\d+) \| (?P<incompetent>\d+) \| [^|]* \| (?P<minutes>[\d.]+) \|"
+                  r"(?: (?P<date>[\d-]+) \|)?$")
+
+
+def recorded_rows(path=RESULTS_PATH):
+    """The rows of this section in RESULTS.md -> {module: row}, each with its survivor lines as
+    written (`kept`: True), so that a run of some modules keeps the others' earlier results."""
+    text = open(path).read() if os.path.exists(path) else ""
+    section = re.search(rf"<!-- begin {re.escape(SECTION)} -->.*?<!-- end {re.escape(SECTION)} -->", text, re.S)
+    if section is None:
+        return {}
+    stamp = re.search(r"date: (\d{4}-\d\d-\d\d)", section.group(0))
+    rows = {}
+    for line in section.group(0).splitlines():
+        row = _ROW.match(line)
+        survivor = re.match(r"^- `([^`:]+):\d+` ", line)
+        if row:
+            rows[row["module"]] = dict(
+                {k: int(row[k]) for k in ("killed", "survived", "timeout", "incompetent")},
+                module=row["module"], tests=row["tests"], seconds=60 * float(row["minutes"]),
+                date=row["date"] or (stamp.group(1) if stamp else "?"), survivors=[], kept=True)
+        elif survivor and survivor.group(1) in rows:
+            rows[survivor.group(1)]["survivors"].append(line)
+    return rows
+
+
+def _survivor_lines(row):
+    if row.get("kept"):
+        return row["survivors"]
+    return [f"- `{row['module']}:{line}` {op.split('/')[-1]}: `{text}`: "
+            + REVIEWED_SURVIVORS.get((row["module"], line, op), "not reviewed")
+            for line, op, text in row["survivors"]]
+
+
 def markdown(rows, timeout):
+    """Rows (this run's, and kept ones of earlier runs) -> the section's Markdown."""
+    rows = sorted(rows, key=lambda r: r["module"])
     run = [r for r in rows if r["tests"]]
     wall = sum(r["seconds"] for r in run)
     not_run = sorted(set(modules_under(DEFAULT_PATHS)) - {r["module"] for r in rows})
@@ -171,30 +276,26 @@ def markdown(rows, timeout):
     lines = [f"cosmic-ray 8.9.0, one process, each mutant against its module's covering tests "
              f"(`pytest -x`), {timeout:g} s timeout per mutant; {wall / 60:.0f} min in all. "
              "Score = (killed + timeout) / (killed + timeout + survived); incompetent mutants "
-             "(not valid code) are not scored.", "",
-             "| module | covering tests | killed | survived | timeout | incompetent | score | minutes |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+             "(not valid code) are not scored. A row dated before this record's date is kept from "
+             "an earlier run (its module not mutated again since).", "",
+             "| module | covering tests | killed | survived | timeout | incompetent | score | minutes | date |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    today = datetime.now(timezone.utc).strftime("%Y-%m-%d")
     for r in rows:
         if not r["tests"]:
-            lines.append(f"| `{r['module']}` | none | | | | | not run | |")
+            lines.append(f"| `{r['module']}` | none | | | | | not run | | |")
             continue
         n = r["killed"] + r["timeout"] + r["survived"]
         score = f"{100 * (r['killed'] + r['timeout']) / n:.1f} %" if n else "-"
-        tests = ", ".join(f"`{os.path.basename(t)}`" for t in r["tests"])
+        tests = r["tests"] if r.get("kept") else ", ".join(f"`{os.path.basename(t)}`" for t in r["tests"])
         lines.append(f"| `{r['module']}` | {tests} | {r['killed']} | {r['survived']} | {r['timeout']} "
-                     f"| {r['incompetent']} | {score} | {r['seconds'] / 60:.1f} |")
+                     f"| {r['incompetent']} | {score} | {r['seconds'] / 60:.1f} | {r.get('date', today)} |")
     if scored:
         lines.append(f"| all | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | "
-                     f"{tot['incompetent']} | {100 * (tot['killed'] + tot['timeout']) / scored:.1f} % | |")
+                     f"{tot['incompetent']} | {100 * (tot['killed'] + tot['timeout']) / scored:.1f} % | | |")
     lines += ["", "Survivors (line, cosmic-ray operator, the mutated line) and why each is harmless:", ""]
-    any_survivor = False
-    for r in run:
-        for line, op, text in r["survivors"]:
-            any_survivor = True
-            why = REVIEWED_SURVIVORS.get((r["module"], line, op), "not reviewed")
-            lines.append(f"- `{r['module']}:{line}` {op.split('/')[-1]}: `{text}`: {why}")
-    if not any_survivor:
-        lines.append("- none")
+    survivors = [line for r in run for line in _survivor_lines(r)]
+    lines += survivors or ["- none"]
     if not_run:
         lines += ["", f"Not run in this record ({len(not_run)} modules): "
                   + ", ".join(f"`{m}`" for m in not_run) + "."]
@@ -207,8 +308,12 @@ def main():
                     help="modules or folders, relative to the root (default: %(default)s)")
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per mutant's test run")
     ap.add_argument("--work", help="folder for the copies and sessions (kept; default: a temporary one)")
+    ap.add_argument("--recheck-survivors", action="store_true",
+                    help="run the survivors of the sessions in --work again against the current tests")
     ap.add_argument("--no-record", action="store_true", help="print the table only")
     args = ap.parse_args()
+    if args.recheck_survivors and not args.work:
+        ap.error("--recheck-survivors needs the --work folder of the sessions to recheck")
     modules = modules_under(args.paths)
     work = args.work or tempfile.mkdtemp(prefix="bench_mutation-")
     os.makedirs(work, exist_ok=True)
@@ -217,7 +322,10 @@ def main():
     for module in modules:
         print(f"mutating {module} (tests: {' '.join(covering_tests(module)) or 'none'})", flush=True)
         rows.append(run_module(module, work, args.timeout, dict(env, PYTHONPATH=os.path.join(
-            work, module.replace("/", "_")[:-3] + "-tree"))))
+            work, module.replace("/", "_")[:-3] + "-tree")), recheck=args.recheck_survivors))
+    kept = recorded_rows()
+    existing = set(modules_under(DEFAULT_PATHS))
+    rows += [row for module, row in kept.items() if module in existing and module not in modules]
     body = markdown(rows, args.timeout)
     print(body)
     if not args.no_record:

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from metrics import ap as ap_mod
 from metrics.ap import average_precision, score_order
 from metrics.testing import loop_oracle as oracle
 
@@ -35,3 +36,23 @@ def test_rows_equal_the_oracle():
         got = average_precision(tp, scores, n_gt)
         want = [oracle.ap(np.where(row, 0, -1), scores, n_gt) for row in tp]
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_one_row_given_flat():
+    # a (N,) row is the (1, N) table of one threshold
+    tp, scores = [1, 0, 1, 1], [0.9, 0.8, 0.7, 0.1]
+    np.testing.assert_array_equal(average_precision(tp, scores, 5), average_precision([tp], scores, 5))
+
+
+def test_blocks_of_columns_give_the_whole_table(monkeypatch):
+    # many thresholds x predictions are taken in blocks of columns; every block width gives each
+    # column its own AP: 3 of 11 columns (blocks 0-2, 3-5, 6-8, 9-10), and 1 where one column
+    # alone has more predictions than a block's bound
+    rng = np.random.default_rng(2)
+    tp = rng.random((11, 9)) < 0.5
+    scores = rng.random(9)
+    whole = average_precision(tp, scores, 7)
+    assert len(set(whole.round(12))) > 4                     # the columns differ
+    for bound in (3 * 9, 4):
+        monkeypatch.setattr(ap_mod, "_CHUNK_ELEMENTS", bound)
+        np.testing.assert_array_equal(average_precision(tp, scores, 7), whole)
