@@ -25,6 +25,18 @@ def test_quaternion_field_with_sign_flips_averages_to_known_rotation():
     assert angle < 1.0 and avg[0] >= 0
 
 
+def test_average_quaternions_are_unit_with_w_positive_for_one_pixel_and_for_signed_copies():
+    # x dominates both rotations and has the sign opposite to w, so the power iteration (started
+    # from the column of the largest diagonal entry, x) ends at -q: the result must be flipped to
+    # w >= 0; a one-pixel group (the eigenvalue is 1, no growth) must still come out unit; a group
+    # with no pixel gives zeros, not NaN
+    q1 = np.array([0.3, -0.9, 0.1, 0.3]) / np.linalg.norm([0.3, -0.9, 0.1, 0.3])
+    q2 = np.array([0.2, 0.8, -0.5, -0.1]) / np.linalg.norm([0.2, 0.8, -0.5, -0.1])
+    qs = torch.tensor(np.stack([q1, q2, -q2, q2]))
+    avg = average_quaternions(qs, torch.tensor([0, 1, 1, 1]), 3).numpy()
+    np.testing.assert_allclose(avg, np.stack([q1, q2, np.zeros(4)]), atol=1e-9)
+
+
 def test_aggregate_equals_per_instance_loop():
     rng = np.random.default_rng(1)
     B, H, W = 2, 24, 30
