@@ -63,6 +63,8 @@ EXCLUDED_OPERATORS = ("core/VariableReplacer", "core/VariableInserter")
 _AP_BLOCKS = ("equivalent: the bound on a block's temporaries only sets how many columns (thresholds) "
               "one block takes, at least 1, and the columns are independent, so every bound gives the "
               "same APs (test_ap.py checks blocks of 3 columns and of 1)")
+_ANNOTATION = ("equivalent: an annotation of a module with `from __future__ import annotations` is never "
+               "evaluated (mypy checks it: tests/test_types.py)")
 _AP_EXTRA_STEPS = ("equivalent: the recall increments past the n_gt-th are never looked up (a class has "
                    "at most n_gt true positives, so the TP count indexing them stops at n_gt)")
 
@@ -113,6 +115,45 @@ REVIEWED_SURVIVORS = {
     ("metrics/ap.py", 48, "core/ReplaceBinaryOperator_FloorDiv_Sub"): _AP_BLOCKS,
     ("metrics/ap.py", 67, "core/ReplaceComparisonOperator_Eq_LtE"):
         "equivalent: tp is (N,) or (T, N); a 0-d tp is no table of predictions either way",
+    ("fastposecnn/postprocess/aggregate.py", 5, "core/NumberReplacer"):
+        "harmless: 11 or 13 power steps instead of 12 give the same mean quaternion to float32 "
+        "(measured on 500 noisy copies, sigma 0.05 and 0.3) and differ (< 1e-5 at sigma 0.6, "
+        "1e-3 near-uniform) only where the eigen-gap is small, i.e. no mean rotation is defined",
+    ("fastposecnn/postprocess/aggregate.py", 18, "core/NumberReplacer"):
+        "equivalent: gathering rows instead of columns of the symmetric sum of q q^T, or index "
+        "-1 (or a repeated index column) of a 1-wide gather, takes the same start vector",
+    ("fastposecnn/postprocess/aggregate.py", 20, "core/NumberReplacer"):
+        "equivalent: [..., -1] of the (count, 4, 1) product is [..., 0]",
+    ("fastposecnn/postprocess/aggregate.py", 22, "core/ReplaceComparisonOperator_Lt_LtE"):
+        "equivalent: flipping a quaternion with w = 0 keeps w = 0 and the rotation (q and -q)",
+    ("fastposecnn/postprocess/aggregate.py", 37, "core/NumberReplacer"):
+        "equivalent for clamp(min=0): every instance break_masks or instances_from_map makes has at "
+        "least one pixel, so the clamp only guards an empty instance no caller makes (min=2 is "
+        "killed by the one-pixel instance of test_aggregate_equals_per_instance_loop)",
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Add"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_BitAnd"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_BitXor"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Div"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_FloorDiv"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_LShift"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Mod"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Mul"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Pow"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_RShift"): _ANNOTATION,
+    ("nocs/resize.py", 18, "core/ReplaceBinaryOperator_BitOr_Sub"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Add"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_BitAnd"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_BitXor"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Div"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_FloorDiv"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_LShift"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Mod"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Mul"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Pow"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_RShift"): _ANNOTATION,
+    ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Sub"): _ANNOTATION,
+    ("nocs/resize.py", 32, "core/NumberReplacer"):
+        "equivalent: values are (H, W) (ids, depth), whose shape[:3] is shape[:2]",
 }
 
 

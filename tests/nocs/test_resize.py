@@ -16,10 +16,19 @@ def test_the_resize_rule_area_when_shrinking_linear_when_enlarging_nearest_for_i
                                   cv2.resize(rgb, (32, 24), interpolation=cv2.INTER_AREA))
     np.testing.assert_array_equal(resize_image(rgb, (96, 72)),
                                   cv2.resize(rgb, (96, 72), interpolation=cv2.INTER_LINEAR))
+    # the width decides, at factors where AREA and LINEAR differ (not 2x, where they agree): a
+    # narrower image (even if taller), and an image as wide or wider (even if less tall than W)
+    for size, interp in (((40, 30), cv2.INTER_AREA), ((40, 60), cv2.INTER_AREA),
+                         ((80, 60), cv2.INTER_LINEAR), ((64, 30), cv2.INTER_LINEAR)):
+        want = cv2.resize(rgb, size, interpolation=interp)
+        other = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA + cv2.INTER_LINEAR - interp)
+        assert not np.array_equal(want, other)
+        np.testing.assert_array_equal(resize_image(rgb, size), want)
     ids = rng.choice(np.array([1, 7, 255], np.uint8), (48, 64))
     assert set(np.unique(resize_nearest(ids, (20, 15)))) <= {1, 7, 255}
     depth = rng.random((48, 64)).astype(np.float32)
-    assert set(resize_nearest(depth, (96, 72)).ravel()) <= set(depth.ravel())
+    enlarged = resize_nearest(depth, (96, 72))
+    assert enlarged.shape == (72, 96) and set(enlarged.ravel()) <= set(depth.ravel())
 
 
 def test_nearest_centred_samples_pixel_centres_and_the_default_stays_inter_nearest():

@@ -42,6 +42,7 @@ def test_aggregate_equals_per_instance_loop():
     B, H, W = 2, 24, 30
     cm = np.zeros((B, H, W), np.int64)
     cm[0, 2:10, 3:12], cm[0, 14:20, 5:25], cm[1, 4:20, 4:20] = 1, 3, 6
+    cm[1, 22, 27] = 2                                       # a one-pixel instance: its own values
     comp = {"class_map": torch.from_numpy(cm),
             "prob": torch.rand(B, 1, H, W, dtype=torch.float64),
             "quaternion": F.normalize(torch.randn(B, 4, H, W, dtype=torch.float64) + torch.tensor(
