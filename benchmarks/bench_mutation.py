@@ -52,6 +52,7 @@ COVERING_TESTS = {
     "nocs/cameras.py": ("tests/nocs/test_dataset_io.py", "tests/nocs/test_cli_args.py"),
     "metrics/iou3d.py": ("tests/metrics/test_iou3d.py", "tests/metrics/test_symmetry_folds.py"),
     "metrics/ap.py": ("tests/metrics/test_ap.py",),
+    "metrics/pose_errors.py": ("tests/metrics/test_pose_errors.py", "tests/metrics/test_symmetry_folds.py"),
     "metrics/matching.py": ("tests/metrics/test_matching.py",),
     "metrics/evaluate.py": ("tests/metrics/test_evaluate.py", "tests/metrics/test_symmetry_folds.py"),
 }

@@ -117,6 +117,33 @@ def test_class_compression_picks_the_argmax_class_channels():
     assert dense[0, :, 0, 0].abs().sum() == 0          # background stays zero
 
 
+def test_class_compression_of_a_batch_equals_a_per_pixel_loop_in_float32_and_half():
+    # two images of 3 x 7 (H != W, B > 1: image, row and column of a flat index all matter)
+    torch.manual_seed(1)
+    B, H, W = 2, 3, 7
+    widths = {"quaternion": 4, "xy": 2, "log_z": 1, "sizes_m": 3}
+    out = {"mask": torch.randn(B, K_OBJ + 1, H, W) * 3}
+    out.update({k: torch.randn(B, n * K_OBJ, H, W) for k, n in widths.items()})
+    want = class_compression(out)
+    fg = [(b, y, x) for b in range(B) for y in range(H) for x in range(W)
+          if int(out["mask"][b, :, y, x].argmax()) > 0]
+    assert 5 < len(fg) < B * H * W and {b for b, _, _ in fg} == {0, 1}
+    assert want["pixels"].tolist() == [b * H * W + y * W + x for b, y, x in fg]
+    for i, (b, y, x) in enumerate(fg):
+        k = int(out["mask"][b, :, y, x].argmax())
+        assert int(want["class_map"][b, y, x]) == k
+        assert torch.isclose(want["prob"][i], torch.softmax(out["mask"][b, :, y, x], 0)[k])
+        for name, n in widths.items():
+            v = out[name][b, n * (k - 1):n * k, y, x]
+            v = v / v.norm() if name in ("quaternion", "xy") else v
+            assert torch.allclose(want[name][i], v, atol=1e-6), name
+    # half-precision outputs (autocast inference) are compressed in float32
+    half = class_compression({k: v.half() for k, v in out.items()})
+    ref = class_compression({k: v.half().float() for k, v in out.items()})
+    for k in ref:
+        assert half[k].dtype == ref[k].dtype and torch.equal(half[k], ref[k]), k
+
+
 def test_stride_form_outputs_give_the_same_maps_as_upsampled_ones():
     torch.manual_seed(0)
     B, h, w, H, W = 2, 8, 10, 30, 40   # low maps cover the padded 32 x 40 image at stride 4
