@@ -48,6 +48,7 @@ COVERING_TESTS = {
     # per mutant for nothing)
     "fastposecnn/postprocess/aggregate.py": ("tests/fastposecnn/postprocess/test_postprocess_aggregate.py",),
     "fastposecnn/postprocess/compress.py": ("tests/fastposecnn/postprocess/test_postprocess_aggregate.py",),
+    "fastposecnn/postprocess/pose.py": ("tests/fastposecnn/postprocess/test_postprocess_aggregate.py",),
     "nocs/label_io.py": ("tests/nocs/test_label_io.py", "tests/nocs/test_dataset_io.py"),
     "nocs/cameras.py": ("tests/nocs/test_dataset_io.py", "tests/nocs/test_cli_args.py"),
     "metrics/iou3d.py": ("tests/metrics/test_iou3d.py", "tests/metrics/test_symmetry_folds.py"),
@@ -153,6 +154,13 @@ REVIEWED_SURVIVORS = {
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Pow"): _ANNOTATION,
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_RShift"): _ANNOTATION,
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Sub"): _ANNOTATION,
+    ("metrics/pose_errors.py", 37, "core/NumberReplacer"):
+        "equivalent: numpy's reshape takes any negative length (-2 as -1) as the one to infer",
+    ("metrics/pose_errors.py", 40, "core/ReplaceComparisonOperator_Eq_LtE"):
+        "equivalent: a length is never negative",
+    ("metrics/pose_errors.py", 40, "core/NumberReplacer"):
+        "equivalent: without the early return, no pairs go through the general path to the same "
+        "two empty float64 arrays (test_empty_input)",
     ("nocs/resize.py", 32, "core/NumberReplacer"):
         "equivalent: values are (H, W) (ids, depth), whose shape[:3] is shape[:2]",
 }
