@@ -67,6 +67,14 @@ _AP_BLOCKS = ("equivalent: the bound on a block's temporaries only sets how many
               "same APs (test_ap.py checks blocks of 3 columns and of 1)")
 _ANNOTATION = ("equivalent: an annotation of a module with `from __future__ import annotations` is never "
                "evaluated (mypy checks it: tests/test_types.py)")
+_NEGATIVE_RESHAPE = "equivalent: numpy's reshape infers the one negative length, -2 (or ~1) as -1"
+_NO_EARLY_RETURN = ("equivalent: without the early return, no pairs go through the general path "
+                    "to the same two empty float64 arrays (test_empty_input)")
+_FOLD_ONE = ("equivalent: the fold counts taken now also include 1 (or those of continuous-symmetric "
+             "rows, which the rows' own mask drops); one turn of 1 fold is the identity, the plain "
+             "error")
+_SYMMETRIC_ROWS = ("equivalent: the rows this also selects are continuous-symmetric ones, whose error "
+                   "is taken from the y axes (cos_y), not from the cos_full the loop writes")
 _AP_EXTRA_STEPS = ("equivalent: the recall increments past the n_gt-th are never looked up (a class has "
                    "at most n_gt true positives, so the TP count indexing them stops at n_gt)")
 
@@ -154,13 +162,31 @@ REVIEWED_SURVIVORS = {
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Pow"): _ANNOTATION,
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_RShift"): _ANNOTATION,
     ("nocs/resize.py", 28, "core/ReplaceBinaryOperator_BitOr_Sub"): _ANNOTATION,
-    ("metrics/pose_errors.py", 37, "core/NumberReplacer"):
-        "equivalent: numpy's reshape takes any negative length (-2 as -1) as the one to infer",
+    **{("metrics/pose_errors.py", line, op): _NEGATIVE_RESHAPE for line, op in (
+        (37, "core/NumberReplacer"), (38, "core/NumberReplacer"), (39, "core/NumberReplacer"),
+        (37, "core/ReplaceUnaryOperator_USub_Invert"), (38, "core/ReplaceUnaryOperator_USub_Invert"),
+        (39, "core/ReplaceUnaryOperator_USub_Invert"), (47, "core/ReplaceUnaryOperator_USub_Invert"))},
     ("metrics/pose_errors.py", 40, "core/ReplaceComparisonOperator_Eq_LtE"):
         "equivalent: a length is never negative",
-    ("metrics/pose_errors.py", 40, "core/NumberReplacer"):
-        "equivalent: without the early return, no pairs go through the general path to the same "
-        "two empty float64 arrays (test_empty_input)",
+    **{("metrics/pose_errors.py", 40, op): _NO_EARLY_RETURN
+       for op in ("core/NumberReplacer", "core/ReplaceComparisonOperator_Eq_Lt")},
+    ("metrics/pose_errors.py", 44, "core/ReplaceBinaryOperator_Mul_Pow"):
+        "equivalent: the y columns of rotations_of's rotations have norm 1 (to rounding), and 1 ** 1 "
+        "= 1 * 1",
+    **{("metrics/pose_errors.py", 48, op): _FOLD_ONE for op in (
+        "core/ReplaceBinaryOperator_BitAnd_Add", "core/ReplaceBinaryOperator_BitAnd_BitOr",
+        "core/NumberReplacer")},
+    ("metrics/pose_errors.py", 48, "core/ReplaceBinaryOperator_BitAnd_Mul"):
+        "equivalent: * of two bool arrays is &",
+    ("metrics/pose_errors.py", 49, "core/ReplaceBinaryOperator_BitAnd_Mul"):
+        "equivalent: * of two bool arrays is &",
+    **{("metrics/pose_errors.py", 49, "core/ReplaceBinaryOperator_BitAnd_" + op): _SYMMETRIC_ROWS
+       for op in ("Div", "FloorDiv", "Pow", "LShift")},
+    ("metrics/pose_errors.py", 49, "core/ReplaceComparisonOperator_Eq_GtE"):
+        "equivalent: fold counts are taken in increasing order, so a row of m folds, also given "
+        "each smaller count's minimum, is last written by its own m",
+    ("metrics/pose_errors.py", 49, "core/NumberReplacer"):
+        "equivalent: np.nonzero of a 1-d array is a 1-tuple, so [-1] is [0]",
     ("nocs/resize.py", 32, "core/NumberReplacer"):
         "equivalent: values are (H, W) (ids, depth), whose shape[:3] is shape[:2]",
 }

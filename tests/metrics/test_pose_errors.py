@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from metrics.pose_errors import pose_errors
-from nocs.pose import make_RT, rotation_x, rotation_y, rotation_z
+from metrics.pose_errors import pose_errors, rotations_of
+from nocs.pose import make_RT, matrix_from_quaternion, rotation_x, rotation_y, rotation_z
 
 
 def _err(RT1, RT2, sym):
@@ -37,3 +37,14 @@ def test_scale_is_divided_out_and_translation_in_cm():
 def test_empty_input():
     d, c = pose_errors(np.zeros((0, 4, 4)), np.zeros((0, 4, 4)), np.zeros(0, bool))
     assert d.shape == c.shape == (0,)
+
+
+def test_half_turn_rounding_past_minus_one_is_180_degrees_not_nan():
+    # a half turn about (-1, -1, 0) (scale 0.5, the GT 0.2) rounds (trace(R1 R2^T) - 1) / 2 to just
+    # below -1: the clip must give 180 degrees (NaN would pass every threshold, as in the reference)
+    axis = np.array([-3.0, -3.0, 0.0]) / np.linalg.norm([-3.0, -3.0, 0.0])
+    pred = make_RT(0.5, matrix_from_quaternion(np.r_[0.0, axis]), [0, 0, 1])
+    gt = make_RT(0.2, np.eye(3), [0, 0, 1])
+    R1, R2 = rotations_of(pred[None]), rotations_of(gt[None])
+    assert (np.einsum("nij,nij->n", R1, R2)[0] - 1) / 2 < -1     # the rounding this test is about
+    assert _err(pred, gt, False)[0] == 180.0
