@@ -165,7 +165,8 @@ REVIEWED_SURVIVORS = {
     **{("metrics/pose_errors.py", line, op): _NEGATIVE_RESHAPE for line, op in (
         (37, "core/NumberReplacer"), (38, "core/NumberReplacer"), (39, "core/NumberReplacer"),
         (37, "core/ReplaceUnaryOperator_USub_Invert"), (38, "core/ReplaceUnaryOperator_USub_Invert"),
-        (39, "core/ReplaceUnaryOperator_USub_Invert"), (47, "core/ReplaceUnaryOperator_USub_Invert"))},
+        (39, "core/ReplaceUnaryOperator_USub_Invert"), (47, "core/NumberReplacer"),
+        (47, "core/ReplaceUnaryOperator_USub_Invert"))},
     ("metrics/pose_errors.py", 40, "core/ReplaceComparisonOperator_Eq_LtE"):
         "equivalent: a length is never negative",
     **{("metrics/pose_errors.py", 40, op): _NO_EARLY_RETURN
