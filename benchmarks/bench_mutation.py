@@ -188,6 +188,34 @@ REVIEWED_SURVIVORS = {
         "each smaller count's minimum, is last written by its own m",
     ("metrics/pose_errors.py", 49, "core/NumberReplacer"):
         "equivalent: np.nonzero of a 1-d array is a 1-tuple, so [-1] is [0]",
+    ("metrics/iou3d.py", 26, "core/NumberReplacer"):
+        "equivalent: the block size of pairs only bounds the temporaries; the pairs are "
+        "independent (test_iou3d.py checks blocks of 2)",
+    ("metrics/iou3d.py", 46, "core/ReplaceBinaryOperator_Mul_Div"):
+        "equivalent: the corner signs are +-1, so 0.5 / s is 0.5 * s",
+    ("metrics/iou3d.py", 65, "core/ReplaceComparisonOperator_GtE_Gt"):
+        "equivalent: an overlap extent of exactly 0 makes the product 0 either way",
+    ("metrics/iou3d.py", 68, "core/NumberReplacer"):
+        "equivalent for the inner guard (union > -1): a union is never negative, and where it is 0 "
+        "the outer where gives 0 whatever the guarded division gave (a zero union giving 1 is "
+        "killed by test_boxes_of_no_volume_give_zero_not_nan)",
+    **{("metrics/iou3d.py", 83, "core/ReplaceBinaryOperator_BitOr_" + op): _ANNOTATION
+       for op in "Add BitAnd BitXor Div FloorDiv LShift Mod Mul Pow RShift Sub".split()},
+    **{("metrics/iou3d.py", line, op): _NEGATIVE_RESHAPE for line in (91, 92, 93, 94, 95, 98)
+       for op in ("core/NumberReplacer", "core/ReplaceUnaryOperator_USub_Invert")},
+    ("metrics/iou3d.py", 100, "core/ReplaceBinaryOperator_BitAnd_BitOr"):
+        "equivalent: the fold counts taken now also include 1 (or those of continuous-symmetric "
+        "rows, which the rows' own mask drops); the rows of 1 fold are then written again by the "
+        "plain block",
+    ("metrics/iou3d.py", 100, "core/ReplaceBinaryOperator_BitAnd_Mul"):
+        "equivalent: * of two bool arrays is &",
+    ("metrics/iou3d.py", 101, "core/ReplaceComparisonOperator_Eq_GtE"):
+        "equivalent: fold counts are taken in increasing order, so a row of m folds, also given "
+        "each smaller count's best, is last written by its own m",
+    ("metrics/iou3d.py", 101, "core/NumberReplacer"):
+        "equivalent: np.nonzero of a 1-d array is a 1-tuple, so [-1] is [0]",
+    ("metrics/iou3d.py", 109, "core/NumberReplacer"):
+        "equivalent: np.nonzero of a 1-d array is a 1-tuple, so [-1] is [0]",
     ("nocs/resize.py", 32, "core/NumberReplacer"):
         "equivalent: values are (H, W) (ids, depth), whose shape[:3] is shape[:2]",
 }
