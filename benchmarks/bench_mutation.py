@@ -75,6 +75,8 @@ _FOLD_ONE = ("equivalent: the fold counts taken now also include 1 (or those of 
              "error")
 _SYMMETRIC_ROWS = ("equivalent: the rows this also selects are continuous-symmetric ones, whose error "
                    "is taken from the y axes (cos_y), not from the cos_full the loop writes")
+_ZERO_UNION = ("equivalent: union = v1 + v2 - intersection >= max(v1, v2) >= 0, and where it is 0 "
+               "the intersection is 0 too, so each guard gives 0 there")
 _AP_EXTRA_STEPS = ("equivalent: the recall increments past the n_gt-th are never looked up (a class has "
                    "at most n_gt true positives, so the TP count indexing them stops at n_gt)")
 
@@ -203,12 +205,24 @@ REVIEWED_SURVIVORS = {
        for op in "Add BitAnd BitXor Div FloorDiv LShift Mod Mul Pow RShift Sub".split()},
     **{("metrics/iou3d.py", line, op): _NEGATIVE_RESHAPE for line in (91, 92, 93, 94, 95, 98)
        for op in ("core/NumberReplacer", "core/ReplaceUnaryOperator_USub_Invert")},
-    ("metrics/iou3d.py", 100, "core/ReplaceBinaryOperator_BitAnd_BitOr"):
+    **{("metrics/iou3d.py", 100, op): (
         "equivalent: the fold counts taken now also include 1 (or those of continuous-symmetric "
         "rows, which the rows' own mask drops); the rows of 1 fold are then written again by the "
-        "plain block",
-    ("metrics/iou3d.py", 100, "core/ReplaceBinaryOperator_BitAnd_Mul"):
-        "equivalent: * of two bool arrays is &",
+        "plain block") for op in ("core/ReplaceBinaryOperator_BitAnd_BitOr",
+                                  "core/ReplaceBinaryOperator_BitAnd_Add", "core/NumberReplacer")},
+    **{("metrics/iou3d.py", line, "core/ReplaceBinaryOperator_BitAnd_Mul"):
+       "equivalent: * of two bool arrays is &" for line in (99, 100, 101)},
+    ("metrics/iou3d.py", 101, "core/ReplaceBinaryOperator_BitAnd_FloorDiv"):
+        "equivalent: // of two bool arrays is & (numpy gives 0 for a division by False)",
+    ("metrics/iou3d.py", 46, "core/NumberReplacer"):
+        "equivalent for -0.5: the negated corner signs are the same 8 corners in another order, "
+        "the same order for both boxes of a pair, and IoU (in both variants) is a product over the "
+        "corner indices, which does not depend on their order",
+    ("metrics/iou3d.py", 68, "core/ReplaceComparisonOperator_Gt_NotEq"): _ZERO_UNION,
+    ("metrics/iou3d.py", 68, "core/ReplaceComparisonOperator_Gt_GtE"): _ZERO_UNION,
+    ("metrics/iou3d.py", 79, "core/NumberReplacer"):
+        "equivalent: the IoUs are >= 0 already (iou_from_bounds never gives NaN), so a floor at -1 "
+        "or at 0 changes nothing",
     ("metrics/iou3d.py", 101, "core/ReplaceComparisonOperator_Eq_GtE"):
         "equivalent: fold counts are taken in increasing order, so a row of m folds, also given "
         "each smaller count's best, is last written by its own m",
