@@ -214,6 +214,11 @@ REVIEWED_SURVIVORS = {
        "equivalent: * of two bool arrays is &" for line in (99, 100, 101)},
     ("metrics/iou3d.py", 101, "core/ReplaceBinaryOperator_BitAnd_FloorDiv"):
         "equivalent: // of two bool arrays is & (numpy gives 0 for a division by False)",
+    ("metrics/iou3d.py", 46, "core/ReplaceBinaryOperator_Mul_Mod"):
+        "equivalent: the corner signs are +-1, and 0.5 % 1 = 0.5, 0.5 % -1 = -0.5 (the sign of the "
+        "divisor), so 0.5 % s is 0.5 * s",
+    ("metrics/iou3d.py", 47, "core/NumberReplacer"):
+        "equivalent: a 4 x 4 matrix has no column past 3, so [3:5] is [3:4]",
     ("metrics/iou3d.py", 46, "core/NumberReplacer"):
         "equivalent for -0.5: the negated corner signs are the same 8 corners in another order, "
         "the same order for both boxes of a pair, and IoU (in both variants) is a product over the "

@@ -47,8 +47,9 @@ def test_reference_quirk_of_shifted_cubes_hand_worked():
 
 
 def test_disjoint_boxes_give_zero():
-    a, b = make_RT(1.0, np.eye(3), [0, 0, 3]), make_RT(1.0, np.eye(3), [5, 0, 3])
-    assert _iou(a, [1, 1, 1], b, [1, 1, 1], variant="per-axis") == 0.0
+    for x in (5.0, 1.1):                                   # far apart, and 0.1 apart along x
+        a, b = make_RT(1.0, np.eye(3), [0, 0, 3]), make_RT(1.0, np.eye(3), [x, 0, 3])
+        assert _iou(a, [1, 1, 1], b, [1, 1, 1], variant="per-axis") == 0.0
 
 
 def test_symmetric_instances_take_the_best_rotation_about_y():
