@@ -93,6 +93,8 @@ REVIEWED_SURVIVORS = {
     ("nocs/safe_pickle.py", 44, "core/NumberReplacer"):
         "equivalent: the first '.' after 'numpy.' lies at index 10 ('numpy.core.') or 11, so a "
         "search from 5, 6 or 7 finds the same one",
+    ("fastposecnn/postprocess/compress.py", 29, "core/ReplaceComparisonOperator_Gt_NotEq"):
+        "equivalent: the class map is an argmax index, never negative, so != 0 is > 0",
     ("metrics/ap.py", 18, "core/NumberReplacer"): _AP_BLOCKS,
     ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Add"): _AP_BLOCKS,
     ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_BitAnd"): _AP_BLOCKS,
@@ -219,6 +221,13 @@ REVIEWED_SURVIVORS = {
         "divisor), so 0.5 % s is 0.5 * s",
     ("metrics/iou3d.py", 47, "core/NumberReplacer"):
         "equivalent: a 4 x 4 matrix has no column past 3, so [3:5] is [3:4]",
+    ("metrics/iou3d.py", 47, "core/ReplaceBinaryOperator_Add_Sub"):
+        "equivalent: R c - t is minus (R (-c) + t): both boxes of a pair reflected through the "
+        "origin (their corners in another order, the same for both), which keeps each overlap and "
+        "extent (hi - lo), so the IoU, in both variants",
+    ("metrics/iou3d.py", 74, "core/NumberReplacer"):
+        "equivalent: tiling the identity into (n, 4, 8) adds columns 4-7 that are never read "
+        "(the corners take [:3, :3] and [:3, 3:4])",
     ("metrics/iou3d.py", 46, "core/NumberReplacer"):
         "equivalent for -0.5: the negated corner signs are the same 8 corners in another order, "
         "the same order for both boxes of a pair, and IoU (in both variants) is a product over the "

@@ -115,6 +115,8 @@ def test_class_compression_picks_the_argmax_class_channels():
     dense = dense_map(comp, "quaternion")
     assert dense.shape == (1, 4, H, W) and torch.allclose(dense[0, :, 1, 2], q / q.norm())
     assert dense[0, :, 0, 0].abs().sum() == 0          # background stays zero
+    prob = dense_map(comp, "prob")                      # a (N,) table: one channel
+    assert prob.shape == (1, 1, H, W) and prob[0, 0, 1, 2] == comp["prob"][0] and prob.sum() == comp["prob"][0]
 
 
 def test_class_compression_of_a_batch_equals_a_per_pixel_loop_in_float32_and_half():
