@@ -95,6 +95,8 @@ REVIEWED_SURVIVORS = {
         "search from 5, 6 or 7 finds the same one",
     ("fastposecnn/postprocess/compress.py", 29, "core/ReplaceComparisonOperator_Gt_NotEq"):
         "equivalent: the class map is an argmax index, never negative, so != 0 is > 0",
+    ("fastposecnn/postprocess/compress.py", 51, "core/ReplaceComparisonOperator_Eq_LtE"):
+        "equivalent: a per-pixel table is (N,) or (N, n), never 0-d",
     ("metrics/ap.py", 18, "core/NumberReplacer"): _AP_BLOCKS,
     ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_Add"): _AP_BLOCKS,
     ("metrics/ap.py", 18, "core/ReplaceBinaryOperator_LShift_BitAnd"): _AP_BLOCKS,

@@ -115,6 +115,8 @@ def test_class_compression_picks_the_argmax_class_channels():
     dense = dense_map(comp, "quaternion")
     assert dense.shape == (1, 4, H, W) and torch.allclose(dense[0, :, 1, 2], q / q.norm())
     assert dense[0, :, 0, 0].abs().sum() == 0          # background stays zero
+    out["xy"][0, 6:8, 1, 2] = 0.0                       # a zero vector stays zero, not NaN
+    assert torch.equal(class_compression(out)["xy"][0], torch.zeros(2))
     prob = dense_map(comp, "prob")                      # a (N,) table: one channel
     assert prob.shape == (1, 1, H, W) and prob[0, 0, 1, 2] == comp["prob"][0] and prob.sum() == comp["prob"][0]
 
