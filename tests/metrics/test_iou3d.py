@@ -44,6 +44,8 @@ def test_reference_quirk_of_shifted_cubes_hand_worked():
     # box B (z in [3, 5]): 4 2 6 4 6 4 6 4 -> 110592; the overlaps equal A's ranges -> 10125.
     a, b = make_RT(1.0, np.eye(3), [0, 0, 3]), make_RT(1.0, np.eye(3), [0, 0, 4])
     assert _iou(a, [2, 2, 2], b, [2, 2, 2]) == pytest.approx(10125 / 110592, rel=1e-12)
+    # a variant name made at run time (from a command line or a file: not the interned literal)
+    assert _iou(a, [2, 2, 2], b, [2, 2, 2], variant="".join(["refer", "ence"])) == _iou(a, [2, 2, 2], b, [2, 2, 2])
 
 
 def test_disjoint_boxes_give_zero():
