@@ -202,9 +202,10 @@ REVIEWED_SURVIVORS = {
     ("metrics/iou3d.py", 65, "core/ReplaceComparisonOperator_GtE_Gt"):
         "equivalent: an overlap extent of exactly 0 makes the product 0 either way",
     ("metrics/iou3d.py", 68, "core/NumberReplacer"):
-        "equivalent for the inner guard (union > -1): a union is never negative, and where it is 0 "
-        "the outer where gives 0 whatever the guarded division gave (a zero union giving 1 is "
-        "killed by test_boxes_of_no_volume_give_zero_not_nan)",
+        "equivalent for the guards' constants (union > -1, or 0 or 2 in place of the divisor 1): a "
+        "union is never negative, where it is 0 the intersection is 0 too and the outer where "
+        "gives 0 whatever the guarded division gave (a zero union giving 1 is killed by "
+        "test_boxes_of_no_volume_give_zero_not_nan)",
     **{("metrics/iou3d.py", 83, "core/ReplaceBinaryOperator_BitOr_" + op): _ANNOTATION
        for op in "Add BitAnd BitXor Div FloorDiv LShift Mod Mul Pow RShift Sub".split()},
     **{("metrics/iou3d.py", line, op): _NEGATIVE_RESHAPE for line in (91, 92, 93, 94, 95, 98)
@@ -367,7 +368,7 @@ def run_module(module, work, timeout, env, recheck=False):
 
 _ROW = re.compile(r"^\| `(?P<module>[^`]+)` \| (?P<tests>[^|]*) \| (?P<killed>\d+) \| (?P<survived>\d+) "
                   r"\| (?P<timeout>\d+) \| (?P<incompetent>\d+) \| [^|]* \| (?P<minutes>[\d.]+) \|"
-                  r"(?: (?P<date>[\d-]+) \|)?$")
+                  r"(?: (?P<date>\d{4}-\d\d-\d\d \d\d:\d\d) UTC \|)?$")
 
 
 def recorded_rows(path=RESULTS_PATH):
@@ -377,7 +378,7 @@ def recorded_rows(path=RESULTS_PATH):
     section = re.search(rf"<!-- begin {re.escape(SECTION)} -->.*?<!-- end {re.escape(SECTION)} -->", text, re.S)
     if section is None:
         return {}
-    stamp = re.search(r"date: (\d{4}-\d\d-\d\d)", section.group(0))
+    stamp = re.search(r"date: (\d{4}-\d\d-\d\d \d\d:\d\d) UTC", section.group(0))
     rows = {}
     for line in section.group(0).splitlines():
         row = _ROW.match(line)
@@ -411,11 +412,11 @@ def markdown(rows, timeout):
     lines = [f"cosmic-ray 8.9.0, one process, each mutant against its module's covering tests "
              f"(`pytest -x`), {timeout:g} s timeout per mutant; {wall / 60:.0f} min in all. "
              "Score = (killed + timeout) / (killed + timeout + survived); incompetent mutants "
-             "(not valid code) are not scored. A row dated before this record's date is kept from "
-             "an earlier run (its module not mutated again since).", "",
+             "(not valid code) are not scored. Date: when the module's row was recorded; a row older "
+             "than this record is kept from an earlier run (its module not mutated again since).", "",
              "| module | covering tests | killed | survived | timeout | incompetent | score | minutes | date |",
              "|---|---|---:|---:|---:|---:|---:|---:|---|"]
-    today = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M")
     for r in rows:
         if not r["tests"]:
             lines.append(f"| `{r['module']}` | none | | | | | not run | | |")
@@ -424,7 +425,7 @@ def markdown(rows, timeout):
         score = f"{100 * (r['killed'] + r['timeout']) / n:.1f} %" if n else "-"
         tests = r["tests"] if r.get("kept") else ", ".join(f"`{os.path.basename(t)}`" for t in r["tests"])
         lines.append(f"| `{r['module']}` | {tests} | {r['killed']} | {r['survived']} | {r['timeout']} "
-                     f"| {r['incompetent']} | {score} | {r['seconds'] / 60:.1f} | {r.get('date', today)} |")
+                     f"| {r['incompetent']} | {score} | {r['seconds'] / 60:.1f} | {r.get('date', now)} UTC |")
     if scored:
         lines.append(f"| all | | {tot['killed']} | {tot['survived']} | {tot['timeout']} | "
                      f"{tot['incompetent']} | {100 * (tot['killed'] + tot['timeout']) / scored:.1f} % | | |")
