@@ -25,11 +25,24 @@ def test_quaternion_field_with_sign_flips_averages_to_known_rotation():
     assert angle < 1.0 and avg[0] >= 0
 
 
+def test_average_quaternions_are_unit_with_w_positive_for_one_pixel_and_for_signed_copies():
+    # x dominates both rotations and has the sign opposite to w, so the power iteration (started
+    # from the column of the largest diagonal entry, x) ends at -q: the result must be flipped to
+    # w >= 0; a one-pixel group (the eigenvalue is 1, no growth) must still come out unit; a group
+    # with no pixel gives zeros, not NaN
+    q1 = np.array([0.3, -0.9, 0.1, 0.3]) / np.linalg.norm([0.3, -0.9, 0.1, 0.3])
+    q2 = np.array([0.2, 0.8, -0.5, -0.1]) / np.linalg.norm([0.2, 0.8, -0.5, -0.1])
+    qs = torch.tensor(np.stack([q1, q2, -q2, q2]))
+    avg = average_quaternions(qs, torch.tensor([0, 1, 1, 1]), 3).numpy()
+    np.testing.assert_allclose(avg, np.stack([q1, q2, np.zeros(4)]), atol=1e-9)
+
+
 def test_aggregate_equals_per_instance_loop():
     rng = np.random.default_rng(1)
     B, H, W = 2, 24, 30
     cm = np.zeros((B, H, W), np.int64)
     cm[0, 2:10, 3:12], cm[0, 14:20, 5:25], cm[1, 4:20, 4:20] = 1, 3, 6
+    cm[1, 22, 27] = 2                                       # a one-pixel instance: its own values
     comp = {"class_map": torch.from_numpy(cm),
             "prob": torch.rand(B, 1, H, W, dtype=torch.float64),
             "quaternion": F.normalize(torch.randn(B, 4, H, W, dtype=torch.float64) + torch.tensor(
@@ -102,6 +115,37 @@ def test_class_compression_picks_the_argmax_class_channels():
     dense = dense_map(comp, "quaternion")
     assert dense.shape == (1, 4, H, W) and torch.allclose(dense[0, :, 1, 2], q / q.norm())
     assert dense[0, :, 0, 0].abs().sum() == 0          # background stays zero
+    out["xy"][0, 6:8, 1, 2] = 0.0                       # a zero vector stays zero, not NaN
+    assert torch.equal(class_compression(out)["xy"][0], torch.zeros(2))
+    prob = dense_map(comp, "prob")                      # a (N,) table: one channel
+    assert prob.shape == (1, 1, H, W) and prob[0, 0, 1, 2] == comp["prob"][0] and prob.sum() == comp["prob"][0]
+
+
+def test_class_compression_of_a_batch_equals_a_per_pixel_loop_in_float32_and_half():
+    # two images of 3 x 7 (H != W, B > 1: image, row and column of a flat index all matter)
+    torch.manual_seed(1)
+    B, H, W = 2, 3, 7
+    widths = {"quaternion": 4, "xy": 2, "log_z": 1, "sizes_m": 3}
+    out = {"mask": torch.randn(B, K_OBJ + 1, H, W) * 3}
+    out.update({k: torch.randn(B, n * K_OBJ, H, W) for k, n in widths.items()})
+    want = class_compression(out)
+    fg = [(b, y, x) for b in range(B) for y in range(H) for x in range(W)
+          if int(out["mask"][b, :, y, x].argmax()) > 0]
+    assert 5 < len(fg) < B * H * W and {b for b, _, _ in fg} == {0, 1}
+    assert want["pixels"].tolist() == [b * H * W + y * W + x for b, y, x in fg]
+    for i, (b, y, x) in enumerate(fg):
+        k = int(out["mask"][b, :, y, x].argmax())
+        assert int(want["class_map"][b, y, x]) == k
+        assert torch.isclose(want["prob"][i], torch.softmax(out["mask"][b, :, y, x], 0)[k])
+        for name, n in widths.items():
+            v = out[name][b, n * (k - 1):n * k, y, x]
+            v = v / v.norm() if name in ("quaternion", "xy") else v
+            assert torch.allclose(want[name][i], v, atol=1e-6), name
+    # half-precision outputs (autocast inference) are compressed in float32
+    half = class_compression({k: v.half() for k, v in out.items()})
+    ref = class_compression({k: v.half().float() for k, v in out.items()})
+    for k in ref:
+        assert half[k].dtype == ref[k].dtype and torch.equal(half[k], ref[k]), k
 
 
 def test_stride_form_outputs_give_the_same_maps_as_upsampled_ones():
