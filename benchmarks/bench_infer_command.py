@@ -14,9 +14,7 @@ decoding (main thread), writing (pickles, overlays, JSON; writer thread). The st
 """
 
 import argparse
-import glob
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -26,17 +24,6 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from benchmarks import learning_runs as lr  # noqa: E402
 from benchmarks.results_md import update_section  # noqa: E402
-
-
-def image_folder(out, count):
-    renders = os.path.join(out, "renders")
-    lr.render(renders, (count + 9) // 10, (640, 480), 7200)
-    folder = os.path.join(out, "images")
-    os.makedirs(folder, exist_ok=True)
-    for path in sorted(glob.glob(os.path.join(renders, "*", "*_color.png")))[:count]:
-        scene = os.path.basename(os.path.dirname(path))
-        shutil.copy(path, os.path.join(folder, f"{scene}_{os.path.basename(path)}"))
-    return folder
 
 
 def in_process_split(folder, out, threads, checkpoint, batch):
@@ -83,7 +70,7 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3, help="whole-command runs per --batch value (median)")
     p.add_argument("--no-write", action="store_true")
     args = p.parse_args(argv)
-    folder = image_folder(args.out, args.images)
+    folder = lr.image_folder(args.out, args.images, (640, 480), 7200)
     cmd = [os.path.join(lr.BIN, "fpc-infer"), "--images", folder, "--out", os.path.join(args.out, "run"), "--force"]
     cmd += ["--checkpoint", args.checkpoint] if args.checkpoint else []
     cmd += ["--threads", str(args.threads)] if args.threads else []

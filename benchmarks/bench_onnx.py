@@ -14,9 +14,7 @@ and loading the model; reading, decoding, writing).
 """
 
 import argparse
-import glob
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -93,17 +91,6 @@ def network_table(net, batches):
     return "\n".join(rows)
 
 
-def image_folder(out, count, size_wh):
-    renders = os.path.join(out, "renders")
-    lr.render(renders, (count + 9) // 10, size_wh, 7300)
-    folder = os.path.join(out, "images")
-    os.makedirs(folder, exist_ok=True)
-    for path in sorted(glob.glob(os.path.join(renders, "*", "*_color.png")))[:count]:
-        scene = os.path.basename(os.path.dirname(path))
-        shutil.copy(path, os.path.join(folder, f"{scene}_{os.path.basename(path)}"))
-    return folder
-
-
 def command_seconds(folder, out, checkpoint, threads, batch, repeats):
     """Median wall seconds of the whole fpc-infer command."""
     times = []
@@ -155,7 +142,7 @@ def main(argv=None):
               + network_table(net, args.batches))
         return
     net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs, size_wh=size_wh)
-    folder = image_folder(args.out, args.images, size)
+    folder = lr.image_folder(args.out, args.images, size, 7300)
     with tempfile.TemporaryDirectory(dir=args.out) as tmp:
         cmd = {(backend, b): command_seconds(folder, os.path.join(tmp, backend), ckpt, args.threads, b,
                                              args.repeats)

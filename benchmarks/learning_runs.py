@@ -2,8 +2,10 @@
 held-out scoring of its checkpoint, and the tables written to RESULTS.md."""
 
 import csv
+import glob
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -36,6 +38,19 @@ def render(out, scenes, size_wh, seed, views=10, overrides=()):
                     "--size", f"{size_wh[0]}x{size_wh[1]}", "--seed", str(seed), "--workers", "2",
                     "--views-per-scene", str(views), "--quiet", *overrides], check=True)
     return time.perf_counter() - t0
+
+
+def image_folder(out, count, size_wh, seed):
+    """A flat folder of `count` fresh renders' colour images at size_wh (render seed `seed`), as
+    `fpc-infer --images` reads them: out/images/<scene>_<view>_color.png -> its path."""
+    renders = os.path.join(out, "renders")
+    render(renders, (count + 9) // 10, size_wh, seed)
+    folder = os.path.join(out, "images")
+    os.makedirs(folder, exist_ok=True)
+    for path in sorted(glob.glob(os.path.join(renders, "*", "*_color.png")))[:count]:
+        scene = os.path.basename(os.path.dirname(path))
+        shutil.copy(path, os.path.join(folder, f"{scene}_{os.path.basename(path)}"))
+    return folder
 
 
 def score(model, folder, size_wh, min_area, max_views=None, num_hypotheses=256):

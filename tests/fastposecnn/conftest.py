@@ -1,5 +1,6 @@
 """Fixtures shared by the fastposecnn tests: the shipped checkpoint's ONNX export (fpc-export run
-once per session, as a user runs it) and a tiny render at the checkpoint's size."""
+once per session, as a user runs it), a tiny render at the checkpoint's size and a tiny
+untrained checkpoint."""
 
 import os
 import subprocess
@@ -36,3 +37,15 @@ def tiny_render(tmp_path_factory):
                    "--seed", 5, "--out", out, "--workers", 1)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return str(out)
+
+
+@pytest.fixture(scope="session")
+def ckpt(tmp_path_factory):
+    """A tiny untrained FastPoseCNN checkpoint (seed 0): fpc-infer runs it in a second."""
+    import torch
+    from fastposecnn.checkpoint import save_checkpoint
+    from fastposecnn.model import FastPoseCNN
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, FastPoseCNN(pyramid_channels=8, segmentation_channels=8))
+    return str(path)

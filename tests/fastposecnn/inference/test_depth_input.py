@@ -8,16 +8,13 @@ import shutil
 
 import numpy as np
 import pytest
-import torch
 
 from nocs.categories import NOCS
 from nocs.dataset_io import encode_color, encode_depth, read_depth
 from nocs.results_io import load_result
-from fastposecnn.checkpoint import save_checkpoint
 from fastposecnn.inference import collect_inputs, run_geometry, run_inference
 from fastposecnn.inference.depth_input import DepthInput
 from fastposecnn.inference.oracle import oracle_source
-from fastposecnn.model import FastPoseCNN
 from fastposecnn.postprocess.depth_pose import DepthSettings
 from tests.clitools import assert_one_line_error, run_cli
 
@@ -94,13 +91,6 @@ def test_depth_corrects_a_wrong_monocular_depth_through_holes_occluders_and_nois
     assert np.median(rgb) > 0.1
     assert np.median(rgbd) < 0.025 and np.median(rgbd) < np.median(rgb) / 5, (rgb, rgbd)
 
-
-@pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, FastPoseCNN(pyramid_channels=8, segmentation_channels=8))
-    return str(path)
 
 
 def _write_pair(color_path, depth_path, size=(64, 48), depth_size=None):

@@ -9,21 +9,11 @@ import os
 import cv2
 import numpy as np
 import pytest
-import torch
 
 from nocs.cameras import CAMERA, Intrinsics, preset_at_size
-from fastposecnn.checkpoint import save_checkpoint
-from fastposecnn.model import FastPoseCNN
 from fastposecnn.testing.toy_views import write_toy_dataset
 from tests.clitools import assert_one_line_error, run_cli
 
-
-@pytest.fixture(scope="module")
-def ckpt(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, FastPoseCNN(pyramid_channels=8, segmentation_channels=8))
-    return str(path)
 
 
 @pytest.fixture(scope="module")
