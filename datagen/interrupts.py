@@ -2,9 +2,11 @@
 KeyboardInterrupt while they load is lost and the run goes on), hence datagen loads them, and
 opens its GL context, with SIGINT held (`interrupts_deferred`). trimesh also catches
 BaseException at run time (centroids, hashes of the per-scene meshes), so a render loop runs
-with every Ctrl-C remembered (`interrupts_remembered`) and checks between scenes."""
+with every Ctrl-C remembered (`interrupts_remembered`) and checks between scenes; the warning
+trimesh logs with the KeyboardInterrupt it swallowed (a traceback on stderr) is dropped there."""
 
 import contextlib
+import logging
 import os
 import signal
 import sys
@@ -59,6 +61,17 @@ def interrupts_deferred(exit_at_once=False):
         raise KeyboardInterrupt
 
 
+class _SwallowedInterruptRecords(logging.Filter):
+    """Drops a log record that carries a KeyboardInterrupt (trimesh's 'falling back!' warnings
+    with exc_info): the interrupt itself is raised again by raise_if_interrupted."""
+
+    def filter(self, record):
+        return not (record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt))
+
+
+_SWALLOWING_LOGGERS = ("trimesh",)
+
+
 @contextlib.contextmanager
 def interrupts_remembered():
     """Run the block with SIGINT raising KeyboardInterrupt as usual and remembered, so that
@@ -68,12 +81,17 @@ def interrupts_remembered():
         yield
         return
     _remembered.clear()
+    quiet = _SwallowedInterruptRecords()
+    for name in _SWALLOWING_LOGGERS:
+        logging.getLogger(name).addFilter(quiet)
     previous = signal.signal(signal.SIGINT, _remembering_handler)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
         _remembered.clear()
+        for name in _SWALLOWING_LOGGERS:
+            logging.getLogger(name).removeFilter(quiet)
 
 
 def raise_if_interrupted():

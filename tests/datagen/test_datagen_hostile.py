@@ -314,6 +314,26 @@ def test_ctrl_c_swallowed_by_a_library_during_a_render_loop_is_raised_again():
         signal.signal(signal.SIGINT, previous)
 
 
+def test_the_warning_trimesh_logs_with_a_swallowed_ctrl_c_is_dropped_in_a_render_loop():
+    """trimesh catches the KeyboardInterrupt and logs 'unable to use sparse matrix, falling
+    back!' with its traceback (stderr, through logging's last resort): a CI run's Ctrl-C test saw
+    it. Inside interrupts_remembered that record is dropped, other trimesh warnings are not."""
+    code = ("import logging, os, signal, time\n"
+            "from datagen.interrupts import interrupts_remembered, raise_if_interrupted\n"
+            "log = logging.getLogger('trimesh')\n"
+            "with interrupts_remembered():\n"
+            "    try:\n        os.kill(os.getpid(), signal.SIGINT)\n        time.sleep(0.2)\n"
+            "    except BaseException:\n        log.warning('unable to use sparse matrix, falling back!', exc_info=True)\n"
+            "    log.warning('a warning of its own')\n"
+            "    try:\n        raise_if_interrupted()\n    except KeyboardInterrupt:\n        print('raised again')\n"
+            "try:\n    raise KeyboardInterrupt\nexcept KeyboardInterrupt:\n    log.warning('outside', exc_info=True)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert proc.returncode == 0 and proc.stdout == "raised again\n", (proc.stdout, proc.stderr)
+    assert "falling back" not in proc.stderr and "a warning of its own" in proc.stderr
+    assert "outside" in proc.stderr          # the filter is gone after the block
+
+
 def test_ctrl_c_after_a_render_is_complete_leaves_no_noise(tmp_path):
     out = tmp_path / "data"
     cmd = [os.path.join(BIN, "datagen"), "render", "--scenes", "1", "--out", str(out)] + TINY
