@@ -7,6 +7,8 @@ from typing import Protocol
 import numpy as np
 import trimesh
 
+from nocs.categories import CategoryTable
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,7 +66,7 @@ class MeshSource(Protocol):
     """Anything that hands out category meshes: procedural generators or a user's mesh folder.
     `table`: the category table (nocs.categories.CategoryTable) its class ids belong to."""
 
-    table: object
+    table: CategoryTable
 
     def sample(self, class_id: int, rng: np.random.Generator) -> CategoryMesh:
         """A model of class `class_id`, chosen (or made) with `rng`."""

@@ -1,16 +1,21 @@
 """Backgrounds behind the table: a user's folder of images, or procedural images."""
 
+from __future__ import annotations
+
+from collections.abc import Iterable
+
 import cv2
 import numpy as np
 
 from datagen.scene.materials import random_color
 from datagen.scene.photo_sets import cover_crop, photo_crop, photo_set
 from nocs.dataset_io import read_color
+from nocs.type_aliases import Array
 
 BLOB_SCALE = 4  # blobs are drawn and blurred at 1/4 resolution (they are smooth), then upscaled
 
 
-def procedural_background(rng, width, height):
+def procedural_background(rng: np.random.Generator, width: int, height: int) -> Array:
     """(H, W, 3) uint8 RGB: a vertical gradient with blurred blobs and fine noise."""
     top, bottom = np.array(random_color(rng), np.float32), np.array(random_color(rng), np.float32)
     w = np.linspace(0, 1, height, dtype=np.float32)[:, None, None]
@@ -35,12 +40,12 @@ class BackgroundSource:
     of the built-in photo sets (datagen.scene.photo_sets: `photos='training'`), or procedural
     ones (neither)."""
 
-    def __init__(self, width, height, paths=(), photos=None):
+    def __init__(self, width: int, height: int, paths: Iterable[str] = (), photos: str | None = None) -> None:
         self.width, self.height = int(width), int(height)
         self.paths = list(paths)
         self.photos = photo_set(photos) if photos else ()
 
-    def sample(self, rng):
+    def sample(self, rng: np.random.Generator) -> Array:
         """-> (H, W, 3) uint8 RGB background."""
         if self.photos:
             return photo_crop(rng, self.photos, self.width, self.height)

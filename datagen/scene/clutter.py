@@ -8,38 +8,43 @@ datagen.scene.distractors does (centred, box diagonal 1); the model_id names the
 of the vertices, so one id is one mesh across scenes and shards.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import hashlib
 
 import numpy as np
 import trimesh
 
 from nocs.pose import rotation_x
+from nocs.type_aliases import Array
 
 CLUTTER_KINDS = ("box", "cylinder", "torus", "extrusion", "hull", "flat", "stick", "deformed",
                  "lookalike")
 LOOKALIKES = ("can", "bottle", "bowl", "mug_body", "camera_box", "laptop_slab")
 
 
-def _upright(mesh):
+def _upright(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """trimesh's creation puts the axis of revolution along z; datagen stands objects on +y."""
     return mesh.apply_transform(np.r_[np.c_[rotation_x(-np.pi / 2), np.zeros(3)], [[0, 0, 0, 1]]])
 
 
-def _revolved(profile_rh, sections=32):
+def _revolved(profile_rh: Sequence[Sequence[float]] | Array, sections: int = 32) -> trimesh.Trimesh:
     """Closed solid of revolution about y of a profile (N, 2) of (radius, height) points."""
     return _upright(trimesh.creation.revolve(np.asarray(profile_rh, float), sections=sections))
 
 
-def _box(rng):
+def _box(rng: np.random.Generator) -> trimesh.Trimesh:
     return trimesh.creation.box(extents=rng.uniform(0.2, 1.0, 3))
 
 
-def _cylinder(rng):
+def _cylinder(rng: np.random.Generator) -> trimesh.Trimesh:
     radius, height = rng.uniform(0.1, 0.6), rng.uniform(0.1, 1.0)
     return _upright(trimesh.creation.cylinder(radius=radius, height=height, sections=int(rng.integers(6, 33))))
 
 
-def _torus(rng):
+def _torus(rng: np.random.Generator) -> trimesh.Trimesh:
     major = rng.uniform(0.3, 0.5)
     minor = major * rng.uniform(0.1, 0.5)
     mesh = trimesh.creation.torus(major_radius=major, minor_radius=minor, major_sections=32, minor_sections=12)
@@ -48,7 +53,7 @@ def _torus(rng):
     return mesh
 
 
-def _extrusion(rng):
+def _extrusion(rng: np.random.Generator) -> trimesh.Trimesh:
     """A random star-shaped polygon (fan-triangulated from its centre) extruded along y."""
     n = int(rng.integers(3, 12))
     angles = np.sort(rng.uniform(0, 2 * np.pi, n)) if n > 3 else np.linspace(0, 2 * np.pi, n, endpoint=False)
@@ -59,12 +64,12 @@ def _extrusion(rng):
     return _upright(trimesh.creation.extrude_triangulation(vertices, faces, height=rng.uniform(0.1, 1.5)))
 
 
-def _hull(rng):
+def _hull(rng: np.random.Generator) -> trimesh.Trimesh:
     points = rng.normal(size=(int(rng.integers(8, 40)), 3)) * rng.uniform(0.3, 1.0, 3)
     return trimesh.convex.convex_hull(points)
 
 
-def _flat(rng):
+def _flat(rng: np.random.Generator) -> trimesh.Trimesh:
     """Plates, books, boards, cards: one side under a tenth of the others."""
     side = rng.uniform(0.4, 1.0, 2)
     if rng.uniform() < 0.5:
@@ -72,7 +77,7 @@ def _flat(rng):
     return _upright(trimesh.creation.cylinder(radius=0.5 * side[0], height=rng.uniform(0.01, 0.06), sections=32))
 
 
-def _stick(rng):
+def _stick(rng: np.random.Generator) -> trimesh.Trimesh:
     """Pens, rods, sticks: long and thin, lying or standing."""
     length, width = rng.uniform(0.8, 1.0), rng.uniform(0.02, 0.1)
     mesh = trimesh.creation.cylinder(radius=width, height=length, sections=12) if rng.uniform() < 0.5 \
@@ -80,7 +85,7 @@ def _stick(rng):
     return mesh if rng.uniform() < 0.6 else _upright(mesh)   # along z: lying on the table
 
 
-def _deformed(rng):
+def _deformed(rng: np.random.Generator) -> trimesh.Trimesh:
     """A subdivided box or sphere with a smooth random displacement of its vertices."""
     mesh = trimesh.creation.icosphere(subdivisions=3) if rng.uniform() < 0.5 \
         else trimesh.creation.box(extents=rng.uniform(0.4, 1.0, 3)).subdivide().subdivide().subdivide()
@@ -90,7 +95,7 @@ def _deformed(rng):
     return trimesh.Trimesh(v, mesh.faces, process=False)
 
 
-def _lookalike(rng):
+def _lookalike(rng: np.random.Generator) -> trimesh.Trimesh:
     """A class-0 shape close to a category's shape (its size comes from the distractor scale)."""
     kind = LOOKALIKES[int(rng.integers(len(LOOKALIKES)))]
     r, h = rng.uniform(0.3, 0.5), rng.uniform(0.8, 1.6)
@@ -124,7 +129,7 @@ SAMPLERS = {"box": _box, "cylinder": _cylinder, "torus": _torus, "extrusion": _e
             "flat": _flat, "stick": _stick, "deformed": _deformed, "lookalike": _lookalike}
 
 
-def normalised(mesh):
+def normalised(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """The mesh centred on its box centre and scaled to box diagonal 1 (a new Trimesh)."""
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces), process=False)
     if mesh.volume < 0:  # faces wound inwards (a revolved profile drawn the other way)
@@ -135,7 +140,7 @@ def normalised(mesh):
     return mesh
 
 
-def sample_clutter_shape(rng, kinds=CLUTTER_KINDS):
+def sample_clutter_shape(rng: np.random.Generator, kinds: Sequence[str] = CLUTTER_KINDS) -> tuple[str, trimesh.Trimesh]:
     """-> (model_id, trimesh.Trimesh centred with box diagonal 1) of a kind drawn from `kinds`."""
     kind = kinds[int(rng.integers(len(kinds)))]
     mesh = normalised(SAMPLERS[kind](rng))

@@ -60,9 +60,9 @@ class Scene:
     index: int
     seed: tuple                  # (run seed, scene index): the entropy of the scene's Generator
     objects: tuple
-    table_size_m: tuple          # (x, z) side lengths, or None: no synthetic table (RGB-D frames)
-    table_texture: np.ndarray    # (h, w, 3) uint8 (None without a table)
-    table_material: Material
+    table_size_m: tuple | None   # (x, z) side lengths, or None: no synthetic table (RGB-D frames)
+    table_texture: np.ndarray | None  # (h, w, 3) uint8 (None without a table)
+    table_material: Material | None
     lights: tuple
     ambient: float
     background: np.ndarray       # (H, W, 3) uint8 RGB

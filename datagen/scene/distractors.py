@@ -1,5 +1,7 @@
 """Distractor objects (class 0, ignored by labels): simple primitives normalised like NOCS models."""
 
+from __future__ import annotations
+
 import hashlib
 
 import numpy as np
@@ -8,7 +10,7 @@ import trimesh
 DISTRACTOR_SYNSET = "distractor"
 
 
-def sample_distractor(rng):
+def sample_distractor(rng: np.random.Generator) -> tuple[str, trimesh.Trimesh]:
     """-> (model_id, trimesh.Trimesh centred with box diagonal 1, base at y = -extent_y / 2).
 
     The model_id names the shape (its kind and a digest of its dimensions): one id, one mesh, so

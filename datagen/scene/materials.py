@@ -1,8 +1,13 @@
 """Random materials for objects and the table, procedural table textures, and the patterns
 (labels, stripes, checks, dots) that may be wrapped around procedural objects."""
 
+from __future__ import annotations
+
 import colorsys
 import dataclasses
+from collections.abc import Sequence
+from typing import Any
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -11,15 +16,20 @@ from datagen.config import MATERIAL_SOURCES, PATTERNS
 from datagen.meshes.looks import look_of
 from datagen.scene.description import Material
 from datagen.scene.photo_sets import TRAINING_PHOTOS, photo_crop
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    import trimesh
 
 
-def random_color(rng, saturation=(0.0, 0.9), value=(0.15, 0.95)):
+def random_color(rng: np.random.Generator, saturation: tuple[float, float] = (0.0, 0.9),
+                 value: tuple[float, float] = (0.15, 0.95)) -> tuple[float, ...]:
     """-> (r, g, b) floats in [0, 1] from a random hue, saturation and value."""
     rgb = colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(*saturation), rng.uniform(*value))
     return tuple(float(c) for c in rgb)
 
 
-def sample_object_material(rng, banded=True):
+def sample_object_material(rng: np.random.Generator, banded: bool = True) -> Material:
     """A material for one object part: random colour, metallic, roughness, maybe colour bands."""
     bands = ()
     if banded and rng.uniform() < 0.5:
@@ -35,7 +45,7 @@ def sample_object_material(rng, banded=True):
 NEUTRAL_GREY = (0.6, 0.6, 0.6, 1.0)  # 'mesh' source, a mesh without an authored look
 
 
-def part_material(sampled, part, source):
+def part_material(sampled: Material, part: trimesh.Trimesh, source: str) -> Material:
     """The Material of one part under materials.source: 'random' -> `sampled`; 'mixed' -> the
     mesh's own look (datagen.meshes.looks) where it has one, else `sampled`; 'mesh' -> its own
     look, else plain neutral grey. Own looks keep the sampled metallic / roughness unless the
@@ -53,7 +63,7 @@ def part_material(sampled, part, source):
 PATTERN_TEXTURE_PX = 256
 
 
-def sample_pattern(rng, cfg_materials, part_name):
+def sample_pattern(rng: np.random.Generator, cfg_materials: dict[str, Any], part_name: str) -> tuple[()] | tuple[str, int]:
     """() or (kind, seed): a pattern for one random-material part of a category object, drawn with
     probability materials.pattern_probability among materials.patterns (mug handles: none).
     Draws nothing when the probability is 0, so the default leaves every other draw as it was."""
@@ -64,7 +74,7 @@ def sample_pattern(rng, cfg_materials, part_name):
     return (str(kind), int(seed)) if hit and part_name != "handle" else ()
 
 
-def sample_distractor_pattern(rng, cfg_materials):
+def sample_distractor_pattern(rng: np.random.Generator, cfg_materials: dict[str, Any]) -> tuple[()] | tuple[str, int]:
     """() or (kind, seed): a pattern (or 'photo': a crop of a training photo) for one distractor
     part, drawn with probability materials.distractor_pattern_probability among
     materials.distractor_patterns. Draws nothing when the probability is 0 (the default)."""
@@ -76,7 +86,7 @@ def sample_distractor_pattern(rng, cfg_materials):
     return (str(kind), int(seed)) if hit else ()
 
 
-def pattern_texture(pattern, base_rgb):
+def pattern_texture(pattern: tuple[str, int], base_rgb: Sequence[float]) -> Array:
     """(PATTERN_TEXTURE_PX, PATTERN_TEXTURE_PX, 3) uint8 texture of a pattern (kind, seed) over the
     part's base colour: u runs around the object, v from its base (row -1) to its top (row 0).
     Kind 'photo': a crop of one of the training photos (datagen.scene.photo_sets), no base colour."""
@@ -111,7 +121,7 @@ def pattern_texture(pattern, base_rgb):
     return np.clip(image, 0, 255).astype(np.uint8)
 
 
-def cylindrical_uv(vertices):
+def cylindrical_uv(vertices: Array) -> Array:
     """(V, 3) normalised part vertices -> (V, 2) uv: u the angle about the y axis (0..1), v the
     height (0 at the bottom, 1 at the top), as a label is wrapped around a bottle."""
     vertices = np.asarray(vertices, float)
@@ -120,7 +130,7 @@ def cylindrical_uv(vertices):
     return np.stack([u, (vertices[:, 1] - low) / max(high - low, 1e-12)], axis=1)
 
 
-def wrapped_uv(vertices, faces):
+def wrapped_uv(vertices: Array, faces: Array) -> tuple[Array, Array, Array]:
     """cylindrical_uv without a seam: faces across u = 0 / 1 get copies of their vertices at u + 1
     (the texture repeats). -> (source vertex index (V',), uv (V', 2), faces (F, 3) into V')."""
     uv, faces = cylindrical_uv(vertices), np.asarray(faces)
@@ -135,7 +145,8 @@ def wrapped_uv(vertices, faces):
             np.concatenate([uv, uv[copied] + [1.0, 0.0]]), out)
 
 
-def object_materials(rng, parts, class_id, cfg_materials):
+def object_materials(rng: np.random.Generator, parts: Sequence[tuple[str, trimesh.Trimesh]], class_id: int,
+                     cfg_materials: dict[str, Any]) -> tuple[Material, ...]:
     """One Material per (name, Trimesh) part of an object: sampled, then its mesh's own look per
     materials.source (part_material), then maybe a pattern (random materials; category objects:
     sample_pattern, distractors: sample_distractor_pattern; the pattern replaces the colour bands)."""
@@ -150,7 +161,7 @@ def object_materials(rng, parts, class_id, cfg_materials):
     return tuple(out)
 
 
-def vertex_colors(vertices, material):
+def vertex_colors(vertices: Array, material: Material) -> Array:
     """(V, 3) part vertices (normalised frame) -> (V, 4) uint8 RGBA: white, or the material's bands.
 
     The renderer multiplies these with the base colour, so white keeps the base colour.
@@ -162,7 +173,7 @@ def vertex_colors(vertices, material):
     return colors
 
 
-def table_texture(rng, size=256):
+def table_texture(rng: np.random.Generator, size: int = 256) -> Array:
     """(size, size, 3) uint8 procedural table-top texture: wood grain, tiles, speckle or plain."""
     base = np.array(random_color(rng, value=(0.25, 0.9))) * 255
     other = np.array(random_color(rng, value=(0.2, 0.9))) * 255
@@ -183,7 +194,7 @@ def table_texture(rng, size=256):
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
-def varied_table_texture(rng, size=256):
+def varied_table_texture(rng: np.random.Generator, size: int = 256) -> Array:
     """(size, size, 3) uint8 table, floor or desk texture (scene.table_textures: varied): a
     procedural one (table_texture), a pattern over a random colour, or a crop of a training photo
     (wood, brick, grass, ...), a third each."""
@@ -196,7 +207,7 @@ def varied_table_texture(rng, size=256):
     return photo_crop(rng, TRAINING_PHOTOS, size, size)
 
 
-def sample_table_material(rng):
+def sample_table_material(rng: np.random.Generator) -> Material:
     """Material of the table top (the texture carries the colour)."""
     return Material(base_color=(1.0, 1.0, 1.0, 1.0), metallic=0.0,
                     roughness=float(rng.uniform(0.4, 1.0)))

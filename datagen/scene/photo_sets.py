@@ -9,9 +9,15 @@ licence or are not photos. The held-out half holds `stereo_motorcycle`, the left
 real capture (datagen.testing.real_capture), which no training may see.
 """
 
+from __future__ import annotations
+
 import functools
+from collections.abc import Iterable, Sequence
+from typing import cast
 
 import numpy as np
+
+from nocs.type_aliases import Array, ArrayLike, StrPath
 
 # name -> (package, where, licence as the package's documentation states it)
 PHOTOS = {
@@ -37,7 +43,7 @@ TRAINING_PHOTOS = tuple(name for name in PHOTOS if name not in HELDOUT_PHOTOS)
 PHOTO_SETS = {"training": TRAINING_PHOTOS, "heldout": HELDOUT_PHOTOS}
 
 
-def _as_rgb_uint8(image):
+def _as_rgb_uint8(image: ArrayLike) -> Array:
     image = np.asarray(image)
     if image.dtype != np.uint8:
         image = (np.clip(image.astype(np.float64), 0, 1) * 255).round().astype(np.uint8)
@@ -47,7 +53,7 @@ def _as_rgb_uint8(image):
 
 
 @functools.lru_cache(maxsize=None)
-def load_photo(name):
+def load_photo(name: str) -> Array:
     """(H, W, 3) uint8 RGB of photo `name` (a PHOTOS key), read from its package (cached; do not
     write into it)."""
     if name not in PHOTOS:
@@ -56,7 +62,7 @@ def load_photo(name):
         import cv2
         import matplotlib.cbook
         path = matplotlib.cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)
-        image = cv2.cvtColor(cv2.imread(str(path), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        image = cv2.cvtColor(cast(Array, cv2.imread(str(path), cv2.IMREAD_COLOR)), cv2.COLOR_BGR2RGB)
     else:
         import skimage.data  # only here: the rest of datagen needs no scikit-image
         image = getattr(skimage.data, name)()
@@ -67,14 +73,14 @@ def load_photo(name):
     return out
 
 
-def photo_set(which):
+def photo_set(which: str) -> tuple[str, ...]:
     """The names of one split: 'training' or 'heldout'."""
     if which not in PHOTO_SETS:
         raise KeyError(f"unknown photo set {which!r}: expected one of {', '.join(PHOTO_SETS)}")
     return PHOTO_SETS[which]
 
 
-def write_photo_folder(folder, names):
+def write_photo_folder(folder: StrPath, names: Iterable[str]) -> list[str]:
     """Write photos `names` as `<name>.png` into `folder` (made if missing) -> sorted names."""
     import os
 
@@ -85,7 +91,7 @@ def write_photo_folder(folder, names):
     return sorted(names)
 
 
-def cover_crop(rng, image, width, height):
+def cover_crop(rng: np.random.Generator, image: Array, width: int, height: int) -> Array:
     """(height, width, C) crop of `image` (H, W, C) scaled so that it covers the crop 1.0-1.3 times
     over (area shrinking), at a random place."""
     import cv2
@@ -97,7 +103,7 @@ def cover_crop(rng, image, width, height):
     return image[y:y + height, x:x + width]
 
 
-def photo_crop(rng, names, width, height):
+def photo_crop(rng: np.random.Generator, names: Sequence[str], width: int, height: int) -> Array:
     """(height, width, 3) uint8 RGB: a cover_crop of a random photo of `names`."""
     image = load_photo(names[int(rng.integers(len(names)))])
     return np.ascontiguousarray(cover_crop(rng, image, width, height))

@@ -4,6 +4,13 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 (run seed, scene index) so any scene can be made alone, in any process, byte for byte.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from datagen.meshes.category_mesh import model_id_of
@@ -13,25 +20,38 @@ from datagen.scene.materials import (object_materials, sample_table_material, ta
                                      varied_table_texture)
 from datagen.scene.description import Light, Scene, SceneObject
 from nocs.pose import project, rotation_x, rotation_y
+from datagen.meshes.category_mesh import MeshSource
+from datagen.scene.backgrounds import BackgroundSource
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    import trimesh
+
+Candidate = tuple[int, str, str, tuple, Array, float]
+"""(class_id, synset, model_id, parts, extents (3,), scale_m): an object a scene may hold."""
+ScaleSampler = Callable[[int, np.random.Generator], float]
+"""(class_id, rng) -> box diagonal in metres."""
 
 
-def scene_rng(run_seed, scene_index):
+def scene_rng(run_seed: int, scene_index: int) -> np.random.Generator:
     """The Generator of one scene, derived from the run seed and the scene index."""
     return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(scene_index)]))
 
 
-def footprint_radius_m(extents, scale_m):
+def footprint_radius_m(extents: Array, scale_m: float) -> float:
     """Radius (m) of the circle around the object's x-z box footprint, whatever its yaw."""
     return 0.5 * scale_m * float(np.hypot(extents[0], extents[2]))
 
 
-def place_on_table(radii_m, rng, gap_m, tries):
+def place_on_table(radii_m: Sequence[float], rng: np.random.Generator, gap_m: float,
+                   tries: int) -> list[Array | None]:
     """Centres (x, z) on the table for discs of the given radii, none overlapping (gap_m apart).
 
     Positions are drawn in a disc that grows with every failed try, so scenes stay compact.
     Returns a list with an (2,) array per disc, or None where a disc could not be placed.
     """
-    placed, centres = [], []
+    placed: list[tuple[Array, float]] = []
+    centres: list[Array | None] = []
     for r in radii_m:
         spot = None
         for k in range(tries):
@@ -47,19 +67,19 @@ def place_on_table(radii_m, rng, gap_m, tries):
     return centres
 
 
-def place_mixed(radii_m, rng, cfg_scene):
+def place_mixed(radii_m: Sequence[float], rng: np.random.Generator, cfg_scene: dict[str, Any]) -> list[Array | None]:
     """place_on_table in a random order (scene.interleave_distractors): distractors then find
     spots among, in front of and behind the objects instead of only around them. Returns the
     centres in the order of `radii_m`."""
     order = rng.permutation(len(radii_m))
     spots = place_on_table([radii_m[i] for i in order], rng, cfg_scene["gap_m"], int(cfg_scene["placement_tries"]))
-    out = [None] * len(radii_m)
+    out: list[Array | None] = [None] * len(radii_m)
     for i, spot in zip(order, spots):
         out[i] = spot
     return out
 
 
-def look_at_cam2world(eye, target, roll_rad):
+def look_at_cam2world(eye: Array, target: Array, roll_rad: float) -> Array:
     """(4, 4) OpenCV camera-to-world pose at `eye` looking at `target`, world +y up, rolled."""
     z = target - eye
     z = z / np.linalg.norm(z)
@@ -74,7 +94,8 @@ def look_at_cam2world(eye, target, roll_rad):
     return T
 
 
-def centres_in_view(cam2world, points_world, K, width, height, margin):
+def centres_in_view(cam2world: Array, points_world: Array, K: Array, width: int, height: int,
+                    margin: float) -> int:
     """Number of world points projecting inside the image (margin: fraction of the size)."""
     world2cam = np.linalg.inv(cam2world)
     p = points_world @ world2cam[:3, :3].T + world2cam[:3, 3]
@@ -85,7 +106,8 @@ def centres_in_view(cam2world, points_world, K, width, height, margin):
     return int(np.sum(front & inside))
 
 
-def sample_views(rng, objects, cfg_camera, n_views, K, width, height):
+def sample_views(rng: np.random.Generator, objects: Sequence[SceneObject], cfg_camera: dict[str, Any],
+                 n_views: int, K: Array, width: int, height: int) -> tuple[Array | None, ...]:
     """One OpenCV camera-to-world pose per view, looking down at the objects.
 
     Each view tries `tries` random poses and keeps the first that sees every object centre,
@@ -114,7 +136,7 @@ def sample_views(rng, objects, cfg_camera, n_views, K, width, height):
     return tuple(poses)
 
 
-def sample_lights(rng, cfg_light):
+def sample_lights(rng: np.random.Generator, cfg_light: dict[str, Any]) -> tuple[Light, ...]:
     """Directional lights from the upper hemisphere and point lights above the table."""
     lights = []
     for _ in range(int(rng.integers(cfg_light["directional"][0], cfg_light["directional"][1] + 1))):
@@ -131,14 +153,14 @@ def sample_lights(rng, cfg_light):
     return tuple(lights)
 
 
-def resting_pose(extents, scale_m, xz, yaw):
+def resting_pose(extents: Array, scale_m: float, xz: Array, yaw: float) -> tuple[Array, Array]:
     """(R_obj2world, t_obj2world_m) of an upright object standing on the plane y = 0 at (x, z)."""
     R = rotation_y(yaw)
     t = np.array([xz[0], 0.5 * scale_m * extents[1], xz[1]])
     return R, t
 
 
-def random_rotation(rng):
+def random_rotation(rng: np.random.Generator) -> Array:
     """(3, 3) rotation uniform over SO(3) (a normalised Gaussian quaternion)."""
     w, x, y, z = (q := rng.normal(size=4)) / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -146,7 +168,8 @@ def random_rotation(rng):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def sample_flying(rng, candidates, cfg_scene):
+def sample_flying(rng: np.random.Generator, candidates: Sequence[Candidate],
+                  cfg_scene: dict[str, Any]) -> list[tuple[Array, float] | None]:
     """Per candidate: None (it stands on the table) or (R_obj2world (3, 3), height_m) of a
     distractor floating, randomly turned, its bounding sphere height_m above the table, with
     probability scene.flying_distractors. Draws nothing when that is 0 (the default)."""
@@ -161,19 +184,20 @@ def sample_flying(rng, candidates, cfg_scene):
     return out
 
 
-def flying_pose(fly, scale_m, xz):
+def flying_pose(fly: tuple[Array, float], scale_m: float, xz: Array) -> tuple[Array, Array]:
     """(R_obj2world, t_obj2world_m) of a flying distractor (sample_flying's (R, height_m)) above
     (x, z): its centre is its bounding sphere's (box diagonal scale_m) radius above that height."""
     R, height_m = fly
     return R, np.array([xz[0], height_m + 0.5 * scale_m, xz[1]])
 
 
-def sample_distractor_shape(rng, shapes):
+def sample_distractor_shape(rng: np.random.Generator, shapes: str) -> tuple[str, trimesh.Trimesh]:
     """(model_id, normalised mesh) of a distractor: scene.distractor_shapes 'simple' or 'varied'."""
     return sample_clutter_shape(rng) if shapes == "varied" else sample_distractor(rng)
 
 
-def sample_candidates(rng, cfg, mesh_source, scale_sampler):
+def sample_candidates(rng: np.random.Generator, cfg: dict[str, Any], mesh_source: MeshSource,
+                      scale_sampler: ScaleSampler) -> list[Candidate]:
     """The objects a scene may hold, before placement: a list of
     (class_id, synset, model_id, parts, extents (3,), scale_m), category objects then distractors."""
     sc = cfg["scene"]
@@ -196,7 +220,8 @@ def sample_candidates(rng, cfg, mesh_source, scale_sampler):
     return candidates
 
 
-def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
+def sample_scene(index: int, cfg: dict[str, Any], mesh_source: MeshSource, scale_sampler: ScaleSampler,
+                 backgrounds: BackgroundSource, K: Array) -> Scene:
     """Sample scene `index` of a run: objects, distractors, table, lights, background, views.
 
     cfg: the resolved datagen config; mesh_source.sample(class_id, rng) -> CategoryMesh;
@@ -210,7 +235,7 @@ def sample_scene(index, cfg, mesh_source, scale_sampler, backgrounds, K):
              for c, fly in zip(candidates, flying)]
     spots = place_mixed(radii, rng, sc) if sc["interleave_distractors"] else \
         place_on_table(radii, rng, sc["gap_m"], int(sc["placement_tries"]))
-    objects = []
+    objects: list[SceneObject] = []
     for (cid, synset, model_id, parts, extents, scale), spot, fly in zip(candidates, spots, flying):
         # yaw and materials are drawn before an object that found no spot is dropped, so that
         # every candidate consumes the same random numbers: whether one object fits does not
