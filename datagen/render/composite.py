@@ -6,18 +6,22 @@ an object shows only where it is in front of the real geometry: real objects occ
 ones, and the labels follow (mask, NOCS, boxes and handle visibility come from the masked passes).
 """
 
+from __future__ import annotations
+
 import cv2
 import numpy as np
 
+from nocs.type_aliases import Array
 
-def over_background(rgba, background_rgb):
+
+def over_background(rgba: Array, background_rgb: Array) -> Array:
     """(H, W, 4) uint8 premultiplied colour over (H, W, 3) uint8 RGB -> (H, W, 3) uint8."""
-    inverse = cv2.subtract(255, np.ascontiguousarray(rgba[:, :, 3]))
+    inverse = cv2.subtract(255, np.ascontiguousarray(rgba[:, :, 3]))  # type: ignore[call-overload]  # cv2's stubs take no scalar
     behind = cv2.multiply(background_rgb, cv2.merge((inverse, inverse, inverse)), scale=1 / 255)
     return cv2.add(cv2.cvtColor(np.ascontiguousarray(rgba), cv2.COLOR_RGBA2RGB), behind)
 
 
-def in_front_of_frame(object_depth_m, frame_depth_m, margin_m):
+def in_front_of_frame(object_depth_m: Array, frame_depth_m: Array, margin_m: float) -> Array:
     """(H, W) bool: pixels where a rendered object is visible in front of the frame's geometry.
 
     object_depth_m: rendered objects' depth (0 = none); frame_depth_m: the sensor's (0 = hole).
@@ -29,7 +33,7 @@ def in_front_of_frame(object_depth_m, frame_depth_m, margin_m):
     return drawn & ((frame_depth_m <= 0) | (object_depth_m <= frame_depth_m + margin_m))
 
 
-def _coverage_in_front(object_depth_m, visible, frame_depth_m, margin_m):
+def _coverage_in_front(object_depth_m: Array, visible: Array, frame_depth_m: Array, margin_m: float) -> Array:
     """(H, W) bool for the colour pass: `visible` on single-sampled object pixels, and on the
     anti-aliased fringe beyond them the test made with the nearest neighbouring object depth."""
     far = np.float32(1e9)
@@ -38,7 +42,8 @@ def _coverage_in_front(object_depth_m, visible, frame_depth_m, margin_m):
     return np.where(object_depth_m > 0, visible, fringe)
 
 
-def compose_over_frame(passes, frame_rgb, frame_depth_m, margin_m):
+def compose_over_frame(passes: dict[str, Array], frame_rgb: Array, frame_depth_m: Array,
+                       margin_m: float) -> tuple[Array, dict[str, Array]]:
     """Composite a view of objects (no table) over an RGB-D frame -> (rgb, composed passes).
 
     rgb: (H, W, 3) uint8. Composed passes: instance / handle only where the object is visible,

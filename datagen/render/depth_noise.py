@@ -18,7 +18,11 @@ The "kinect" model (a structured-light sensor, Kinect v1 class), pure numpy, in 
 real frame's depth is already a sensor's). Holes are 0.
 """
 
+from __future__ import annotations
+
 import numpy as np
+
+from nocs.type_aliases import Array
 
 KINECT = {
     "sigma_base_m": 0.0012, "sigma_quad_m": 0.0019, "sigma_min_z_m": 0.4, "sigma_angle_m": 0.0001,
@@ -28,7 +32,7 @@ KINECT = {
 MODELS = {"kinect": KINECT}
 
 
-def viewing_angles(depth_m, K):
+def viewing_angles(depth_m: Array, K: Array) -> Array:
     """(H, W) angle (radians) between each pixel's surface normal (from the back-projected depth's
     central differences; the border takes its inner neighbour's) and its viewing ray; pi/2 where
     the depth or a neighbour is a hole."""
@@ -51,7 +55,8 @@ def viewing_angles(depth_m, K):
     return np.pad(angle, 1, mode="edge") if min(H, W) > 2 else np.full((H, W), np.pi / 2)
 
 
-def sensor_depth(depth_m, rgb, K, rng, model="kinect", where=None):
+def sensor_depth(depth_m: Array, rgb: Array, K: Array, rng: np.random.Generator, model: str = "kinect",
+                 where: Array | None = None) -> Array:
     """(H, W) float metres (0 = none) as the sensor `model` (MODELS) would measure them.
 
     rgb (H, W, 3) uint8 (the view's colour, for dark surfaces); K (3, 3) intrinsics; rng a

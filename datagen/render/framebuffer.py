@@ -12,16 +12,25 @@ depth agrees to a few steps of the 24-bit depth buffer (micrometres; tests check
 pyrender's private framebuffer handles; with a pyrender that lacks them the public path is kept.
 """
 
+from __future__ import annotations
+
 import contextlib
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 
 import numpy as np
 from OpenGL import GL
 
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    import pyrender
+
 _ATTRIBUTES = ("_main_fb", "_main_fb_ms", "_main_fb_dims", "_read_main_framebuffer")
 
 
-def linear_depth_m(window_depth, znear_m, zfar_m):
+def linear_depth_m(window_depth: Array, znear_m: float, zfar_m: float) -> Array:
     """(H, W) float32 window depth in [0, 1] -> metres along the optical axis, 0 where 1 (no
     surface), with pyrender's formula and float32 operation order."""
     ndc = 2.0 * window_depth - 1.0
@@ -38,7 +47,7 @@ class FramebufferReader:
     uint8, depth_m (H, W) float32 or None).
     """
 
-    def __init__(self, offscreen_renderer, znear_m, zfar_m):
+    def __init__(self, offscreen_renderer: pyrender.OffscreenRenderer, znear_m: float, zfar_m: float) -> None:
         self.gl_renderer = offscreen_renderer._renderer
         self.znear_m, self.zfar_m = float(znear_m), float(zfar_m)
         self.want_depth = True
@@ -48,7 +57,7 @@ class FramebufferReader:
             self.gl_renderer._read_main_framebuffer = self._read
 
     @contextlib.contextmanager
-    def single_sampled(self):
+    def single_sampled(self) -> Iterator[None]:
         """Within: passes draw into the single-sampled framebuffer (once it exists) and are read
         from it directly. For passes drawn with multisampling disabled (pyrender's SEG)."""
         r = self.gl_renderer
@@ -62,7 +71,7 @@ class FramebufferReader:
         finally:
             r._main_fb_ms, self.direct = multisampled, False
 
-    def _read(self, scene, flags):
+    def _read(self, scene: pyrender.Scene, flags: int) -> tuple[Array, Array | None]:
         r = self.gl_renderer
         width, height = r._main_fb_dims
         if not self.direct:

@@ -5,27 +5,35 @@ object edges: p_cam = K^-1 [u, v, 1] z, nocs = R^T (p_cam - t) / s + 0.5. Each o
 found inside its bounding box (one scipy.ndimage.find_objects pass over the instance image).
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from scipy import ndimage
 
 from nocs import categories
 from nocs.dataset_io import BACKGROUND_MASK_VALUE, MetaLine
 from nocs.pose import backproject_pixels, camera_to_nocs, make_RT
+from datagen.scene.description import SceneObject
+from nocs.type_aliases import Array
 
 
-def object_pose_in_camera(obj, cam2world):
+def object_pose_in_camera(obj: SceneObject, cam2world: Array) -> tuple[Array, Array]:
     """-> (R_obj2cam (3, 3), t_obj2cam_m (3,)) in OpenCV axes for one SceneObject."""
     world2cam = np.linalg.inv(cam2world)
     return world2cam[:3, :3] @ obj.R_obj2world, world2cam[:3, :3] @ obj.t_obj2world_m + world2cam[:3, 3]
 
 
-def instance_boxes(instance, max_id):
+def instance_boxes(instance: Array, max_id: int) -> dict[int, tuple[slice, slice]]:
     """{inst_id: (slice rows, slice cols)} of the ids 1..max_id present in `instance` (H, W)."""
     found = ndimage.find_objects(instance, max_label=max_id)
     return {i + 1: box for i, box in enumerate(found) if box is not None}
 
 
-def nocs_map(depth_m, instance, objects, poses, K, boxes=None, foreground=None):
+def nocs_map(depth_m: Array, instance: Array, objects: Sequence[SceneObject], poses: dict[int, tuple[Array, Array]],
+             K: Array, boxes: dict[int, tuple[slice, slice]] | None = None, foreground: Array | None = None) -> Array:
     """(H, W, 3) float32 NOCS coordinates of every object pixel (0 elsewhere).
 
     depth_m (H, W) metres, instance (H, W) ids, poses {inst_id: (R_obj2cam, t_obj2cam_m)},
@@ -49,7 +57,8 @@ def nocs_map(depth_m, instance, objects, poses, K, boxes=None, foreground=None):
     return out
 
 
-def handle_visible(obj, passes, min_handle_pixels, box=None, table=categories.NOCS):
+def handle_visible(obj: SceneObject, passes: dict[str, Array], min_handle_pixels: int,
+                   box: tuple[slice, slice] | None = None, table: categories.CategoryTable = categories.NOCS) -> int:
     """1 if the camera sees at least `min_handle_pixels` of the 'handle' part of an object of a
     category with the handle rule (the mug's, nocs.categories), else 0.
 
@@ -66,8 +75,9 @@ def handle_visible(obj, passes, min_handle_pixels, box=None, table=categories.NO
     return int(count >= min_handle_pixels)
 
 
-def view_labels(passes, objects, cam2world, K, min_handle_pixels, scene_objects=None,
-                table=categories.NOCS):
+def view_labels(passes: dict[str, Array], objects: Sequence[SceneObject], cam2world: Array, K: Array,
+                min_handle_pixels: int, scene_objects: Sequence[SceneObject] | None = None,
+                table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """Labels of one view. Returns dict with 'coord' (H, W, 3), 'coord_foreground' (H, W) bool (the
     pixels with coordinates), 'mask' (H, W) uint8 (255 = none), 'meta' (list of MetaLine) and
     'label' (the `_label.pkl` dict).

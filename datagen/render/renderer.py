@@ -16,10 +16,14 @@ pyrender's order with its ties (the parts of one object share a pose) broken by 
 were added, not by memory addresses, so a view's pixels do not depend on the process.
 """
 
+from __future__ import annotations
+
 import dataclasses
 import functools
 import itertools
 import os
+from collections.abc import Iterator, Mapping
+from typing import TYPE_CHECKING, Any
 import weakref
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -32,12 +36,18 @@ from datagen.scene.materials import pattern_texture, vertex_colors, wrapped_uv  
 from datagen.meshes.looks import MeshLook, look_of  # noqa: E402
 from datagen.scene.description import Light, Material  # noqa: E402
 from datagen.render.shading import baked_colors, light_irradiance  # noqa: E402
+from datagen.scene.description import Scene, SceneObject  # noqa: E402
+from nocs.cameras import Intrinsics  # noqa: E402
+from nocs.type_aliases import Array  # noqa: E402
+
+if TYPE_CHECKING:
+    import trimesh
 
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 _TABLE_CODE = (0, 0, 255)
 
 
-def _pbr(material, texture=None):
+def _pbr(material: Material, texture: Array | None = None) -> pyrender.MetallicRoughnessMaterial:
     kwargs = dict(baseColorFactor=np.asarray(material.base_color, dtype=np.float64),
                   metallicFactor=float(material.metallic), roughnessFactor=float(material.roughness))
     if texture is not None:
@@ -45,7 +55,7 @@ def _pbr(material, texture=None):
     return pyrender.MetallicRoughnessMaterial(**kwargs)
 
 
-def _table_grid(size_xz, cells=24):
+def _table_grid(size_xz: tuple[float, float], cells: int = 24) -> tuple[Array, Array, Array]:
     """Vertices (V, 3), uv (V, 2) and faces (F, 3) of the table top: a grid on y = 0 whose
     upper side faces +y; the texture repeats every 0.5 m."""
     sx, sz = size_xz
@@ -58,7 +68,7 @@ def _table_grid(size_xz, cells=24):
     return vertices, uv, faces
 
 
-def draw_order(added, gl):
+def draw_order(added: Mapping[pyrender.Node, int], gl: pyrender.Scene) -> list[pyrender.Node]:
     """The mesh nodes of pyrender Scene `gl` in pyrender's draw order (opaque ones, then
     transparent ones, each far to near by their pose's origin), ties in the order `added` ({node:
     a number growing as nodes are added}) gives: pyrender leaves ties in its node set's order, which follows memory addresses,
@@ -79,7 +89,12 @@ class SceneRenderer:
     the lights (pbr).
     """
 
-    def __init__(self, width, height, intrinsics, znear_m=0.05, zfar_m=20.0, shading="baked"):
+    _added: weakref.WeakKeyDictionary[pyrender.Node, int]
+    _epoch: tuple[int, tuple] | None
+    _meshes: dict[tuple, Any]
+
+    def __init__(self, width: int, height: int, intrinsics: Intrinsics, znear_m: float = 0.05, zfar_m: float = 20.0,
+                 shading: str = "baked") -> None:
         if shading not in ("baked", "pbr"):
             raise ValueError(f"lighting.shading {shading!r}: expected 'baked' or 'pbr'")
         self.width, self.height, self.shading = int(width), int(height), shading
@@ -102,23 +117,23 @@ class SceneRenderer:
         self._objects_material = pyrender.MetallicRoughnessMaterial(
             baseColorFactor=np.ones(4), metallicFactor=0.0, roughnessFactor=1.0)
 
-    def close(self):
+    def close(self) -> None:
         self.renderer.delete()
 
-    def _pbr_material(self, material):
+    def _pbr_material(self, material: Material) -> pyrender.MetallicRoughnessMaterial:
         key = ("material", material)
         if key not in self._meshes:
             self._meshes[key] = _pbr(material)
         return self._meshes[key]
 
-    def _pattern_texture(self, material):
+    def _pattern_texture(self, material: Material) -> Array:
         """The texture of a procedural pattern (made once per scene)."""
         key = ("pattern", material.pattern, material.base_color)
         if key not in self._meshes:
             self._meshes[key] = (None, pattern_texture(material.pattern, material.base_color))
         return self._meshes[key][1]
 
-    def _textured_material(self, material, look):
+    def _textured_material(self, material: Material, look: MeshLook) -> pyrender.MetallicRoughnessMaterial:
         """The GL material of a part drawn with its mesh's texture: the base colour factor in the
         PBR shader; in the baked (unlit) pass the scene's light gain, as the shared material."""
         key = ("texture", id(look), material if self.shading == "pbr" else None)
@@ -133,7 +148,8 @@ class SceneRenderer:
                     baseColorTexture=pyrender.Texture(source=look.texture, source_channels="RGB")))
         return self._meshes[key][1]
 
-    def _table_mesh(self, scene):
+    def _table_mesh(self, scene: Scene) -> pyrender.Mesh:
+        assert scene.table_size_m is not None and scene.table_material is not None  # _build: a table
         vertices, uv, faces = _table_grid(scene.table_size_m)
         normals = np.tile([0.0, 1.0, 0.0], (len(vertices), 1))
         irradiance = (light_irradiance(vertices, normals, scene.lights, scene.ambient)
@@ -146,7 +162,7 @@ class SceneRenderer:
             color_0=baked_colors(np.ones_like(vertices), irradiance),
             material=_pbr(material, scene.table_texture))])
 
-    def _part_mesh(self, scene, obj, mesh, material):
+    def _part_mesh(self, scene: Scene, obj: SceneObject, mesh: trimesh.Trimesh, material: Material) -> pyrender.Mesh:
         """The pyrender Mesh of one object part with its vertex colours: baked lighting computed
         in the object's own (metric) frame, with the lights moved into it, so views that light
         the object alike share the Mesh and its GL buffers; the bare albedo for the PBR shader."""
@@ -193,7 +209,7 @@ class SceneRenderer:
         self._meshes[key] = (mesh, pyrender.Mesh([prim]))  # holds the part: its id stays unique
         return self._meshes[key][1]
 
-    def _build(self, scene):
+    def _build(self, scene: Scene) -> tuple[pyrender.Scene, dict[pyrender.Node, tuple[int, int, int]], pyrender.Node]:
         if self._epoch != (scene.index, scene.seed):
             self._epoch, self._meshes = (scene.index, scene.seed), {}
         gain = float(scene.light_gain)
@@ -224,7 +240,7 @@ class SceneRenderer:
             self._added[node] = next(self._count)
         return gl, seg, cam_node
 
-    def render(self, scene):
+    def render(self, scene: Scene) -> Iterator[dict[str, Array]]:
         """Yield the passes dict of every view of `scene`, in view order."""
         gl, seg, cam_node = self._build(scene)
         flags_color = pyrender.RenderFlags.RGBA

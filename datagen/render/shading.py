@@ -7,10 +7,17 @@ colour = albedo * (ambient + sum_k I_k max(0, n . l_k) / max(1, r_k^2)), clipped
 with r_k the distance to a point light in metres (directional lights: r_k = 1).
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable
+
 import numpy as np
 
+from datagen.scene.description import Light
+from nocs.type_aliases import Array
 
-def light_irradiance(points_world, normals_world, lights, ambient):
+
+def light_irradiance(points_world: Array, normals_world: Array, lights: Iterable[Light], ambient: float) -> Array:
     """(V, 3) points and unit normals (world) -> (V, 3) RGB irradiance factors >= 0."""
     total = np.full((len(points_world), 3), float(ambient))
     for light in lights:
@@ -27,7 +34,7 @@ def light_irradiance(points_world, normals_world, lights, ambient):
     return total
 
 
-def baked_colors(albedo_rgb, irradiance):
+def baked_colors(albedo_rgb: Array, irradiance: Array) -> Array:
     """(V, 3) albedo in [0, 1] and irradiance -> (V, 4) uint8 RGBA vertex colours."""
     rgb = np.clip(albedo_rgb * irradiance, 0.0, 1.0)
     return np.concatenate([np.rint(rgb * 255), np.full((len(rgb), 1), 255)], axis=1).astype(np.uint8)

@@ -10,10 +10,20 @@ Objects and labels are untouched: only surface pixels change, in the synthetic-t
 table) and the RGB-D mode (the real plane's visible pixels), and for any shading.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
+
+from datagen.scene.description import SceneObject
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    import trimesh
 
 STAMP_PX = 64  # stamp resolution across its square
 
@@ -26,7 +36,8 @@ class ShadowStamp:
     occlusion: np.ndarray
 
 
-def shadow_stamp(parts, scale_m, strength, softness):
+def shadow_stamp(parts: Iterable[tuple[str, trimesh.Trimesh]], scale_m: float, strength: float,
+                 softness: float) -> ShadowStamp:
     """The ShadowStamp of an object from its parts (normalised frame) and scale s (metres)."""
     points = np.concatenate([np.asarray(m.vertices)[:, [0, 2]] for _, m in parts]) * scale_m
     radius = float(np.max(np.linalg.norm(points, axis=1)))
@@ -44,7 +55,7 @@ def shadow_stamp(parts, scale_m, strength, softness):
                               ).astype(np.float32))
 
 
-def stamp_to_image(stamp, obj, world2cam, K):
+def stamp_to_image(stamp: ShadowStamp, obj: SceneObject, world2cam: Array, K: Array) -> Array:
     """(3, 3) homography from stamp pixels (column, row; centres at integers) to image pixels.
 
     stamp px -> object-local (x, z) on the plane -> world (x, 0, z) -> camera -> K: the plane
@@ -63,7 +74,8 @@ def stamp_to_image(stamp, obj, world2cam, K):
     return np.asarray(K) @ plane_to_cam @ local_to_world @ grid
 
 
-def _stamp_box_px(stamp, obj, world2cam, K, width, height):
+def _stamp_box_px(stamp: ShadowStamp, obj: SceneObject, world2cam: Array, K: Array, width: int,
+                  height: int) -> tuple[int, int, int, int] | None:
     """Image-space (x0, y0, x1, y1) bounding the stamp's square, or None when the square is not
     wholly in front of the camera (then it is skipped: a surface under the camera is not seen)."""
     c = np.array([[sx, 0.0, sz] for sx in (-1, 1) for sz in (-1, 1)]) * stamp.half_m
@@ -79,7 +91,8 @@ def _stamp_box_px(stamp, obj, world2cam, K, width, height):
     return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else None
 
 
-def shadow_occlusion_box(stamps, objects, cam2world, K, width, height):
+def shadow_occlusion_box(stamps: Sequence[ShadowStamp], objects: Sequence[SceneObject], cam2world: Array, K: Array,
+                         width: int, height: int) -> tuple[Array | None, tuple[int, int, int, int] | None]:
     """(occlusion, box): occlusion (y1 - y0, x1 - x0) float32 in [0, 1) of the world plane y = 0
     over the image box (x0, y0, x1, y1) that the stamps of `objects` reach (equal lengths), or
     (None, None) when none does. Each stamp is warped into the image by its homography
@@ -87,7 +100,7 @@ def shadow_occlusion_box(stamps, objects, cam2world, K, width, height):
     world2cam = np.linalg.inv(np.asarray(cam2world, dtype=np.float64))
     boxes = [(stamp, obj, _stamp_box_px(stamp, obj, world2cam, K, width, height))
              for stamp, obj in zip(stamps, objects)]
-    boxes = [b for b in boxes if b[2] is not None]
+    boxes = [(stamp, obj, box) for stamp, obj, box in boxes if box is not None]
     if not boxes:
         return None, None
     ux0, uy0 = min(b[2][0] for b in boxes), min(b[2][1] for b in boxes)
@@ -102,7 +115,8 @@ def shadow_occlusion_box(stamps, objects, cam2world, K, width, height):
     return 1.0 - light, (ux0, uy0, ux1, uy1)
 
 
-def shadow_occlusion(stamps, objects, cam2world, K, width, height):
+def shadow_occlusion(stamps: Sequence[ShadowStamp], objects: Sequence[SceneObject], cam2world: Array, K: Array,
+                     width: int, height: int) -> Array:
     """(H, W) float32 occlusion in [0, 1) of the world plane y = 0 seen by the camera (0 where no
     stamp reaches): shadow_occlusion_box pasted into a full image."""
     full = np.zeros((height, width), np.float32)
@@ -112,7 +126,8 @@ def shadow_occlusion(stamps, objects, cam2world, K, width, height):
     return full
 
 
-def apply_contact_shadows(rgb, occlusion, surface, box=None):
+def apply_contact_shadows(rgb: Array, occlusion: Array, surface: Array,
+                          box: tuple[int, int, int, int] | None = None) -> Array:
     """Darken `rgb` (H, W, 3) uint8 by `occlusion` on the `surface` (H, W) bool pixels -> new rgb.
 
     occlusion is (H, W), or the crop of the image box (x0, y0, x1, y1) when `box` is given.
