@@ -28,7 +28,7 @@ UP_AXES = ("y", "z", "auto")
 UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 UNITS = tuple(UNITS_M) + ("auto",)
 
-DEFAULTS = {
+DEFAULTS: dict[str, Any] = {
     "seed": 0,
     "image": {"width": 640, "height": 480},
     "camera": {

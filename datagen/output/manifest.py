@@ -11,9 +11,12 @@ shared flock (once their claim is done) and must match the manifest they wrote. 
 system has no flock, a warning says that only the one-after-the-other check applies.
 """
 
+from __future__ import annotations
+
 import fcntl
 import json
 import os
+from typing import Any
 import sys
 import time
 
@@ -21,6 +24,7 @@ from nocs.atomic import atomic_write_bytes
 from nocs.config import check_same_settings
 from nocs.dataset_io import MANIFEST_NAME
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 OTHER_SETTINGS = "the folder holds data made with other settings"
 OTHER_RUN = "another datagen render is writing into this folder with other settings"
@@ -28,13 +32,13 @@ ADVICE = "resume with the same arguments or choose another --out"
 _RETRIES = 50          # waits of 0.1 s for a live run's manifest (its claimer may have failed)
 
 
-def has_scenes(out):
+def has_scenes(out: StrPath) -> bool:
     """True when `out` holds at least one finished scene folder (<scene:05d>)."""
     return any(len(name) == 5 and name.isdigit() and os.path.isdir(os.path.join(out, name))
                for name in os.listdir(out))
 
 
-def read_manifest(path):
+def read_manifest(path: StrPath) -> dict[str, Any] | None:
     """The manifest at `path` as a dict, or None when there is none; DataError when unreadable."""
     try:
         with open(path) as f:
@@ -48,23 +52,23 @@ def read_manifest(path):
     return old
 
 
-def write_manifest(path, manifest):
+def write_manifest(path: StrPath, manifest: dict[str, Any]) -> None:
     atomic_write_bytes(path, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
 
 
 class ManifestClaim:
     """The shared flock of a run on its output folder; release() when the run ends."""
 
-    def __init__(self, fd):
+    def __init__(self, fd: int | None) -> None:
         self.fd = fd
 
-    def release(self):
+    def release(self) -> None:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
 
 
-def _flock(fd, mode):
+def _flock(fd: int, mode: int) -> bool | None:
     """flock -> True, False when another process holds a conflicting lock (LOCK_NB), None when the
     file system has no flock."""
     try:
@@ -76,7 +80,7 @@ def _flock(fd, mode):
         return None
 
 
-def claim_manifest(out, new):
+def claim_manifest(out: StrPath, new: dict[str, Any]) -> ManifestClaim:
     """Write `<out>/manifest.json` (the dict `new`) or check the one there -> ManifestClaim.
 
     DataError(manifest, '<why> (<key> <old> there, <new> here, ...): <advice>') when a finished
@@ -114,7 +118,7 @@ def claim_manifest(out, new):
         raise
 
 
-def _write_or_check(path, out, new):
+def _write_or_check(path: StrPath, out: StrPath, new: dict[str, Any]) -> None:
     """With no other run live: check the manifest against `new` once a scene exists, then write."""
     old = read_manifest(path) if has_scenes(out) else None
     if old is not None:
@@ -123,7 +127,7 @@ def _write_or_check(path, out, new):
     write_manifest(path, new)
 
 
-def _check_live(path, old, new):
+def _check_live(path: StrPath, old: dict[str, Any] | None, new: dict[str, Any]) -> None:
     """The manifest a live run wrote (`old`; None: removed under us) must hold `new`'s settings."""
     if old is None:
         raise DataError(path, f"{OTHER_RUN}: the manifest was removed: {ADVICE}")

@@ -17,19 +17,29 @@ Shards write into one folder side by side: a model's files depend on its model_i
 is written atomically, so two processes writing the same model leave the same bytes.
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from datagen.meshes.looks import look_of
 from nocs.atomic import atomic_write_bytes
 from nocs.png import encode_png
+from nocs.type_aliases import Array, StrPath
+
+if TYPE_CHECKING:
+    import trimesh
+    from datagen.scene.description import SceneObject
 
 NOCS_FILE_FLIP = np.array([1.0, 1.0, -1.0])  # NOCS frame <-> CAMERA's model.obj files
 MODEL_FILE_NAMES = ("model.obj", "bbox.txt")
 
 
-def obj_text(vertices, faces, uv=None):
+def obj_text(vertices: Array, faces: Array, uv: Array | None = None) -> str:
     """Wavefront OBJ text ('v x y z', 1-based 'f a b c') of (V, 3) vertices and (F, 3) faces;
     with uv (V, 2): also 'vt u v' lines, faces 'f a/a b/b c/c' and the material of MTL_NAME.
 
@@ -51,13 +61,13 @@ def obj_text(vertices, faces, uv=None):
 MTL_NAME, MATERIAL_NAME, TEXTURE_NAME = "model.mtl", "material_0", "texture.png"
 
 
-def mtl_text(base_color):
+def mtl_text(base_color: Sequence[float]) -> str:
     """model.mtl naming the texture (map_Kd) with the base colour as Kd."""
     r, g, b = (float(c) for c in base_color[:3])
     return f"newmtl {MATERIAL_NAME}\nKd {r:.6f} {g:.6f} {b:.6f}\nmap_Kd {TEXTURE_NAME}\n"
 
 
-def model_files(parts):
+def model_files(parts: Sequence[tuple[str, trimesh.Trimesh]]) -> dict[str, bytes]:
     """{'model.obj': bytes, 'bbox.txt': bytes} (and model.mtl, texture.png for a textured mesh) of a
     model given as (name, Trimesh) parts in the NOCS frame (datagen.meshes: tight box centred at
     the origin, diagonal 1)."""
@@ -76,12 +86,12 @@ def model_files(parts):
             MTL_NAME: mtl_text(look.base_color).encode(), TEXTURE_NAME: encode_png(look.texture)}
 
 
-def model_dir(root, subset, synset, model_id):
+def model_dir(root: StrPath, subset: str, synset: str, model_id: str) -> str:
     """`<root>/<subset>/<synset>/<model_id>`."""
     return os.path.join(os.fspath(root), subset, synset, model_id)
 
 
-def write_obj_models(root, subset, objects):
+def write_obj_models(root: StrPath, subset: str, objects: Iterable[SceneObject]) -> int:
     """Write model.obj and bbox.txt of every SceneObject's model under `<root>/<subset>/` (files
     already there are left as they are: same model_id, same bytes). Returns the files written."""
     written = 0

@@ -9,11 +9,16 @@ and file writes run on one background thread (ISA-L's deflate releases the GIL),
 rendering of the next view; the bytes do not depend on it.
 """
 
+from __future__ import annotations
+
 import collections
 import concurrent.futures
 import glob
 import json
 import os
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 import re
 
 import numpy as np
@@ -21,6 +26,10 @@ import numpy as np
 from nocs.atomic import atomic_directory, remove_stale_directories
 from nocs.dataset_io import encode_color, encode_coord, encode_depth, encode_mask, format_meta
 from nocs.label_io import encode_label
+from nocs.type_aliases import Array, StrPath
+
+if TYPE_CHECKING:
+    from datagen.scene.description import Scene, SceneObject
 
 _TMP_PATTERN = re.compile(r"^\.tmp-(\d{5})-")
 SCENE_RECORD = "scene.json"
@@ -29,11 +38,11 @@ VIEW_FILE_KINDS = ("color.png", "mask.png", "coord.png", "depth.png", "meta.txt"
 MAX_PENDING_VIEWS = 2  # views encoded ahead of the writer thread (bounds the memory held)
 
 
-def scene_dir(out, scene_index):
+def scene_dir(out: StrPath, scene_index: int) -> str:
     return os.path.join(out, f"{scene_index:05d}")
 
 
-def depth_to_mm(depth_m):
+def depth_to_mm(depth_m: Array) -> Array:
     """(H, W) float metres -> (H, W) uint16 millimetres, rounded, clipped to 0..65535."""
     mm = np.multiply(depth_m, 1000.0, dtype=np.float32)
     np.rint(mm, out=mm)
@@ -41,7 +50,7 @@ def depth_to_mm(depth_m):
     return mm.astype(np.uint16)
 
 
-def view_files(view_index, labels, depth_m, rgb, png_level):
+def view_files(view_index: int, labels: dict[str, Any], depth_m: Array, rgb: Array, png_level: int) -> dict[str, bytes]:
     """The files of one view as {name: bytes}; depth is written in millimetres (uint16); PNGs by
     nocs.png at ISA-L deflate level `png_level` (0-3)."""
     prefix = f"{view_index:04d}"
@@ -55,19 +64,19 @@ def view_files(view_index, labels, depth_m, rgb, png_level):
     }
 
 
-def _object_record(o):
+def _object_record(o: SceneObject) -> dict[str, Any]:
     return {"inst_id": o.inst_id, "class_id": o.class_id, "synset": o.synset,
             "model_id": o.model_id, "scale_m": round(o.scale_m, 6),
             "extents": [round(float(e), 6) for e in o.extents]}
 
 
-def _placement_record(o):
+def _placement_record(o: SceneObject) -> dict[str, Any]:
     yaw = float(np.degrees(np.arctan2(o.R_obj2world[0, 2], o.R_obj2world[0, 0])))
     return {"inst_id": o.inst_id, "t_obj2world_m": [round(float(v), 6) for v in o.t_obj2world_m],
             "yaw_deg": round(yaw, 4)}
 
 
-def scene_record(scene, frames_root=None):
+def scene_record(scene: Scene, frames_root: StrPath | None = None) -> dict[str, Any]:
     """JSON-able description of a scene: seed entropy and objects (for provenance); for a scene on
     RGB-D frames (datagen.rgbd.mixed_reality) also each view's frame, plane and placements."""
     record = {"scene": scene.index, "seed": list(scene.seed), "views": len(scene.cam2world)}
@@ -85,13 +94,17 @@ def scene_record(scene, frames_root=None):
     return record
 
 
-def _write_files(folder, files):
+def _write_files(folder: StrPath, files: dict[str, bytes]) -> None:
     for name, data in files.items():
         with open(os.path.join(folder, name), "wb") as f:
             f.write(data)
 
 
-def files_record(folder, out, model_files=()):
+def _write_view(folder: StrPath, job: Callable[[], dict[str, bytes]]) -> None:
+    _write_files(folder, job())
+
+
+def files_record(folder: StrPath, out: StrPath, model_files: Iterable[str] = ()) -> dict[str, dict[str, int]]:
     """The done-record of a scene folder: {"files": {name: bytes}} of the files in it and
     {"models": {path relative to out: bytes}} of `model_files` (paths relative to out)."""
     files = {e.name: e.stat().st_size for e in os.scandir(folder) if e.is_file()}
@@ -99,7 +112,7 @@ def files_record(folder, out, model_files=()):
     return {"files": dict(sorted(files.items())), "models": dict(sorted(models.items()))}
 
 
-def scene_damage(out, scene_index, n_views):
+def scene_damage(out: StrPath, scene_index: int, n_views: int) -> str | None:
     """Why the finished scene folder `<out>/<scene:05d>` is not whole, or None when it is: a file
     (or model file) of its done-record missing or of another size, an unreadable scene.json or
     record. A folder without a record (an older render) is checked by its file names only."""
@@ -140,7 +153,7 @@ def scene_damage(out, scene_index, n_views):
     return None
 
 
-def damaged_model_files(out, scene_index):
+def damaged_model_files(out: StrPath, scene_index: int) -> list[str]:
     """Paths (absolute) of the model files a scene's done-record lists whose size differs."""
     try:
         with open(os.path.join(scene_dir(out, scene_index), FILES_RECORD)) as f:
@@ -152,7 +165,9 @@ def damaged_model_files(out, scene_index):
             if os.path.isfile(p) and os.path.getsize(p) != size]
 
 
-def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=(), model_files=()):
+def write_scene(out: StrPath, scene: Scene, view_jobs: Iterable[Callable[[], dict[str, bytes]]],
+                frames_root: StrPath | None = None, first_jobs: Iterable[Callable[[], object]] = (),
+                model_files: Iterable[str] = ()) -> None:
     """Write every view's files, scene.json and the done-record (files.json, listing also
     `model_files`, paths relative to out) into `<out>/<scene:05d>` atomically.
 
@@ -167,7 +182,7 @@ def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=(), model_fi
             pending = collections.deque(pool.submit(job) for job in first_jobs)
             try:
                 for job in view_jobs:
-                    pending.append(pool.submit(lambda j=job: _write_files(tmp, j())))
+                    pending.append(pool.submit(_write_view, tmp, job))
                     while len(pending) > MAX_PENDING_VIEWS:
                         pending.popleft().result()
                 while pending:
@@ -182,7 +197,7 @@ def write_scene(out, scene, view_jobs, frames_root=None, first_jobs=(), model_fi
             json.dump(record, f, indent=1)
 
 
-def remove_stale_temporaries(out, scene_indices):
+def remove_stale_temporaries(out: StrPath, scene_indices: Iterable[int]) -> None:
     """Delete temporary folders left by a killed run, for the given scene indices only, and only
     those whose writer is gone (nocs.atomic.remove_stale_directories): shards and concurrent runs
     side by side in the same folder keep their work in progress."""

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from nocs.pose import umeyama_similarity
+from nocs.type_aliases import Array
 
 RANSAC_ITERATIONS = 128          # NOCS's and SPD's maxIter
 RANSAC_SAMPLE = 5                # points per hypothesis (theirs)
@@ -46,7 +47,7 @@ class Fit:
     unit: str
 
 
-def _residuals(nocs_c, points_m, s, R, t):
+def _residuals(nocs_c: Array, points_m: Array, s: float, R: Array, t: Array) -> Array:
     return np.linalg.norm(points_m - (s * nocs_c @ R.T + t), axis=1)
 
 

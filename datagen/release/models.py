@@ -21,6 +21,7 @@ import numpy as np
 
 from nocs.errors import DataError
 from nocs.input_files import read_text
+from nocs.type_aliases import Array, ArrayLike, StrPath
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class ModelSize:
     path: str
 
 
-def _obj_extents(path):
+def _obj_extents(path: StrPath) -> Array:
     """(3,) extents of the `v` lines of an OBJ file."""
     vertices = [line.split()[1:4] for line in read_text(path).splitlines() if line.startswith("v ")]
     try:
@@ -45,7 +46,7 @@ def _obj_extents(path):
     return v.max(axis=0) - v.min(axis=0)
 
 
-def _numbers(path, count):
+def _numbers(path: StrPath, count: int) -> Array:
     try:
         values = np.array(read_text(path).split(), dtype=np.float64)
     except ValueError:
@@ -55,7 +56,7 @@ def _numbers(path, count):
     return values
 
 
-def _checked(extents, path):
+def _checked(extents: ArrayLike, path: StrPath) -> tuple[Array, float]:
     extents = np.abs(np.asarray(extents, dtype=np.float64))
     norm = float(np.linalg.norm(extents))
     if not norm > 0:
@@ -63,7 +64,7 @@ def _checked(extents, path):
     return extents, norm
 
 
-def _subsets(models_root):
+def _subsets(models_root: StrPath) -> list[str]:
     root = os.fspath(models_root)
     try:
         below = sorted(e.path for e in os.scandir(root) if e.is_dir())

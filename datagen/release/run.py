@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
+from collections.abc import Callable, Iterator
 
 from tqdm import tqdm
 
@@ -33,6 +34,7 @@ from nocs.dataset_io import camera_folder, dataset_intrinsics, dataset_table, fi
 from nocs.errors import DataError
 from nocs.label_io import save_label
 from nocs.safe_pickle import read_pickle
+from nocs.cameras import Intrinsics
 
 RECORD_NAME = "datagen_labels"
 
@@ -56,7 +58,7 @@ def record_path(root: str, shard: int, n_shards: int) -> str:
 
 
 @lru_cache(maxsize=256)
-def _intrinsics(root: str, scene_dir: str, text: str | None, size: tuple[int, int]):
+def _intrinsics(root: str, scene_dir: str, text: str | None, size: tuple[int, int]) -> Intrinsics:
     return dataset_intrinsics(camera_folder(os.path.join(scene_dir, "view"), root), text, size)
 
 
@@ -94,6 +96,7 @@ def process_view(settings: Settings, prefix: str) -> dict[str, Any]:
             else:
                 gt = read_gt(path)
         result = label_view(prefix, settings.models, K, gt, settings.table)
+        assert result.label is not None   # label_view labels the view or raises DataError
         save_label(prefix + "_label.pkl", result.label)
     except DataError as err:
         return out | {"status": "failed", "lines": [f"{prefix}: not labelled: {err}"]}
@@ -115,7 +118,7 @@ def _process(prefix: str) -> dict[str, Any]:
     return process_view(_SETTINGS, prefix)
 
 
-def _results(settings: Settings, prefixes: list[str], workers: int):
+def _results(settings: Settings, prefixes: list[str], workers: int) -> Iterator[dict[str, Any]]:
     """process_view of every prefix, in order, in this process or a spawn pool whose workers
     ignore SIGINT (Ctrl-C reaches the main process, which stops them)."""
     if workers <= 1 or len(prefixes) <= 1:
@@ -137,7 +140,7 @@ def _results(settings: Settings, prefixes: list[str], workers: int):
 
 def label_release(root: str, models: str, gt_results: str | None = None, intrinsics: str | None = None,
                   workers: int = 1, shard: int = 0, n_shards: int = 1, force: bool = False,
-                  progress: bool = True, log=print) -> dict[str, Any]:
+                  progress: bool = True, log: Callable[[str], object] = print) -> dict[str, Any]:
     """Write `_label.pkl` beside every view under `root` (those of shard `shard` of `n_shards`, a
     contiguous block of the sorted views) -> the run record (also written to record_path).
     log: called with each line (instance left out, view not labelled, ground truth missing)."""

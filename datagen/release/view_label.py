@@ -68,7 +68,7 @@ def _empty_label() -> dict[str, Any]:
 
 
 def _finish(rows: list[dict[str, Any]], table: categories.CategoryTable) -> dict[str, Any]:
-    label = _empty_label()
+    label: dict[str, Any] = _empty_label()
     if rows:
         label = {"class_ids": [r["class_id"] for r in rows], "instance_ids": [r["inst_id"] for r in rows],
                  "model_list": [r["model"] for r in rows],
@@ -138,7 +138,7 @@ def label_view(prefix: str, models_root: str, K: np.ndarray, gt: dict[str, np.nd
         v, u = np.nonzero(inst & has_coord)
         nocs = crop_coord[v, u]
         j = match_gt(gt, line.class_id, bbox, taken) if gt is not None else None
-        if j is not None:
+        if j is not None and gt is not None:   # (j is None without gt)
             taken.add(j)
             s, R, t = split_RT(gt["RTs"][j])
             hv = int(gt["handle_visibility"][j])
