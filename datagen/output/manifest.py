@@ -16,9 +16,9 @@ from __future__ import annotations
 import fcntl
 import json
 import os
-from typing import Any
 import sys
 import time
+from typing import Any
 
 from nocs.atomic import atomic_write_bytes
 from nocs.config import check_same_settings

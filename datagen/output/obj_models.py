@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -33,10 +32,20 @@ from nocs.type_aliases import Array, StrPath
 
 if TYPE_CHECKING:
     import trimesh
-    from datagen.scene.description import SceneObject
 
 NOCS_FILE_FLIP = np.array([1.0, 1.0, -1.0])  # NOCS frame <-> CAMERA's model.obj files
 MODEL_FILE_NAMES = ("model.obj", "bbox.txt")
+
+
+class ModelObject(Protocol):
+    """What the model files are made from: a datagen.scene SceneObject (output stands below scene)."""
+
+    @property
+    def synset(self) -> str: ...
+    @property
+    def model_id(self) -> str: ...
+    @property
+    def parts(self) -> tuple: ...
 
 
 def obj_text(vertices: Array, faces: Array, uv: Array | None = None) -> str:
@@ -91,7 +100,7 @@ def model_dir(root: StrPath, subset: str, synset: str, model_id: str) -> str:
     return os.path.join(os.fspath(root), subset, synset, model_id)
 
 
-def write_obj_models(root: StrPath, subset: str, objects: Iterable[SceneObject]) -> int:
+def write_obj_models(root: StrPath, subset: str, objects: Iterable[ModelObject]) -> int:
     """Write model.obj and bbox.txt of every SceneObject's model under `<root>/<subset>/` (files
     already there are left as they are: same model_id, same bytes). Returns the files written."""
     written = 0

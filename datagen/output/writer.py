@@ -16,10 +16,9 @@ import concurrent.futures
 import glob
 import json
 import os
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any
-from typing import TYPE_CHECKING
 import re
+from collections.abc import Callable, Iterable
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -28,14 +27,46 @@ from nocs.dataset_io import encode_color, encode_coord, encode_depth, encode_mas
 from nocs.label_io import encode_label
 from nocs.type_aliases import Array, StrPath
 
-if TYPE_CHECKING:
-    from datagen.scene.description import Scene, SceneObject
-
 _TMP_PATTERN = re.compile(r"^\.tmp-(\d{5})-")
 SCENE_RECORD = "scene.json"
 FILES_RECORD = "files.json"
 VIEW_FILE_KINDS = ("color.png", "mask.png", "coord.png", "depth.png", "meta.txt", "label.pkl")
 MAX_PENDING_VIEWS = 2  # views encoded ahead of the writer thread (bounds the memory held)
+
+
+class RecordedObject(Protocol):
+    """What scene.json records of an object: a datagen.scene SceneObject (output stands below scene)."""
+
+    @property
+    def inst_id(self) -> int: ...
+    @property
+    def class_id(self) -> int: ...
+    @property
+    def synset(self) -> str: ...
+    @property
+    def model_id(self) -> str: ...
+    @property
+    def scale_m(self) -> float: ...
+    @property
+    def extents(self) -> Array: ...
+    @property
+    def R_obj2world(self) -> Array: ...
+    @property
+    def t_obj2world_m(self) -> Array: ...
+
+
+class RecordedScene(Protocol):
+    """What scene.json records of a scene: a datagen.scene Scene, or an RGB-D scene with its `views`
+    (datagen.rgbd.mixed_reality)."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def seed(self) -> tuple: ...
+    @property
+    def cam2world(self) -> tuple: ...
+    @property
+    def objects(self) -> tuple: ...
 
 
 def scene_dir(out: StrPath, scene_index: int) -> str:
@@ -64,19 +95,19 @@ def view_files(view_index: int, labels: dict[str, Any], depth_m: Array, rgb: Arr
     }
 
 
-def _object_record(o: SceneObject) -> dict[str, Any]:
+def _object_record(o: RecordedObject) -> dict[str, Any]:
     return {"inst_id": o.inst_id, "class_id": o.class_id, "synset": o.synset,
             "model_id": o.model_id, "scale_m": round(o.scale_m, 6),
             "extents": [round(float(e), 6) for e in o.extents]}
 
 
-def _placement_record(o: SceneObject) -> dict[str, Any]:
+def _placement_record(o: RecordedObject) -> dict[str, Any]:
     yaw = float(np.degrees(np.arctan2(o.R_obj2world[0, 2], o.R_obj2world[0, 0])))
     return {"inst_id": o.inst_id, "t_obj2world_m": [round(float(v), 6) for v in o.t_obj2world_m],
             "yaw_deg": round(yaw, 4)}
 
 
-def scene_record(scene: Scene, frames_root: StrPath | None = None) -> dict[str, Any]:
+def scene_record(scene: RecordedScene, frames_root: StrPath | None = None) -> dict[str, Any]:
     """JSON-able description of a scene: seed entropy and objects (for provenance); for a scene on
     RGB-D frames (datagen.rgbd.mixed_reality) also each view's frame, plane and placements."""
     record = {"scene": scene.index, "seed": list(scene.seed), "views": len(scene.cam2world)}
@@ -165,7 +196,7 @@ def damaged_model_files(out: StrPath, scene_index: int) -> list[str]:
             if os.path.isfile(p) and os.path.getsize(p) != size]
 
 
-def write_scene(out: StrPath, scene: Scene, view_jobs: Iterable[Callable[[], dict[str, bytes]]],
+def write_scene(out: StrPath, scene: RecordedScene, view_jobs: Iterable[Callable[[], dict[str, bytes]]],
                 frames_root: StrPath | None = None, first_jobs: Iterable[Callable[[], object]] = (),
                 model_files: Iterable[str] = ()) -> None:
     """Write every view's files, scene.json and the done-record (files.json, listing also
