@@ -19,8 +19,8 @@ import signal
 import time
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
 from collections.abc import Callable, Iterator
+from typing import Any
 
 from tqdm import tqdm
 

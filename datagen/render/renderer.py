@@ -22,9 +22,9 @@ import dataclasses
 import functools
 import itertools
 import os
+import weakref
 from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
-import weakref
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 

@@ -7,9 +7,7 @@ Every function takes an explicit numpy Generator; a scene's Generator is seeded 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
