@@ -3,13 +3,19 @@
 Every function takes an explicit numpy Generator; the same generator state gives the same image.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import cv2
 import numpy as np
 
 from fastposecnn.config import AUGMENT
+from nocs.type_aliases import Array
 
 
-def color_jitter(rgb, rng, brightness, contrast, saturation, hue_deg):
+def color_jitter(rgb: Array, rng: np.random.Generator, brightness: float, contrast: float, saturation: float,
+                 hue_deg: float) -> Array:
     """(H, W, 3) uint8 -> uint8: random brightness/contrast/saturation factors in [1-a, 1+a],
     hue shift in [-hue_deg, hue_deg] degrees, applied in a random order."""
     img = rgb.astype(np.float32)
@@ -32,18 +38,18 @@ def color_jitter(rgb, rng, brightness, contrast, saturation, hue_deg):
     return img.astype(np.uint8)
 
 
-def gaussian_blur(rgb, sigma_px):
+def gaussian_blur(rgb: Array, sigma_px: float) -> Array:
     """(H, W, 3) uint8 blurred with an isotropic Gaussian of sigma_px pixels."""
     return cv2.GaussianBlur(rgb, (0, 0), sigmaX=float(sigma_px), sigmaY=float(sigma_px))
 
 
-def gaussian_noise(rgb, rng, std):
+def gaussian_noise(rgb: Array, rng: np.random.Generator, std: float) -> Array:
     """(H, W, 3) uint8 plus i.i.d. Gaussian noise of `std` grey levels, clipped."""
     noisy = rgb.astype(np.float32) + rng.normal(0.0, std, rgb.shape).astype(np.float32)
     return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
 
-def photometric(rgb, rng, params=None):
+def photometric(rgb: Array, rng: np.random.Generator, params: dict[str, Any] | None = None) -> Array:
     """Apply jitter, then blur and noise each with its probability; returns a new uint8 image."""
     p = dict(AUGMENT, **(params or {}))
     out = color_jitter(rgb, rng, p["brightness"], p["contrast"], p["saturation"], p["hue_deg"])

@@ -1,11 +1,15 @@
 """Batching of NocsViews samples with a variable number of instances per image."""
 
+from __future__ import annotations
+
+from typing import Any
+
 import torch
 
 DENSE_KEYS = ("image", "K", "class_map", "instance_map", "quaternion", "xy", "log_z", "sizes_m")
 
 
-def collate(samples):
+def collate(samples: list[dict[str, Any]]) -> dict[str, Any]:
     """list of samples -> batch dict.
 
     Dense keys are stacked to (B, ...) ("image": (B, H, W, 3) uint8, see
@@ -14,7 +18,7 @@ def collate(samples):
     could not be read (left out of the batch, so B may be 0).
     """
     good = [s for s in samples if "bad" not in s]
-    batch = {"bad": [s["bad"] for s in samples if "bad" in s],
+    batch: dict[str, Any] = {"bad": [s["bad"] for s in samples if "bad" in s],
              "views": [s["view"] for s in good],
              "instances": [s["instances"] for s in good]}
     for key in DENSE_KEYS:
@@ -22,7 +26,7 @@ def collate(samples):
     return batch
 
 
-def batch_to(batch, device):
+def batch_to(batch: dict[str, Any], device: torch.device | str) -> dict[str, Any]:
     """Copy the tensors of a batch to `device` (non_blocking); lists of dicts included."""
     out = dict(batch)
     for key in DENSE_KEYS:

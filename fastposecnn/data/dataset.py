@@ -6,7 +6,11 @@ the dense targets of fastposecnn.data.targets. Bad views never raise inside a lo
 the sample is {"bad": (path, problem)} and the caller decides (raise, or skip and count).
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -19,9 +23,11 @@ from nocs.resize import resize_image, resize_nearest
 from fastposecnn.data import augment
 from fastposecnn.data.targets import build_targets
 from fastposecnn.data.view_cameras import view_cameras
+from nocs.type_aliases import Array, StrPath
 
 
-def crop_view(rgb, mask, intr, crop_wh, rng):
+def crop_view(rgb: Array, mask: Array, intr: Intrinsics, crop_wh: Sequence[int],
+              rng: np.random.Generator) -> tuple[Array, Array, Intrinsics]:
     """A random crop of crop_wh = (W, H) pixels -> (rgb, mask, intrinsics with the principal
     point moved by the crop's offset); the whole view when it is not larger than the crop."""
     h, w = mask.shape
@@ -49,8 +55,10 @@ class NocsViews(torch.utils.data.Dataset):
     max_views: keep the first n views only.
     """
 
-    def __init__(self, root, size=None, intrinsics=None, augment=None, seed=0, skip_bad=False,
-                 crop=None, max_views=None, zoom=None):
+    def __init__(self, root: StrPath, size: tuple[int, int] | None = None, intrinsics: str | None = None,
+                 augment: dict[str, Any] | None = None, seed: int = 0, skip_bad: bool = False,
+                 crop: tuple[int, int] | None = None, max_views: int | None = None,
+                 zoom: tuple[float, float] | None = None) -> None:
         self.root = os.fspath(root)
         self.zoom = tuple(float(z) for z in zoom) if zoom else None
         self.size = tuple(size) if size else None
@@ -80,7 +88,7 @@ class NocsViews(torch.utils.data.Dataset):
         self.cameras, self._camera_of = view_cameras(self.root, self.prefixes, size, intrinsics)
         self.table = dataset_io.dataset_table(self.root, self.prefixes)   # each view's render's, one for all
 
-    def has_instances(self):
+    def has_instances(self) -> bool:
         """True when a readable label of the views holds an object instance (read until the first
         one; views without objects are negatives, but a set of nothing else teaches no pose)."""
         for prefix in self.prefixes:
@@ -91,7 +99,7 @@ class NocsViews(torch.utils.data.Dataset):
                 continue
         return False
 
-    def _stored_size(self):
+    def _stored_size(self) -> tuple[int, int]:
         """(W, H) of the first readable colour image (unreadable ones are reported per view)."""
         for prefix in self.prefixes:
             size = dataset_io.image_size(prefix + "_color.png")
@@ -100,27 +108,27 @@ class NocsViews(torch.utils.data.Dataset):
         raise DataError(self.root, "no readable *_color.png")
 
     @staticmethod
-    def _missing_file(prefix):
+    def _missing_file(prefix: str) -> tuple[str, str] | None:
         for kind in ("_mask.png", "_label.pkl"):
             if not os.path.isfile(prefix + kind):
                 hint = "; " + LABEL_HINT if kind == "_label.pkl" else ""
                 return prefix + kind, "file not found" + hint
         return None
 
-    def view_intrinsics(self, prefix):
+    def view_intrinsics(self, prefix: str) -> Intrinsics:
         """The stored Intrinsics of view `prefix`: the given `intrinsics` for all views, else those
         of the nearest render folder above it (fastposecnn.data.view_cameras, resolved once at
         construction)."""
         return self._camera_of[prefix].used
 
-    def set_epoch(self, epoch):
+    def set_epoch(self, epoch: int) -> None:
         """Select the crop and augmentation draws of `epoch`."""
         self.epoch = int(epoch)
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.prefixes)
 
-    def read(self, index, scale=1.0):
+    def read(self, index: int, scale: float = 1.0) -> tuple[Array, Array, dict[str, Any], Intrinsics]:
         """-> (rgb (H, W, 3) uint8, mask (H, W) uint8, label, Intrinsics), resized (to `size`
         times `scale`), no crop or augmentation."""
         prefix = self.prefixes[index]
@@ -137,14 +145,14 @@ class NocsViews(torch.utils.data.Dataset):
         rgb, mask, intr = resize_image(rgb, size), resize_nearest(mask, size), intr.at_size(*size)
         return rgb, mask, label, intr
 
-    def zoom_scale(self, rng):
+    def zoom_scale(self, rng: np.random.Generator) -> float:
         """The enlargement of one sample (1.0 without zoom; draws from rng only with zoom)."""
         if self.zoom is None:
             return 1.0
         lo, hi = np.log(self.zoom[0]), np.log(self.zoom[1])
         return float(np.exp(rng.uniform(lo, hi)))
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: int) -> dict[str, Any]:
         prefix = self.prefixes[index]
         rng = np.random.default_rng([self.seed, self.epoch, index])
         scale = self.zoom_scale(rng)

@@ -6,13 +6,18 @@ R_obj2cam (w, x, y, z), the unit vector to its projected centre, log t_z and its
 Pixels of distractors, of unlabelled ids and of the background are class 0 with zero targets.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
 
 from nocs import pose
 from nocs.dataset_io import BACKGROUND_MASK_VALUE
+from nocs.type_aliases import Array
 
 
-def instance_list(mask, label, K):
+def instance_list(mask: Array, label: dict[str, Any], K: Array) -> dict[str, Array]:
     """Instances of `label` that have pixels in `mask` (H, W) uint8 -> dict of (N, ...) arrays.
 
     class_ids (N,) int64, masks (N, H, W) bool, rotations (N, 3, 3) R_obj2cam, translations_m
@@ -41,7 +46,7 @@ def instance_list(mask, label, K):
     }
 
 
-def build_targets(mask, label, K):
+def build_targets(mask: Array, label: dict[str, Any], K: Array) -> dict[str, Any]:
     """(H, W) uint8 instance ids (255 = background), validated label dict, (3, 3) K -> dict.
 
     class_map (H, W) int64 0..K; instance_map (H, W) int64 (0 = none, i + 1 = instance i of
@@ -58,7 +63,7 @@ def build_targets(mask, label, K):
     xy = np.zeros((2, h, w), np.float32)
     log_z = np.zeros((1, h, w), np.float32)
     sizes_m = np.zeros((3, h, w), np.float32)
-    quats = pose.quaternion_from_matrix(inst["rotations"]) if len(inst["class_ids"]) else []
+    quats: Array | list = pose.quaternion_from_matrix(inst["rotations"]) if len(inst["class_ids"]) else []
     for i, m in enumerate(inst["masks"]):
         vs, us = np.nonzero(m)
         class_map[vs, us] = inst["class_ids"][i]

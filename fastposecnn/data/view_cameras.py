@@ -8,12 +8,17 @@ override (data.intrinsics) replaces every folder's; where it replaces a camera a
 the caller announces it (`overridden`).
 """
 
+from __future__ import annotations
+
 import os
 from dataclasses import dataclass
+from collections.abc import Sequence
+from typing import Any
 
 from nocs import dataset_io
 from nocs.cameras import Intrinsics, check_principal_point, parse_intrinsics, same_camera
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 STATED_BY_FILE = (dataset_io.MANIFEST_NAME, dataset_io.INTRINSICS_FILE_NAME)
 
@@ -32,11 +37,11 @@ class FolderCamera:
     views: int = 0
 
     @property
-    def overridden(self):
+    def overridden(self) -> bool:
         """True when an override replaced a camera that the folder's own file states."""
         return self.stated_by in STATED_BY_FILE and not same_camera(self.used, self.stated)
 
-    def record(self):
+    def record(self) -> dict[str, Any]:
         """JSON-ready: folder, views, intrinsics used (fx, fy, cx, cy, width, height), source;
         with an override, the folder's own camera too."""
         out = {"folder": self.folder, "views": self.views, "intrinsics": self.used.as_dict(),
@@ -45,13 +50,13 @@ class FolderCamera:
             out["stated"] = {"intrinsics": self.stated.as_dict(), "by": self.stated_by}
         return out
 
-    def line(self, role):
+    def line(self, role: str) -> str:
         """One line for the run's output: which camera the `role` (train | val) views are read with."""
         k = self.used
         return (f"fpc-train: {role} views of {self.folder} ({self.views}): intrinsics {k.text()} at "
                 f"{k.width}x{k.height} ({self.source})")
 
-    def warning(self, role):
+    def warning(self, role: str) -> str:
         """The one `warning:` line of an override of a stated camera."""
         s, k = self.stated, self.used
         return (f"warning: {self.source} overrides the camera that "
@@ -59,7 +64,8 @@ class FolderCamera:
                 f"the {role} views there are read with {k.text()} at {k.width}x{k.height}")
 
 
-def view_cameras(root, prefixes, size, override=None):
+def view_cameras(root: StrPath, prefixes: Sequence[str], size: tuple[int, int],
+                 override: str | None = None) -> tuple[list[FolderCamera], dict[str, FolderCamera]]:
     """-> ([FolderCamera], {prefix: its FolderCamera}): one per render folder under `root` holding
     any of `prefixes`, in order of first view. size: (W, H) of the stored views (what presets and
     bare numbers describe); override: data.intrinsics ('camera' | 'real' | 'fx,fy,cx,cy[@WxH]') or None. DataError naming
