@@ -9,8 +9,12 @@ ships (fastposecnn.model.pretrained); a torchvision-style file name `<arch>-<hex
 match the sha256 prefix it carries, as torch.hub checks it.
 """
 
+from __future__ import annotations
+
 import hashlib
 import os
+from collections.abc import Mapping
+from typing import Any
 import re
 
 import torch
@@ -21,20 +25,21 @@ from fastposecnn.model.mobilenet import MobileNetV2Encoder
 from fastposecnn.model.pretrained import packaged_weights
 from fastposecnn.model.resnet import ResNetEncoder
 from fastposecnn.torch_files import load_torch_bytes, read_file_bytes
+from nocs.type_aliases import StrPath
 
 ENCODERS = {"resnet18": lambda: ResNetEncoder("resnet18"), "resnet34": lambda: ResNetEncoder("resnet34"),
             "mobilenet_v2": MobileNetV2Encoder}
 _HASH_IN_NAME = re.compile(r"-([0-9a-f]{8,64})\.pth?$")
 
 
-def build_encoder(name):
+def build_encoder(name: str) -> nn.Module:
     """Encoder `name` (ENCODERS) with random weights."""
     if name not in ENCODERS:
         raise ValueError(f"unknown backbone {name!r} (known: {', '.join(ENCODERS)})")
     return ENCODERS[name]()
 
 
-def file_sha256(path):
+def file_sha256(path: StrPath) -> str:
     """Hex sha256 of the file at `path`."""
     digest = hashlib.sha256()
     with open(path, "rb") as f:
@@ -43,7 +48,7 @@ def file_sha256(path):
     return digest.hexdigest()
 
 
-def load_torchvision_weights(encoder, state_dict, path="<state dict>"):
+def load_torchvision_weights(encoder: nn.Module, state_dict: Mapping[str, Any], path: StrPath = "<state dict>") -> None:
     """Load a torchvision state dict of the encoder's architecture into `encoder` (strict; the
     classifier's keys dropped; a `module.` prefix or a {"state_dict": ...} wrapper accepted)."""
     if isinstance(state_dict, dict) and isinstance(state_dict.get("state_dict"), dict):
@@ -69,7 +74,7 @@ def load_torchvision_weights(encoder, state_dict, path="<state dict>"):
     encoder.load_state_dict(sd, strict=True)
 
 
-def read_weights_file(path, expected_sha256=None):
+def read_weights_file(path: StrPath, expected_sha256: str | None = None) -> tuple[Any, str]:
     """torch-load a weights file (weights only) after checking its hash -> (object, sha256 hex).
 
     expected_sha256: the full hash it must have; else a `-<hex>.pth` name must match its prefix."""
@@ -83,12 +88,12 @@ def read_weights_file(path, expected_sha256=None):
     return load_torch_bytes(data, path, "weights file"), sha
 
 
-def _resolve(source, backbone):
+def _resolve(source: StrPath, backbone: str) -> tuple[StrPath, str | None]:
     """(path, expected sha256 or None) of a weights source: "imagenet" or a path."""
     return packaged_weights(backbone) if source == "imagenet" else (source, None)
 
 
-def load_backbone_file(encoder, source):
+def load_backbone_file(encoder: nn.Module, source: StrPath) -> dict[str, str]:
     """Load `source` ("imagenet": the packaged ImageNet file of the encoder's architecture; or a
     path) into `encoder` -> {"file": its base name, "sha256": hex}."""
     path, expected = _resolve(source, encoder.name)
@@ -97,7 +102,7 @@ def load_backbone_file(encoder, source):
     return {"file": os.path.basename(path), "sha256": sha}
 
 
-def imagenet_classifier(backbone="mobilenet_v2", source="imagenet"):
+def imagenet_classifier(backbone: str = "mobilenet_v2", source: StrPath = "imagenet") -> nn.Module:
     """The encoder with its ImageNet head, loaded from `source` (read once) -> eval-mode module
     mapping (B, 3, H, W) ImageNet-normalised images to (B, 1000) logits."""
     encoder = build_encoder(backbone)
@@ -115,10 +120,10 @@ def imagenet_classifier(backbone="mobilenet_v2", source="imagenet"):
 
 
 class _Classifier(nn.Module):
-    def __init__(self, encoder, head):
+    def __init__(self, encoder: nn.Module, head: nn.Module) -> None:
         super().__init__()
         self.encoder, self.head = encoder, head
 
-    def forward(self, images):
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
         feats = self.encoder(images)[-1]
         return self.head(torch.flatten(nn.functional.adaptive_avg_pool2d(feats, 1), 1))

@@ -12,6 +12,11 @@ adds log(f / f_c) of each image (f = sqrt(fx fy)), so `log_z` is always log metr
 network needs only what it sees in pixels.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -20,6 +25,7 @@ from fastposecnn.config import MODEL
 from fastposecnn.model import outputs as contract
 from fastposecnn.model.fpn import FPNDecoder
 from fastposecnn.model.backbones import build_encoder, load_backbone_file
+from nocs.type_aliases import StrPath
 
 HEAD_STRIDE = 4
 
@@ -34,11 +40,11 @@ class FastPoseCNN(nn.Module):
     (checkpoints store them).
     """
 
-    def __init__(self, *, backbone=MODEL["backbone"], num_classes=MODEL["num_classes"],
-                 pyramid_channels=MODEL["pyramid_channels"],
-                 segmentation_channels=MODEL["segmentation_channels"], separable=MODEL["separable"],
-                 dropout=MODEL["dropout"], pad_multiple=MODEL["pad_multiple"], depth=MODEL["depth"],
-                 canonical_focal_px=MODEL["canonical_focal_px"]):
+    def __init__(self, *, backbone: str = MODEL["backbone"], num_classes: int = MODEL["num_classes"],
+                 pyramid_channels: int = MODEL["pyramid_channels"],
+                 segmentation_channels: int = MODEL["segmentation_channels"], separable: bool = MODEL["separable"],
+                 dropout: float = MODEL["dropout"], pad_multiple: int = MODEL["pad_multiple"],
+                 depth: str = MODEL["depth"], canonical_focal_px: float = MODEL["canonical_focal_px"]) -> None:
         super().__init__()
         self.config = {"backbone": backbone, "num_classes": int(num_classes),
                        "pyramid_channels": int(pyramid_channels),
@@ -59,14 +65,14 @@ class FastPoseCNN(nn.Module):
             width = sum(contract.channels(f, self.num_classes) for f in contract.decoder_fields(name))
             self.heads[name] = nn.Conv2d(segmentation_channels, width, 1)
 
-    def pad(self, images):
+    def pad(self, images: torch.Tensor) -> torch.Tensor:
         """(B, 3, H, W) -> zero-padded (right, bottom) to multiples of pad_multiple."""
         m = self.pad_multiple
         h, w = images.shape[-2:]
         ph, pw = (-h) % m, (-w) % m
         return F.pad(images, (0, pw, 0, ph)) if ph or pw else images
 
-    def heads_forward(self, feats, names):
+    def heads_forward(self, feats: list[torch.Tensor], names: Sequence[str]) -> dict[str, torch.Tensor]:
         """Encoder maps -> {field: (B, channels, H', W')} at the heads' stride, for `names`."""
         out = {}
         for decoder in contract.decoders_for(names):
@@ -79,7 +85,7 @@ class FastPoseCNN(nn.Module):
                 start += n
         return out
 
-    def depth_offset(self, K, batch):
+    def depth_offset(self, K: torch.Tensor | None, batch: int) -> torch.Tensor | None:
         """(B, 1, 1, 1) log(f / f_c) to add to the canonical head (zeros for metric depth)."""
         if self.config["depth"] == "metric":
             return None
@@ -90,7 +96,8 @@ class FastPoseCNN(nn.Module):
         focal = torch.sqrt(K[:, 0, 0] * K[:, 1, 1])
         return torch.log(focal / self.config["canonical_focal_px"]).view(-1, 1, 1, 1)
 
-    def forward(self, images, outputs=contract.NAMES, full_resolution=True, K=None):
+    def forward(self, images: torch.Tensor, outputs: Sequence[str] = contract.NAMES, full_resolution: bool = True,
+                K: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """(B, 3, H, W) normalised images (+ K (B, 3, 3) or (3, 3) intrinsics at this size, needed
         for canonical depth) -> raw outputs dict of the fields `outputs` (only their decoders run).
 
@@ -116,7 +123,7 @@ class FastPoseCNN(nn.Module):
         return out
 
 
-def build_model(model_kwargs=None, backbone_weights=None):
+def build_model(model_kwargs: dict[str, Any] | None = None, backbone_weights: StrPath | None = None) -> FastPoseCNN:
     """FastPoseCNN(**model_kwargs). backbone_weights: None (random), "imagenet" (the packaged
     file) or a path to a torchvision state dict of the backbone (e.g. resnet18-f37072fd.pth);
     `model.backbone_start` records what the encoder started from (None or {"file", "sha256"})."""

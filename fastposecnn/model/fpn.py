@@ -8,14 +8,19 @@ the smaller maps instead of every level being upsampled to stride 4. The output 
 stride 4; the heads upsample once, after their 1x1 convs.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import torch.nn.functional as F
 from torch import nn
+import torch
 
 
 class ConvBNReLU(nn.Sequential):
     """3x3 conv (or depthwise 3x3 + pointwise 1x1 when `separable`) + BatchNorm + ReLU."""
 
-    def __init__(self, in_ch, out_ch, separable=False):
+    def __init__(self, in_ch: int, out_ch: int, separable: bool = False) -> None:
         if separable:
             layers = [nn.Conv2d(in_ch, in_ch, 3, 1, 1, groups=in_ch, bias=False),
                       nn.Conv2d(in_ch, out_ch, 1, bias=False)]
@@ -31,8 +36,8 @@ class FPNDecoder(nn.Module):
     (B, segmentation_channels, H/4, W/4).
     """
 
-    def __init__(self, in_channels, pyramid_channels=64, segmentation_channels=32,
-                 dropout=0.2, separable=False):
+    def __init__(self, in_channels: Sequence[int], pyramid_channels: int = 64, segmentation_channels: int = 32,
+                 dropout: float = 0.2, separable: bool = False) -> None:
         super().__init__()
         self.lateral = nn.ModuleList(nn.Conv2d(c, pyramid_channels, 1) for c in in_channels)
         self.smooth = nn.ModuleList(ConvBNReLU(pyramid_channels, segmentation_channels, separable)
@@ -40,7 +45,7 @@ class FPNDecoder(nn.Module):
         self.dropout = nn.Dropout2d(dropout) if dropout > 0 else nn.Identity()
         self.out_channels = segmentation_channels
 
-    def forward(self, feats):
+    def forward(self, feats: Sequence[torch.Tensor]) -> torch.Tensor:
         p = self.lateral[-1](feats[-1])
         pyramid = [p]
         for i in range(len(feats) - 2, -1, -1):

@@ -1,5 +1,7 @@
 """Inference preparation: BatchNorm folded into the preceding convolutions, channels_last."""
 
+from __future__ import annotations
+
 import copy
 
 import torch
@@ -8,7 +10,7 @@ from torch import nn
 from fastposecnn.model.resnet import BasicBlock, ResNetEncoder
 
 
-def fold_batchnorm(conv, bn):
+def fold_batchnorm(conv: nn.Conv2d, bn: nn.BatchNorm2d) -> None:
     """Fold an eval-mode BatchNorm2d into the Conv2d before it, in place (conv gets a bias)."""
     with torch.no_grad():
         scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
@@ -18,7 +20,7 @@ def fold_batchnorm(conv, bn):
         conv.bias = nn.Parameter(new_bias)
 
 
-def fuse_batchnorm(model, inplace=False):
+def fuse_batchnorm(model: nn.Module, inplace: bool = False) -> nn.Module:
     """Return a copy of `model` (a FastPoseCNN, eval mode) with every BatchNorm folded away
     (`model` itself, changed, when inplace).
 
@@ -41,7 +43,8 @@ def fuse_batchnorm(model, inplace=False):
     return fused
 
 
-def prepare_for_inference(model, fuse=True, channels_last=True, inplace=False):
+def prepare_for_inference(model: nn.Module, fuse: bool = True, channels_last: bool = True,
+                          inplace: bool = False) -> nn.Module:
     """Eval-mode copy of `model` (`model` itself, changed, when inplace: a model loaded for
     inference only) for fast inference: BatchNorm folded, channels_last weights."""
     out = (model if inplace else copy.deepcopy(model)).eval()

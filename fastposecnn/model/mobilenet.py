@@ -6,7 +6,10 @@ classifier (`classifier.1`, 1280 -> 1000) is not part of the encoder (fastposecn
 builds it for checking a weights file).
 """
 
+from __future__ import annotations
+
 from torch import nn
+import torch
 
 # (expansion t, output channels c, repeats n, first stride s) of the inverted residual stages
 STAGES = ((1, 16, 1, 1), (6, 24, 2, 2), (6, 32, 3, 2), (6, 64, 4, 2), (6, 96, 3, 1),
@@ -19,7 +22,7 @@ TAPS = (3, 6, 13, 18)            # indices into `features` whose outputs the dec
 class ConvBNReLU6(nn.Sequential):
     """k x k conv (groups for depthwise) + BatchNorm + ReLU6; torchvision's names 0, 1, 2."""
 
-    def __init__(self, in_ch, out_ch, kernel=3, stride=1, groups=1):
+    def __init__(self, in_ch: int, out_ch: int, kernel: int = 3, stride: int = 1, groups: int = 1) -> None:
         super().__init__(nn.Conv2d(in_ch, out_ch, kernel, stride, (kernel - 1) // 2, groups=groups,
                                    bias=False),
                          nn.BatchNorm2d(out_ch), nn.ReLU6(inplace=True))
@@ -29,7 +32,7 @@ class InvertedResidual(nn.Module):
     """1x1 expansion (t > 1), 3x3 depthwise at `stride`, linear 1x1 projection, residual when the
     shape is kept (torchvision's `conv` Sequential)."""
 
-    def __init__(self, in_ch, out_ch, stride, expansion):
+    def __init__(self, in_ch: int, out_ch: int, stride: int, expansion: int) -> None:
         super().__init__()
         hidden = int(round(in_ch * expansion))
         self.use_residual = stride == 1 and in_ch == out_ch
@@ -38,7 +41,7 @@ class InvertedResidual(nn.Module):
                    nn.Conv2d(hidden, out_ch, 1, bias=False), nn.BatchNorm2d(out_ch)]
         self.conv = nn.Sequential(*layers)
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         return x + self.conv(x) if self.use_residual else self.conv(x)
 
 
@@ -52,7 +55,7 @@ class MobileNetV2Encoder(nn.Module):
     name = "mobilenet_v2"
     head_prefix = "classifier."
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__()
         blocks = [ConvBNReLU6(3, STEM_CHANNELS, stride=2)]
         in_ch = STEM_CHANNELS
@@ -68,11 +71,11 @@ class MobileNetV2Encoder(nn.Module):
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out")
 
-    def _channels(self, index):
+    def _channels(self, index: int) -> int:
         block = self.features[index]
         return block[1].num_features if isinstance(block, ConvBNReLU6) else block.conv[-1].num_features
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         feats = []
         for i, block in enumerate(self.features):
             x = block(x)

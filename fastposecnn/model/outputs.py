@@ -16,7 +16,10 @@ input and outputs["stride"] = s (only "mask" at H x W). `sample_pixels` reads ei
 full-resolution pixels with the same numbers as bilinear upsampling would give.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -29,7 +32,7 @@ class Field:
 
     name: str
     decoder: str
-    width: int = None
+    width: int | None = None
 
 
 FIELDS = (Field("mask", "mask"), Field("quaternion", "rotation", 4), Field("xy", "translation", 2),
@@ -40,18 +43,18 @@ POSE_FIELDS = tuple(f.name for f in FIELDS if f.width is not None)
 DECODERS = tuple(dict.fromkeys(f.decoder for f in FIELDS))
 
 
-def decoder_fields(decoder):
+def decoder_fields(decoder: str) -> tuple[str, ...]:
     """Field names made by `decoder`, in channel order of its head."""
     return tuple(f.name for f in FIELDS if f.decoder == decoder)
 
 
-def channels(name, num_classes):
+def channels(name: str, num_classes: int) -> int:
     """Channels of field `name` for C = num_classes (background included)."""
     width = BY_NAME[name].width
     return num_classes if width is None else width * (num_classes - 1)
 
 
-def class_block(name, k):
+def class_block(name: str, k: int) -> slice:
     """slice of the channels of object class k (1..K) in field `name`."""
     width = BY_NAME[name].width
     if width is None:
@@ -59,7 +62,7 @@ def class_block(name, k):
     return slice(width * (k - 1), width * k)
 
 
-def decoders_for(names):
+def decoders_for(names: Sequence[str]) -> tuple[str, ...]:
     """The decoders needed to make the fields `names`, in the model's order."""
     unknown = [n for n in names if n not in BY_NAME]
     if unknown:
@@ -67,7 +70,8 @@ def decoders_for(names):
     return tuple(d for d in DECODERS if any(BY_NAME[n].decoder == d for n in names))
 
 
-def sample_pixels(outputs, b, y, x, k, names=POSE_FIELDS):
+def sample_pixels(outputs: Mapping[str, torch.Tensor], b: torch.Tensor, y: torch.Tensor, x: torch.Tensor,
+                  k: torch.Tensor, names: Sequence[str] = POSE_FIELDS) -> dict[str, torch.Tensor]:
     """Values of class block k at full-resolution pixels, for each field in `names`.
 
     outputs: raw outputs (full resolution or stride form); b, y, x (P,) int64 image, row and

@@ -7,6 +7,8 @@ below (fastposecnn.model.backbones loads it; its `imagenet_classifier` rebuilds 
 network from such a file, to check that the weights are the real ones: they classify a photo).
 """
 
+from __future__ import annotations
+
 import importlib.util
 import os
 
@@ -16,7 +18,7 @@ from nocs.errors import DataError
 class PackagedWeights:
     """Where a package keeps a weights file and the file's sha256."""
 
-    def __init__(self, package, relative_path, sha256, install):
+    def __init__(self, package: str, relative_path: str, sha256: str, install: str) -> None:
         self.package, self.relative_path, self.sha256, self.install = package, relative_path, sha256, install
 
 
@@ -28,7 +30,7 @@ PACKAGED = {
 }
 
 
-def packaged_weights(backbone):
+def packaged_weights(backbone: str) -> tuple[str, str]:
     """-> (path, sha256) of the installed ImageNet file for `backbone` (DataError naming what to
     install when it is missing)."""
     entry = PACKAGED.get(backbone)

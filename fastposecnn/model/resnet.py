@@ -5,7 +5,10 @@ The encoder returns the feature maps at strides 4, 8, 16, 32 (after layer1..laye
 stride-2 map is not used by the decoders. `out_channels` lists the channels of those maps.
 """
 
+from __future__ import annotations
+
 from torch import nn
+import torch
 
 LAYERS = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}
 WIDTHS = (64, 128, 256, 512)
@@ -14,7 +17,7 @@ WIDTHS = (64, 128, 256, 512)
 class BasicBlock(nn.Module):
     """Two 3x3 convs with a residual (torchvision names: conv1 bn1 conv2 bn2 downsample)."""
 
-    def __init__(self, in_ch, out_ch, stride):
+    def __init__(self, in_ch: int, out_ch: int, stride: int) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(in_ch, out_ch, 3, stride, 1, bias=False)
         self.bn1 = nn.BatchNorm2d(out_ch)
@@ -26,7 +29,7 @@ class BasicBlock(nn.Module):
             self.downsample = nn.Sequential(nn.Conv2d(in_ch, out_ch, 1, stride, bias=False),
                                             nn.BatchNorm2d(out_ch))
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         identity = x if self.downsample is None else self.downsample(x)
         out = self.relu(self.bn1(self.conv1(x)))
         out = self.bn2(self.conv2(out))
@@ -40,7 +43,7 @@ class ResNetEncoder(nn.Module):
     (B, 64, H/4, W/4), (B, 128, H/8, W/8), (B, 256, H/16, W/16), (B, 512, H/32, W/32).
     """
 
-    def __init__(self, name="resnet18"):
+    def __init__(self, name: str = "resnet18") -> None:
         super().__init__()
         if name not in LAYERS:
             raise ValueError(f"unknown backbone {name!r} (known: {', '.join(LAYERS)})")
@@ -63,7 +66,7 @@ class ResNetEncoder(nn.Module):
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
-    def forward(self, x):
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
         feats = []
         for layer in (self.layer1, self.layer2, self.layer3, self.layer4):
