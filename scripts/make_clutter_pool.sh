@@ -29,4 +29,4 @@ if [ ! -f "$FRAMES/.done" ]; then
     python -c "import sys; from datagen.testing.sensor_frames import write_sensor_frames; from nocs.cameras import CAMERA; write_sensor_frames(sys.argv[1], 60, CAMERA, seed=3450, captures=3)" "$FRAMES"
     touch "$FRAMES/.done"
 fi
-render "$POOL/clutter_frames" --scenes 150 --views-per-scene 2 --seed 3400 --config $CLUTTER --backgrounds "$FRAMES"
+render "$POOL/clutter_frames" --scenes 150 --views-per-scene 2 --seed 3400 --config $CLUTTER --backgrounds "$FRAMES" backgrounds.photos=null

@@ -1,5 +1,5 @@
 # The candidate for the next shipped checkpoint (issue 28, 2026-12-22): the shipped checkpoint
-# (stage E, fastposecnn/weights/fastposecnn_cpu.pt) fine-tuned for 2,000 steps at 1 torch thread on
+# (stage E, fastposecnn/weights/fastposecnn_cpu.pt) fine-tuned for 1,200 steps at 1 torch thread on
 # a pool of clutter renders (configs/datagen/clutter.yaml: 5-30 varied distractors, textured tables,
 # the training photos only, cameras 0.3-3 m away) beside default renders, so that it keeps what it
 # knew. The pool (seeds 3100-3499, which no benchmark or validation set uses), made by
@@ -42,7 +42,7 @@ optim:
   warmup_steps: 100
 schedule:
   stage1_steps: 0
-  stage2_steps: 2000
+  stage2_steps: 1200
   log_every_steps: 10
   val_every_steps: 500
   ckpt_every_steps: 100
