@@ -1,12 +1,13 @@
-"""Ctrl-C that no library swallows: trimesh's optional imports catch BaseException (so a
-KeyboardInterrupt while they load is lost and the run goes on), hence datagen loads them, and
-opens its GL context, with SIGINT held (`interrupts_deferred`). trimesh also catches
-BaseException at run time (centroids, hashes of the per-scene meshes), so a render loop runs
-with every Ctrl-C remembered (`interrupts_remembered`) and checks between scenes; the warning
-trimesh logs with the KeyboardInterrupt it swallowed (a traceback on stderr) is dropped there."""
+"""Ctrl-C that no library swallows: a KeyboardInterrupt raised inside library code can be lost
+there (trimesh catches BaseException around its optional imports and at run time, in vertex
+normals, centroids and hashes; `except` blocks in pyglet and freetype; an exception in a
+`__del__` or a weakref callback, e.g. pyrender's Platform.__del__, is printed as 'Exception
+ignored' and dropped), so datagen never lets one be raised there: it loads those modules, opens
+its GL context and renders with SIGINT held (`interrupts_deferred`), and raises the Ctrl-C
+itself at the points where its own code can stop (`raise_if_interrupted`: between the views and
+scenes of a render) and at the end of the block."""
 
 import contextlib
-import logging
 import os
 import signal
 import sys
@@ -21,80 +22,46 @@ def _exit_at_once(signum, frame):
     os._exit(INTERRUPTED_EXIT_CODE)
 
 
-_remembered = []                   # the SIGINTs _remembering_handler saw (interrupts_remembered)
+_held = []                         # the SIGINTs _hold recorded and no one has raised yet
 
 
-def _remembering_handler(signum, frame):
-    """Python's default SIGINT handling (KeyboardInterrupt), with the signal remembered."""
-    _remembered.append(signum)
-    raise KeyboardInterrupt
+def _hold(signum, frame):
+    """SIGINT handler of an interrupts_deferred block: record the Ctrl-C, raise nothing here
+    (wherever the main thread happens to be: inside trimesh, a finalizer)."""
+    _held.append(signum)
 
 
 def _handles_interrupts():
-    """True in the main thread while SIGINT raises KeyboardInterrupt (Python's handler or ours)."""
+    """True in the main thread while SIGINT raises KeyboardInterrupt (Python's handler, or ours,
+    which raises it at the block's checkpoints)."""
     return (threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) in (signal.default_int_handler, _remembering_handler))
+            and signal.getsignal(signal.SIGINT) in (signal.default_int_handler, _hold))
 
 
 @contextlib.contextmanager
 def interrupts_deferred(exit_at_once=False):
-    """Run the block with SIGINT held: recorded and raised as KeyboardInterrupt after the block,
-    or, with exit_at_once (for a block that writes nothing, such as imports), ending the process
-    at once with 'interrupted' and exit 130. Outside the main thread, or where SIGINT does not
-    raise KeyboardInterrupt (ignored, or the caller's own handler), the block runs as it is."""
+    """Run the block with SIGINT held: recorded, and raised as KeyboardInterrupt by the first
+    `raise_if_interrupted()` inside the block, else after the block; or, with exit_at_once (for
+    a block that writes nothing, such as imports), ending the process at once with 'interrupted'
+    and exit 130. Blocks nest (an inner one raises what the outer one held too). Outside the main
+    thread, or where SIGINT does not raise KeyboardInterrupt (ignored, or the caller's own
+    handler), the block runs as it is."""
     if not _handles_interrupts():
         yield
         return
-    caught = []
-
-    def record(signum, frame):
-        caught.append(signum)
-
-    previous = signal.signal(signal.SIGINT, _exit_at_once if exit_at_once else record)
+    previous = signal.signal(signal.SIGINT, _exit_at_once if exit_at_once else _hold)
+    if previous is not _hold:
+        _held.clear()                  # the outermost block: nothing held before it counts
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
-    if caught:
-        if previous is _remembering_handler:
-            _remembered.extend(caught)
-        raise KeyboardInterrupt
-
-
-class _SwallowedInterruptRecords(logging.Filter):
-    """Drops a log record that carries a KeyboardInterrupt (trimesh's 'falling back!' warnings
-    with exc_info): the interrupt itself is raised again by raise_if_interrupted."""
-
-    def filter(self, record):
-        return not (record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt))
-
-
-_SWALLOWING_LOGGERS = ("trimesh",)
-
-
-@contextlib.contextmanager
-def interrupts_remembered():
-    """Run the block with SIGINT raising KeyboardInterrupt as usual and remembered, so that
-    `raise_if_interrupted()` raises it again where a library swallowed it. Outside the main
-    thread, or where SIGINT does not raise KeyboardInterrupt, the block runs as it is."""
-    if not _handles_interrupts():
-        yield
-        return
-    _remembered.clear()
-    quiet = _SwallowedInterruptRecords()
-    for name in _SWALLOWING_LOGGERS:
-        logging.getLogger(name).addFilter(quiet)
-    previous = signal.signal(signal.SIGINT, _remembering_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        _remembered.clear()
-        for name in _SWALLOWING_LOGGERS:
-            logging.getLogger(name).removeFilter(quiet)
+    raise_if_interrupted()
 
 
 def raise_if_interrupted():
-    """KeyboardInterrupt when a Ctrl-C came during the enclosing interrupts_remembered block."""
-    if _remembered:
+    """KeyboardInterrupt when a Ctrl-C came during the enclosing interrupts_deferred block and
+    was not raised yet (a point where the caller can stop cleanly)."""
+    if _held:
+        _held.clear()
         raise KeyboardInterrupt

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 import nocs
 from datagen.config import render_setup
-from datagen.interrupts import interrupts_remembered, raise_if_interrupted
+from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.shards import shard_indices
 from datagen.worker import SceneWorker
@@ -93,16 +93,19 @@ def _render_pending(setup, out, pending, workers, bar):
     """Render the scenes `pending` (one process, or a pool of `workers`) -> views made."""
     made = 0
     if workers <= 1 or len(pending) <= 1:
-        worker = SceneWorker(setup, out)
-        try:
-            with interrupts_remembered():
+        # SIGINT held from the worker's start to its GL context's release (a Ctrl-C raised in
+        # trimesh, or in pyrender's __del__ on close, would be lost): raised between views and
+        # scenes, or once the context is released
+        with interrupts_deferred():
+            worker = SceneWorker(setup, out)
+            try:
                 for i in pending:
                     n = worker.render_scene(i)
                     made += n
                     bar.update(n)
-                    raise_if_interrupted()       # a Ctrl-C that trimesh swallowed mid-scene
-        finally:
-            worker.close()
+                    raise_if_interrupted()
+            finally:
+                worker.close()
         return made
     ctx = mp.get_context("spawn")
     n_proc = min(workers, len(pending))

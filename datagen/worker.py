@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from datagen.interrupts import interrupts_deferred
+from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.output.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
 from datagen.output.writer import view_files, write_scene
@@ -154,6 +154,7 @@ class SceneWorker:
             t = self.clock.stamp
             labels = view_labels(passes, objects, cam2world, K, min_handle, scene.objects, self.table)
             self.clock.add("labels", t)
+            raise_if_interrupted()     # a Ctrl-C held during the view (datagen.interrupts)
             yield rgb, passes, labels
 
     def _written_depth(self, scene, view_index, rgb, passes):

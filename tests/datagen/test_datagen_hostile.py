@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from clitools import BIN, assert_one_line_error, run_cli, snapshot
-from datagen.interrupts import interrupts_deferred, interrupts_remembered, raise_if_interrupted
+from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.output.writer import scene_damage
 from nocs.label_io import load_label, save_label
 
@@ -285,53 +285,82 @@ def _deferred_interrupt_is_raised_after_the_block():
                 pass
 
 
-def _swallowed_interrupt():
-    try:                                            # trimesh's run-time `except BaseException`
+def _library_catching_base_exception():
+    """A Ctrl-C while a library runs that catches BaseException (trimesh) -> whether it caught one."""
+    try:
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(0.2)
     except BaseException:
-        pass
+        return True
+    return False
 
 
-def test_ctrl_c_swallowed_by_a_library_during_a_render_loop_is_raised_again():
+def test_ctrl_c_held_in_a_render_loop_never_reaches_library_code():
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)   # a command's precondition
     try:
-        with interrupts_remembered():
-            raise_if_interrupted()                  # nothing yet
-            _swallowed_interrupt()
-            with pytest.raises(KeyboardInterrupt):
+        with interrupts_deferred():
+            raise_if_interrupted()                       # nothing held yet
+            assert not _library_catching_base_exception()
+            with pytest.raises(KeyboardInterrupt):       # raised where datagen can stop
                 raise_if_interrupted()
-        with interrupts_remembered():               # a new block starts with none remembered
-            raise_if_interrupted()
-            with pytest.raises(KeyboardInterrupt):  # a deferred one inside is remembered too
-                with interrupts_deferred():
-                    _swallowed_interrupt()
-            with pytest.raises(KeyboardInterrupt):
-                raise_if_interrupted()
+            raise_if_interrupted()                       # once
+            with pytest.raises(KeyboardInterrupt):       # a nested block (the GL context's):
+                with interrupts_deferred():              # raised at its end
+                    assert not _library_catching_base_exception()
+        with pytest.raises(KeyboardInterrupt):           # no checkpoint: raised after the block
+            with interrupts_deferred():
+                assert not _library_catching_base_exception()
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-        raise_if_interrupted()                      # outside any block: nothing to raise
+        raise_if_interrupted()                           # outside any block: nothing held
     finally:
         signal.signal(signal.SIGINT, previous)
 
 
-def test_the_warning_trimesh_logs_with_a_swallowed_ctrl_c_is_dropped_in_a_render_loop():
-    """trimesh catches the KeyboardInterrupt and logs 'unable to use sparse matrix, falling
-    back!' with its traceback (stderr, through logging's last resort): a CI run's Ctrl-C test saw
-    it. Inside interrupts_remembered that record is dropped, other trimesh warnings are not."""
-    code = ("import logging, os, signal, time\n"
-            "from datagen.interrupts import interrupts_remembered, raise_if_interrupted\n"
-            "log = logging.getLogger('trimesh')\n"
-            "with interrupts_remembered():\n"
-            "    try:\n        os.kill(os.getpid(), signal.SIGINT)\n        time.sleep(0.2)\n"
-            "    except BaseException:\n        log.warning('unable to use sparse matrix, falling back!', exc_info=True)\n"
-            "    log.warning('a warning of its own')\n"
-            "    try:\n        raise_if_interrupted()\n    except KeyboardInterrupt:\n        print('raised again')\n"
-            "try:\n    raise KeyboardInterrupt\nexcept KeyboardInterrupt:\n    log.warning('outside', exc_info=True)\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    assert proc.returncode == 0 and proc.stdout == "raised again\n", (proc.stdout, proc.stderr)
-    assert "falling back" not in proc.stderr and "a warning of its own" in proc.stderr
-    assert "outside" in proc.stderr          # the filter is gone after the block
+# `datagen render` as the console script runs it, with a Ctrl-C arriving (as SIGINT does:
+# _thread.interrupt_main) as the main thread enters function NAME of a file matching PART for the
+# K-th time once the render has claimed its folder
+_CTRL_C_AT = """
+import _thread, sys
+name, part, k = sys.argv[1], sys.argv[2], int(sys.argv[3])
+seen = {"claimed": False, "calls": 0}
+def trace(frame, event, arg):
+    code = frame.f_code
+    if code.co_name == "claim_manifest":
+        seen["claimed"] = True
+    elif seen["claimed"] and code.co_name == name and part in code.co_filename:
+        seen["calls"] += 1
+        if seen["calls"] == k:
+            sys.settrace(None)
+            print("ctrl-c in", name, flush=True)
+            _thread.interrupt_main()
+sys.settrace(trace)
+sys.argv = ["datagen"] + sys.argv[4:]
+from nocs.entry import datagen
+sys.exit(datagen())
+"""
+
+
+@pytest.mark.parametrize("name, part, k", [
+    ("remove", "/weakref.py", 1),             # a weakref callback: a scene's pyrender nodes freed
+    ("weighted_vertex_normals", "trimesh", 1),   # trimesh catches BaseException in it
+    ("__del__", "pyrender/platforms", 1),     # the GL context released after the last scene
+])
+def test_ctrl_c_in_library_code_of_a_render_is_one_line_and_130(tmp_path, name, part, k):
+    """A KeyboardInterrupt raised in a weakref callback or a __del__ is printed as 'Exception
+    ignored' and dropped (in pyrender's Platform.__del__, as the GL context is released after the
+    last scene, the run then printed its summary and exited 0); trimesh catches one and logs it
+    with a traceback. datagen holds the Ctrl-C there and raises it between views and scenes."""
+    out = tmp_path / "data"
+    env = dict(os.environ, PYOPENGL_PLATFORM="egl", OMP_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-c", _CTRL_C_AT, name, part, str(k), "render",
+                           "--scenes", "2", "--out", str(out)] + TINY,
+                          capture_output=True, text=True, env=env, timeout=240)
+    assert f"ctrl-c in {name}" in proc.stdout, (proc.stdout, proc.stderr[-2000:])
+    assert_interrupted(proc, proc.stderr)
+    assert "scenes rendered" not in proc.stdout and "falling back" not in proc.stderr
+    assert not [n for n in os.listdir(out) if n.startswith(".tmp-")]
+    for scene in (n for n in os.listdir(out) if n.isdigit()):
+        assert scene_damage(str(out), int(scene), 2) is None
 
 
 def test_ctrl_c_after_a_render_is_complete_leaves_no_noise(tmp_path):
