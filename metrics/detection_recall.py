@@ -5,6 +5,10 @@ scored at least `min_score`, overlaps its 2D box with IoU >= `min_iou` (0.3); ea
 at most one object, detections taken by descending score (score_order's ties), each taking the
 unfound object of its class it overlaps most. A detection that finds none is a false detection.
 Boxes are NOCS's [y1 x1 y2 x2] in pixels (y2, x2 exclusive, as the labels' boxes).
+
+A score threshold keeps a prefix of each view's score order, so what a kept detection finds does
+not depend on the threshold: `f1_best_threshold` reads the whole precision / recall curve over
+thresholds from one matching.
 """
 
 from __future__ import annotations
@@ -63,27 +67,36 @@ class DetectionCounts:
         return self.false / self.views if self.views else float("nan")
 
 
+def detection_hits(gt_class_ids: ArrayLike, gt_bboxes: ArrayLike, pred_class_ids: ArrayLike,
+                   pred_scores: ArrayLike, pred_bboxes: ArrayLike, min_iou: float = MIN_BOX_IOU) -> Array:
+    """(M,) bool of one view: whether each detection finds a visible object (the module's
+    matching); gt_class_ids (N,), gt_bboxes (N, 4); pred_class_ids (M,), pred_scores (M,),
+    pred_bboxes (M, 4)."""
+    gt_cls = np.asarray(gt_class_ids).reshape(-1)
+    pred_cls, scores = np.asarray(pred_class_ids).reshape(-1), np.asarray(pred_scores, np.float64).reshape(-1)
+    iou = box_iou_2d(np.asarray(pred_bboxes).reshape(-1, 4), gt_bboxes)       # (M, N)
+    iou = np.where(pred_cls[:, None] == gt_cls[None, :], iou, -1.0)
+    found = np.zeros(len(gt_cls), bool)
+    hits = np.zeros(len(scores), bool)
+    for p in score_order(scores):
+        candidates = np.where(found, -1.0, iou[p])
+        best = int(np.argmax(candidates)) if len(gt_cls) else -1
+        if best >= 0 and candidates[best] >= min_iou:
+            found[best] = hits[p] = True
+    return hits
+
+
 def view_detection_counts(gt_class_ids: ArrayLike, gt_bboxes: ArrayLike, pred_class_ids: ArrayLike,
                           pred_scores: ArrayLike, pred_bboxes: ArrayLike, min_score: float = 0.0,
                           min_iou: float = MIN_BOX_IOU) -> DetectionCounts:
     """DetectionCounts of one view: gt_class_ids (N,), gt_bboxes (N, 4); pred_class_ids (M,),
     pred_scores (M,), pred_bboxes (M, 4); detections below min_score are left out."""
-    gt_cls = np.asarray(gt_class_ids).reshape(-1)
-    pred_cls, scores = np.asarray(pred_class_ids).reshape(-1), np.asarray(pred_scores, np.float64).reshape(-1)
+    scores = np.asarray(pred_scores, np.float64).reshape(-1)
     keep = scores >= min_score
-    pred_cls, scores = pred_cls[keep], scores[keep]
-    iou = box_iou_2d(np.asarray(pred_bboxes).reshape(-1, 4)[keep], gt_bboxes)       # (M', N)
-    iou = np.where(pred_cls[:, None] == gt_cls[None, :], iou, -1.0)
-    found = np.zeros(len(gt_cls), bool)
-    false = 0
-    for p in score_order(scores):
-        candidates = np.where(found, -1.0, iou[p])
-        best = int(np.argmax(candidates)) if len(gt_cls) else -1
-        if best >= 0 and candidates[best] >= min_iou:
-            found[best] = True
-        else:
-            false += 1
-    return DetectionCounts(1, len(gt_cls), int(found.sum()), len(scores), false)
+    hits = detection_hits(gt_class_ids, gt_bboxes, np.asarray(pred_class_ids).reshape(-1)[keep], scores[keep],
+                          np.asarray(pred_bboxes).reshape(-1, 4)[keep], min_iou)
+    n_gt = len(np.asarray(gt_class_ids).reshape(-1))
+    return DetectionCounts(1, n_gt, int(hits.sum()), len(hits), int((~hits).sum()))
 
 
 def detection_counts(results: Iterable[Mapping[str, Any]], min_score: float = 0.0,
@@ -94,3 +107,46 @@ def detection_counts(results: Iterable[Mapping[str, Any]], min_score: float = 0.
         total = total + view_detection_counts(r["gt_class_ids"], r["gt_bboxes"], r["pred_class_ids"],
                                               r["pred_scores"], r["pred_bboxes"], min_score, min_iou)
     return total
+
+
+@dataclass(frozen=True)
+class ScoreThreshold:
+    """A score threshold and what the detections it keeps (score >= threshold) give over some
+    views: F1, precision, recall (fractions), detections kept, objects found and visible."""
+
+    threshold: float
+    f1: float
+    precision: float
+    recall: float
+    detections: int
+    found: int
+    visible: int
+    views: int
+
+
+def f1_best_threshold(results: Iterable[Mapping[str, Any]],
+                      min_iou: float = MIN_BOX_IOU) -> ScoreThreshold | None:
+    """The F1-best score threshold over NOCS result dicts (one view each): of the thresholds that
+    keep the detections scored at least one detection's score, the one whose kept detections have
+    the highest F1 = 2 precision recall / (precision + recall) (the maximum of the F1-confidence
+    curve); on ties the highest such threshold (fewest detections). None where no detection finds
+    an object (or there is none)."""
+    scores, hits, visible, views = [], [], 0, 0
+    for r in results:
+        views += 1
+        visible += len(np.asarray(r["gt_class_ids"]).reshape(-1))
+        scores.append(np.asarray(r["pred_scores"], np.float64).reshape(-1))
+        hits.append(detection_hits(r["gt_class_ids"], r["gt_bboxes"], r["pred_class_ids"], r["pred_scores"],
+                                   r["pred_bboxes"], min_iou))
+    all_scores = np.concatenate(scores) if scores else np.zeros(0)
+    all_hits = np.concatenate(hits) if hits else np.zeros(0, bool)
+    if not all_hits.any():
+        return None
+    order = score_order(all_scores)
+    s, found = all_scores[order], np.cumsum(all_hits[order])
+    ends = np.nonzero(np.r_[s[1:] != s[:-1], True])[0]      # cut after the last of equal scores
+    kept = ends + 1
+    f1 = 2.0 * found[ends] / (visible + kept)
+    best = int(np.argmax(f1))                                # first maximum: the highest threshold
+    n, k = int(kept[best]), int(found[ends[best]])
+    return ScoreThreshold(float(s[ends[best]]), float(f1[best]), k / n, k / visible, n, k, visible, views)

@@ -15,6 +15,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from fastposecnn.checkpoint import checkpoint_table, load_checkpoint, save_checkpoint  # noqa: E402
 from fastposecnn.cli import SHIPPED_CHECKPOINT  # noqa: E402
+from fastposecnn.score_threshold import set_by_hand, with_min_score  # noqa: E402
 from fastposecnn.training.log import copy_run_record  # noqa: E402
 from nocs.errors import exit_on_data_error  # noqa: E402
 
@@ -29,7 +30,8 @@ def main(argv=None):
     p.add_argument("--checkpoint", default="best.pt", help="file in RUN/checkpoints")
     p.add_argument("--recipe", default="configs/train/shipped_cpu.yaml", help="recorded in the checkpoint")
     p.add_argument("--min-score", type=float, default=None,
-                   help="fpc-infer's default score threshold for it (benchmarks/bench_photos.py)")
+                   help="fpc-infer's default score threshold for it (benchmarks/bench_photos.py); "
+                        "default: the one fpc-train chose")
     p.add_argument("--out", default=SHIPPED_CHECKPOINT)
     args = p.parse_args(argv)
     model, ckpt = load_checkpoint(os.path.join(args.run, "checkpoints", args.checkpoint))
@@ -38,8 +40,8 @@ def main(argv=None):
                   f"checkpoints/{args.checkpoint}",
                   "shipped_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "precision": "float16 weights (loaded as float32)"})
-    if args.min_score is not None:
-        extra["min_score"] = args.min_score
+    if args.min_score is not None:    # else the threshold fpc-train chose (fastposecnn.score_threshold)
+        extra = with_min_score(extra, set_by_hand(args.min_score, "scripts/ship_checkpoint.py --min-score"))
     save_checkpoint(args.out, model, extra, half=True, table=checkpoint_table(ckpt))
     size = os.path.getsize(args.out)
     if size > MAX_BYTES:

@@ -12,6 +12,7 @@ from tqdm import tqdm
 
 from nocs.atomic import atomic_write_bytes
 from fastposecnn.checkpoint import checkpoint_bytes
+from fastposecnn.score_threshold import from_validation, with_min_score
 from fastposecnn.training.log import TrainLog
 from fastposecnn.training.state import load_state, state_bytes
 
@@ -81,7 +82,8 @@ class LogHook(Hook):
 class ValidationHook(Hook):
     """Every schedule.val_every_steps and at each stage's end: validation losses and headline
     metrics on the held-out set (rank 0), the plateau scheduler's step, and the best score.
-    Sets trainer.is_best for the checkpoint hook."""
+    Sets trainer.is_best and, in the pose stage, trainer.min_score (fastposecnn.score_threshold)
+    for the checkpoint hook."""
 
     def __init__(self, log, validate_fn):
         self.log, self.validate_fn = log, validate_fn
@@ -106,6 +108,7 @@ class ValidationHook(Hook):
             trainer.scheduler.step(metric)
         val = trainer.cfg["val"]
         if trainer.stage == "all" and trainer.val_set is not None:
+            trainer.min_score = from_validation(row, trainer.step, trainer.cfg["data"]["val"])
             key = val["best_metric"]
             score = float(np.mean([row[k] for k in val["metrics"]])) if key == "mean" else row[key]
             if math.isfinite(score) and score > trainer.best:
@@ -114,6 +117,8 @@ class ValidationHook(Hook):
             self.log.append(row)
             if trainer.val_set is not None:
                 headline = " ".join(f"{k} {row[k]:.1f}" for k in val["metrics"] if k in row)
+                if row.get("min_score") is not None:
+                    headline += f" min_score {row['min_score']:.3f} (F1 {row['min_score_f1']:.3f})"
                 tqdm.write(f"step {trainer.step} [{trainer.stage}] val: loss {row['loss']:.4f} {headline}")
             elif not self.said_none:
                 tqdm.write(f"step {trainer.step} [{trainer.stage}] no validation set (data.val is "
@@ -149,9 +154,9 @@ class CheckpointHook(Hook):
         if not trainer.main:
             return
         self.log.write()
-        extra = {"step": trainer.step, "train_config": trainer.cfg, "intrinsics": trainer.cameras,
-                 "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from,
-                 "training_data": trainer.training_data}
+        extra = with_min_score({"step": trainer.step, "train_config": trainer.cfg, "intrinsics": trainer.cameras,
+                                "backbone_start": trainer.model.backbone_start, "init_from": trainer.init_from,
+                                "training_data": trainer.training_data}, trainer.min_score)
         names = ["last.pt"] + (["best.pt"] if best else [])
         self.pending = [(os.path.join(trainer.ckpt_dir, "last_state.pt"), state_bytes(trainer.state_dict()))] + [
             (path, checkpoint_bytes(path, trainer.model, extra, table=trainer.table))

@@ -16,6 +16,7 @@ from nocs.atomic import atomic_write_bytes, remove_stale_files
 from nocs.output_folder import claim_output_folder, is_run_of, lock_run_folder
 from nocs.config import check_same_settings
 from nocs.errors import DataError
+from fastposecnn.score_threshold import rule_line
 from fastposecnn.training.hooks import standard_hooks
 from fastposecnn.training.runtime import end_distributed
 from fastposecnn.training.state import load_state
@@ -78,8 +79,9 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
 
 def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None, device=None, config_path=None):
     """Save the resolved config and run.json (seed, versions, command line, the --config file, the
-    device used, optim.batch_size per rank and in total, and `intrinsics`: the camera each data
-    folder was read with, Trainer.cameras) beside the outputs."""
+    device used, optim.batch_size per rank and in total, `intrinsics`: the camera each data
+    folder was read with, Trainer.cameras, and how the checkpoints' score threshold is chosen,
+    fastposecnn.score_threshold.rule_line) beside the outputs."""
     atomic_write_bytes(os.path.join(out_dir, "config.yaml"),
                        yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True).encode())
     world, batch = int(os.environ.get("WORLD_SIZE", "1")), cfg["optim"]["batch_size"]
@@ -87,6 +89,7 @@ def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None, device=Non
            "python": sys.version.split()[0], "argv": sys.argv,
            "world_size": world, "config_file": config_path,
            "batch_size": {"per_rank": batch, "ranks": world, "total": batch * world},
+           "min_score_rule": rule_line(bool(cfg["data"]["val"])),
            "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     if device is not None:
         run["device"] = str(device)
@@ -126,6 +129,7 @@ def train(cfg, resume=False, force=False, config_path=None):
         if trainer.main:
             write_run_files(trainer.cfg, trainer.out_dir, trainer.step if resume else None, trainer.cameras,
                             trainer.device, config_path)
+            print(f"fpc-train: {rule_line(trainer.val_set is not None)}", flush=True)
         summary = trainer.run()
     except BaseException:
         if lock is not None and not resume:

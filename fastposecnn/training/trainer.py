@@ -2,7 +2,8 @@
 hooks (fastposecnn.training.hooks).
 
 Outputs in cfg["output_dir"]: config.yaml (resolved), run.json (seed, versions), log.csv,
-curves.png, checkpoints/{last,best}.pt (fastposecnn.checkpoint format, loadable by fpc-infer)
+curves.png, checkpoints/{last,best}.pt (fastposecnn.checkpoint format, loadable by fpc-infer;
+extra.min_score: the default score threshold, fastposecnn.score_threshold)
 and checkpoints/last_state.pt (model, optimiser, scheduler, RNG, step: what --resume reads).
 """
 
@@ -22,6 +23,7 @@ from fastposecnn.data.collate import batch_to, collate
 from fastposecnn.data.dataset import NocsViews
 from fastposecnn.model import build_model
 from fastposecnn.preprocess import network_input
+from fastposecnn.score_threshold import safe_default
 from fastposecnn.training import stages
 from fastposecnn.training.divergence import DivergenceCheck, TrainingDiverged
 from fastposecnn.training.losses import FastPoseLoss
@@ -113,6 +115,9 @@ class Trainer:
         self.total = self.s1 + self.s2
         self.step, self.epoch, self.batch_in_epoch = 0, 0, 0
         self.best = -math.inf
+        # the checkpoints' extra.min_score until a validation of the pose stage chooses one
+        self.min_score = safe_default("no validation of the pose stage yet" if self.val_set is not None
+                                      else "no validation set: data.val is null")
         self.divergence = DivergenceCheck(cfg["divergence"])
         self.diverged = False
         self.enter_stage("mask" if self.s1 > 0 else "all")
@@ -140,7 +145,7 @@ class Trainer:
                 "stage": self.stage, "best": self.best, "model": self.model.state_dict(),
                 "optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict(),
                 "scaler": self.scaler.state_dict(), "rng": rng_state(), "config": self.cfg,
-                "skipped": self.skipped, "divergence": self.divergence.state()}
+                "skipped": self.skipped, "divergence": self.divergence.state(), "min_score": self.min_score}
 
     def load_state_dict(self, state):
         """Continue from a state of `state_dict` (the same model config: see check_resumable)."""
@@ -155,6 +160,8 @@ class Trainer:
         self.skipped.update(state.get("skipped", {}))
         if "divergence" in state:    # (a state saved before the rule judged losses: none)
             self.divergence.load(state["divergence"])
+        if "min_score" in state:     # (a state saved before runs chose a threshold: the default)
+            self.min_score = dict(state["min_score"])
         set_rng_state(state["rng"])
 
     # -- one step

@@ -1,5 +1,6 @@
 """In-process validation during training: losses on held-out views, then decode + NOCS
-evaluation (metrics.evaluate) of the predictions -> headline mean APs in percent."""
+evaluation (metrics.evaluate) of the predictions -> headline mean APs in percent, and the
+F1-best score threshold (metrics.detection_recall; fastposecnn.score_threshold)."""
 
 import numpy as np
 import torch
@@ -10,6 +11,7 @@ from fastposecnn.config import validation_decode_kwargs
 from fastposecnn.data.collate import batch_to, collate
 from fastposecnn.postprocess import decode
 from fastposecnn.preprocess import network_input
+from fastposecnn.score_threshold import VALIDATION_KEYS
 from fastposecnn.training import stages
 
 
@@ -69,8 +71,20 @@ def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad
     return results, {k: v / max(count, 1) for k, v in sums.items()}
 
 
+def threshold_metrics(results):
+    """Result records -> {VALIDATION_KEYS: the F1-best score threshold, its F1, precision and
+    recall}, {} where no detection finds an object."""
+    from metrics.detection_recall import f1_best_threshold
+
+    best = f1_best_threshold(results)
+    if best is None:
+        return {}
+    return dict(zip(VALIDATION_KEYS, (best.threshold, best.f1, best.precision, best.recall)))
+
+
 def validate(trainer):
-    """Validation row of a Trainer: mean loss terms (+ headline APs once the pose heads train)."""
+    """Validation row of a Trainer: mean loss terms (+ headline APs and the F1-best score
+    threshold once the pose heads train)."""
     cfg = trainer.cfg
     loader = torch.utils.data.DataLoader(trainer.val_set, batch_size=cfg["optim"]["batch_size"],
                                          shuffle=False, num_workers=int(cfg["data"]["workers"]),
@@ -81,4 +95,5 @@ def validate(trainer):
     if results:
         row.update(headline_metrics(results, cfg["val"]["metrics"]))
         row["detections_per_view"] = float(np.mean([len(r["pred_class_ids"]) for r in results]))
+        row.update(threshold_metrics(results))
     return row

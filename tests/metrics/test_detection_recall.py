@@ -4,7 +4,7 @@ score threshold, false detections."""
 import numpy as np
 import pytest
 
-from metrics.detection_recall import box_iou_2d, detection_counts, view_detection_counts
+from metrics.detection_recall import box_iou_2d, detection_counts, f1_best_threshold, view_detection_counts
 
 
 def test_box_iou_of_hand_made_boxes():
@@ -53,3 +53,45 @@ def test_counts_add_over_views_and_empty_views_count():
     assert np.isnan(detection_counts([empty]).recall)
     with pytest.raises(KeyError):
         detection_counts([{"gt_class_ids": [1]}])
+
+
+def _view(gt_cls, gt_boxes, preds):
+    """A result dict of one view; preds: [(class, score, box)]."""
+    return {"gt_class_ids": np.array(gt_cls, int), "gt_bboxes": np.array(gt_boxes, float).reshape(-1, 4),
+            "pred_class_ids": np.array([p[0] for p in preds], int),
+            "pred_scores": np.array([p[1] for p in preds], float),
+            "pred_bboxes": np.array([p[2] for p in preds], float).reshape(-1, 4)}
+
+
+A, B, C, OFF = [0, 0, 10, 10], [20, 20, 30, 30], [40, 40, 50, 50], [70, 70, 80, 80]
+
+
+def test_the_f1_best_threshold_is_the_cut_of_highest_f1():
+    """Descending: .9 finds A, .8 false, .6 finds B, .5 false, .3 false (3 objects): F1 at the cuts
+    .5 .4 .667 .571 .5 -> threshold .6 (2 of 3 kept detections find 2 of 3 objects); the counts
+    at that threshold agree."""
+    results = [_view([1, 1], [A, B], [(1, 0.9, A), (1, 0.8, OFF), (1, 0.6, B)]),
+               _view([2], [C], [(2, 0.5, OFF), (2, 0.3, OFF)])]
+    best = f1_best_threshold(results)
+    assert (best.threshold, best.detections, best.found, best.visible, best.views) == (0.6, 3, 2, 3, 2)
+    assert best.f1 == pytest.approx(2 / 3) and best.precision == pytest.approx(2 / 3) and best.recall == pytest.approx(2 / 3)
+    at = detection_counts(results, best.threshold)
+    assert (at.detections, at.found) == (best.detections, best.found)
+    # a hit low down wins once it lifts F1 above: .3 now finds C -> F1 .75 at .3
+    results[1]["pred_bboxes"][1] = C
+    assert f1_best_threshold(results).threshold == 0.3 and f1_best_threshold(results).recall == 1.0
+
+
+def test_f1_ties_take_the_highest_threshold_and_equal_scores_are_cut_together():
+    tie = [_view([1, 1], [A, B], [(1, 0.9, A), (1, 0.8, OFF), (1, 0.7, OFF), (1, 0.6, B)])]
+    best = f1_best_threshold(tie)                  # F1 2/3 at .9 and at .6
+    assert best.threshold == 0.9 and best.detections == 1
+    equal = [_view([1], [A], [(1, 0.8, OFF), (1, 0.8, A)])]   # one cut keeps both or neither
+    best = f1_best_threshold(equal)
+    assert (best.threshold, best.detections, best.found) == (0.8, 2, 1)
+
+
+def test_no_detection_finding_an_object_gives_no_threshold():
+    assert f1_best_threshold([_view([1], [A], [(2, 0.9, A), (1, 0.8, OFF)])]) is None
+    assert f1_best_threshold([_view([], [], [(1, 0.9, A)])]) is None
+    assert f1_best_threshold([]) is None
