@@ -20,6 +20,7 @@ from metrics.iou3d import VARIANTS
 from metrics.compare.published import DATASETS, MODALITIES
 from nocs.output_folder import check_output_folder
 from nocs.limits import check_memory_estimate
+from metrics.report.eval_report import scored_items
 from metrics.report.markdown import markdown_table
 from metrics.report.run_files import EVAL_COMMAND, write_run
 from metrics.scored import scored_record
@@ -124,6 +125,8 @@ def run_eval(args: argparse.Namespace) -> int:
     written = write_run(result, args.out, plots_too=not args.no_plots, force=args.force,
                         inputs=args.results, scored=scored)
     print(markdown_table(result.summary()))
+    for line in scored_items(result, scored):      # what it scored, as report.md says it
+        print(line)
     print(f"{result.n_images} images ({len(result.skipped)} skipped), 3D IoU variant "
           f"{result.iou_variant}, {result.pose_mode}; {len(written)} files in {args.out}")
     return 0

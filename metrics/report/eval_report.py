@@ -57,20 +57,56 @@ def settings_items(result: EvaluationResult) -> list[str]:
     ]
 
 
+def symmetry_record(result: EvaluationResult) -> list[dict[str, Any]]:
+    """The symmetries the run used, one entry per evaluated class: {"class", "symmetry" (the
+    category table's: none | continuous | N, about +y), "handle" (the handle rule), and the
+    symmetry orders evaluation gives its instances, "order_handle_visible" / "order_handle_hidden"
+    (0 continuous, 1 none, N N-fold; equal without the handle rule)}."""
+    out = []
+    for class_id in result.classes:
+        c = result.table.by_id(int(class_id))
+        out.append({"class": c.name, "symmetry": c.symmetry, "handle": c.handle,
+                    "order_handle_visible": c.symmetry_order(True), "order_handle_hidden": c.symmetry_order(False)})
+    return out
+
+
+def _order_text(order: int) -> str:
+    return {0: "continuous about +y", 1: "none"}.get(order, f"{order}-fold about +y")
+
+
+def symmetries_text(record: Sequence[dict[str, Any]]) -> str:
+    """One line of a symmetry_record: each class's symmetry, the handle rule where it applies."""
+    parts = []
+    for e in record:
+        text = _order_text(e["order_handle_hidden"])
+        if e["order_handle_visible"] != e["order_handle_hidden"]:
+            text += f" while its handle is hidden, {_order_text(e['order_handle_visible'])} where it is visible (handle rule)"
+        parts.append(f"{e['class']} {text}")
+    return "; ".join(parts)
+
+
 def scored_items(result: EvaluationResult, scored: dict[str, Any] | None) -> list[str]:
-    """What the run scored, one line each (metrics.scored.scored_record): input, datasets,
-    checkpoints; 'not recorded' where the result folders had no fpc-infer record."""
+    """What the run scored, one line each (metrics.scored.scored_record): input, result folders,
+    datasets, checkpoints, the symmetries used; 'not recorded' where the result folders
+    had no fpc-infer record."""
     scored = scored or {}
+    folders = scored.get("result_folders") or []
     items = [f"Input: {'RGB-D' if result.modality == 'rgbd' else 'RGB'} (the result files' modality)",
+             f"Results: {', '.join(folders) if folders else 'not recorded'}",
              f"Test set: {scored.get('test_set') or 'not recorded'}"]
     for d in scored.get("datasets", []):
         items.append(f"Dataset: {d.get('path')} ({d.get('kind')}, {d.get('views')} views)")
+    if not scored.get("datasets"):
+        items.append("Dataset: not recorded (no fpc-infer --dataset record beside the results)")
     for c in scored.get("checkpoints", []):
         parts = c.get("training_data")
         trained = ("; ".join(f"{p.get('path')} ({p.get('kind')})" for p in parts) if parts
                    else f"not recorded (recipe's data.train: {c.get('train_paths')})")
         items.append(f"Checkpoint: {c.get('path')} (sha256 {c.get('sha256')}); trained on {trained}")
-    items.append(f"Training data: {scored.get('training_data') or 'not recorded'}")
+    if not scored.get("checkpoints"):
+        items.append("Checkpoint: not recorded (no fpc-infer record beside the results)")
+    items += [f"Training data: {scored.get('training_data') or 'not recorded'}",
+              f"Symmetries (the category table's): {symmetries_text(symmetry_record(result))}"]
     return items
 
 

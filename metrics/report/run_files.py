@@ -19,7 +19,7 @@ from nocs import categories
 from nocs.output_folder import publish_folder
 from nocs.type_aliases import StrPath, Array
 from metrics.report import plots
-from metrics.report.eval_report import eval_html, eval_markdown, fmt_threshold
+from metrics.report.eval_report import eval_html, eval_markdown, fmt_threshold, symmetry_record
 from metrics.evaluate import POSE_MODES, EvaluationResult
 from metrics.iou3d import VARIANTS
 from metrics.scored import scored_record
@@ -50,7 +50,8 @@ def _plain(values: Sequence[Any] | Array) -> Any:
 
 def run_record(result: EvaluationResult, scored: dict[str, Any] | None = None) -> dict[str, Any]:
     """JSON-able description of a run (settings, what it scored: metrics.scored.scored_record,
-    and the headline table), read by `compare` (read_run_record)."""
+    the symmetries used: eval_report.symmetry_record, and the headline table), read by `compare`
+    (read_run_record)."""
     summary = result.summary()
     entries = categories.table_entries(result.table)   # absent: the NOCS six
     carried = {} if entries is None else {"class_names": list(result.table.names), "categories": entries}
@@ -59,6 +60,7 @@ def run_record(result: EvaluationResult, scored: dict[str, Any] | None = None) -
         "iou_variant": result.iou_variant, "pose_mode": result.pose_mode,
         "iou_pose_threshold": result.iou_pose_threshold, "modality": result.modality,
         "scored": scored if scored is not None else scored_record([]),
+        "symmetries": symmetry_record(result),
         "classes": [int(c) for c in result.classes],
         "iou_thresholds": _plain(result.iou_thresholds),
         "degree_thresholds": _plain(result.degree_thresholds),
@@ -157,6 +159,8 @@ RECORD_FIELDS: dict[str, tuple[Any, str, bool]] = {
     "shift_thresholds": (_numbers, "a list of numbers", False),
     "modality": (lambda v: v in MODALITIES, f"one of {', '.join(MODALITIES)}", False),
     "scored": (_scored, "a mapping with test_set, training_data (text or null), datasets, checkpoints", False),
+    "symmetries": (lambda v: isinstance(v, list) and all(isinstance(e, dict) for e in v),
+                   "a list of class symmetry entries", False),
 }
 
 

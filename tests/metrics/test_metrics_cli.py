@@ -148,3 +148,67 @@ def test_eval_classes_are_those_of_the_results_own_category_table(tmp_path, caps
     errors = [line for line in err if line.startswith("error:")]
     assert errors == err[-1:] and "--classes" in err[-1] and "bottle" in err[-1], err
     assert not (tmp_path / "bad").exists() or not os.listdir(tmp_path / "bad")
+
+
+NOCS_SYMMETRIES = ("Symmetries (the category table's): bottle continuous about +y; bowl continuous about +y; "
+                   "camera none; can continuous about +y; laptop none; mug continuous about +y while its "
+                   "handle is hidden, none where it is visible (handle rule)")
+
+
+def test_eval_names_what_it_scored_the_checkpoint_dataset_and_symmetries(tmp_path):
+    """fpc-infer --dataset on 3 rendered views, then fpc-metrics eval: the printed report,
+    report.md and evaluation.json name the results folder, the dataset (3 views), the
+    checkpoint with its sha256, the image count and the six classes' symmetries (mug: handle rule)."""
+    import hashlib
+    from fastposecnn.cli import SHIPPED_CHECKPOINT
+    from fastposecnn.testing.toy_views import write_toy_dataset
+    write_toy_dataset(tmp_path / "render", 3, np.random.default_rng(3))
+    proc = run_cli("fpc-infer", "--dataset", tmp_path / "render", "--out", tmp_path / "inf", "--no-overlays")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    proc = run_cli("fpc-metrics", "eval", tmp_path / "inf", "--out", tmp_path / "ev", "--no-plots")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    with open(SHIPPED_CHECKPOINT, "rb") as f:
+        sha = hashlib.sha256(f.read()).hexdigest()
+    lines = [f"Results: {tmp_path / 'inf'}", f"Dataset: {tmp_path / 'render'} (renders, 3 views)",
+             f"Checkpoint: {os.path.abspath(SHIPPED_CHECKPOINT)} (sha256 {sha}); trained on ", NOCS_SYMMETRIES]
+    printed = proc.stdout.splitlines()
+    report = (tmp_path / "ev" / "report.md").read_text()
+    for line in lines:
+        assert any(p.startswith(line) for p in printed), (line, proc.stdout)
+        assert f"- {line}" in report, line
+    assert printed[-1].startswith("3 images (0 skipped)")
+    record = json.loads((tmp_path / "ev" / "evaluation.json").read_text())
+    assert record["n_images"] == 3 and record["scored"]["result_folders"] == [str(tmp_path / "inf")]
+    assert record["scored"]["checkpoints"][0]["sha256"] == sha
+    assert record["symmetries"][0] == {"class": "bottle", "symmetry": "continuous", "handle": False,
+                                       "order_handle_visible": 0, "order_handle_hidden": 0}
+    assert record["symmetries"][5] == {"class": "mug", "symmetry": "continuous", "handle": True,
+                                       "order_handle_visible": 1, "order_handle_hidden": 0}
+    assert [e["class"] for e in record["symmetries"]] == ["bottle", "bowl", "camera", "can", "laptop", "mug"]
+
+
+def test_eval_of_results_of_an_own_table_names_their_symmetries_and_what_is_not_recorded(tmp_path):
+    """Results carrying their own table (2-fold, handle rule, none), no fpc-infer record beside
+    them: the symmetries of the classes evaluated (--classes), 'not recorded' for the rest."""
+    from nocs import categories
+    table = categories.table_from_entries(
+        [{"name": "box", "symmetry": 2}, {"name": "cup", "symmetry": "continuous", "handle": True},
+         {"name": "drill", "symmetry": "none"}, {"name": "gear", "symmetry": 12},
+         {"name": "p5", "symmetry": "none"}, {"name": "p6", "symmetry": "none"}], "test table")
+    folder = tmp_path / "results"
+    folder.mkdir()
+    for r in fixtures.random_results(np.random.default_rng(4), 5):
+        with open(folder / f"results_{r['image_id']:04d}.pkl", "wb") as f:
+            pickle.dump(r | {"categories": categories.table_entries(table)}, f)
+    proc = run_cli("fpc-metrics", "eval", folder, "--out", tmp_path / "ev", "--no-plots",
+                   "--classes", "box", "cup", "drill", "gear")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    printed = proc.stdout.splitlines()
+    for line in (f"Results: {folder}", "Dataset: not recorded (no fpc-infer --dataset record beside the results)",
+                 "Checkpoint: not recorded (no fpc-infer record beside the results)",
+                 "Symmetries (the category table's): box 2-fold about +y; cup continuous about +y while its handle "
+                 "is hidden, none where it is visible (handle rule); drill none; gear 12-fold about +y"):
+        assert line in printed, (line, proc.stdout)
+    record = json.loads((tmp_path / "ev" / "evaluation.json").read_text())
+    assert [(e["class"], e["order_handle_visible"], e["order_handle_hidden"]) for e in record["symmetries"]] == [
+        ("box", 2, 2), ("cup", 1, 0), ("drill", 1, 1), ("gear", 12, 12)]
