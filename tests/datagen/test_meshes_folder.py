@@ -284,3 +284,25 @@ def test_a_mesh_without_a_handle_part_in_a_handle_category_is_named(tmp_path):
                 plain += 1
                 assert hv == 1 and order == 1
     assert plain, "the plain cup was not labelled"
+
+
+def test_with_the_nocs_table_a_box_folder_and_a_mug_without_handle_are_each_one_warning(tmp_path):
+    """The default table (the NOCS six): `box/` names no category (left out) and a mug OBJ has no
+    handle part; each is one warning line naming the folder or the file, said once."""
+    from clitools import run_cli
+    meshes = tmp_path / "meshes"
+    write(meshes / "box/a.obj", box([0.1, 0.05, 0.05], [0, 0, 0]))
+    write(meshes / "mug/plain.obj", trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16))
+    (meshes / "meshes.yaml").write_text("up_axis: z\nunits: m\n")
+    proc = run_cli("datagen", "render", "--meshes", meshes, "--scenes", 2, "--out", tmp_path / "out",
+                   "scene.objects=[2,2]", *TINY)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    about_box = [line for line in warned if str(meshes / "box") in line]
+    about_mug = [line for line in warned if str(meshes / "mug") in line]
+    assert len(about_box) == 1 and "1 mesh file of no category" in about_box[0] and "left out" in about_box[0]
+    assert len(about_mug) == 1 and str(meshes / "mug" / "plain.obj") in about_mug[0]
+    assert "has the handle rule but this mesh has no handle part" in about_mug[0]
+    others = set(warned) - set(about_box) - set(about_mug)     # the five categories without meshes
+    assert sorted(line.rsplit("category ", 1)[1] for line in others) == [
+        f"{name}: it is not rendered" for name in ("bottle", "bowl", "camera", "can", "laptop")]
