@@ -276,7 +276,8 @@ def check_checkpoint_settings(ckpt, path):
 def checkpoint_decode(decode_kwargs, checkpoint, scoring=False):
     """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
     min_area from its training config's val.min_instance_area (what it was validated and
-    selected with); min_score from extra.min_score (the threshold it was shipped with), except
+    selected with); min_score from extra.min_score (the threshold it carries: fpc-train's choice
+    or the shipped one's, fastposecnn.score_threshold), except
     for a run that is scored (`scoring`: fpc-infer --dataset; mAP ranks every detection by its
     score, as the NOCS evaluation does); else DECODE_FALLBACK."""
     extra = (checkpoint or {}).get("extra") or {}
