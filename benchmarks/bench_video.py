@@ -12,7 +12,6 @@ opening the video to the last frame done) and steady (past the first tenth of th
 """
 
 import argparse
-import copy
 import os
 import re
 import subprocess
@@ -33,18 +32,8 @@ def orbit_video(path, frames, seed=7300):
     """Render the benchmark's video (640x480, `frames` frames) to `path` unless it is there."""
     if os.path.isfile(path):
         return path
-    from datagen.config import DEFAULTS, render_setup
-    from datagen.testing.orbit_video import write_orbit_video
-    from datagen.worker import SceneWorker
-    cfg = copy.deepcopy(DEFAULTS)
-    cfg["seed"] = seed
-    worker = SceneWorker(render_setup(cfg, os.path.dirname(path)), os.path.dirname(path))
-    try:
-        write_orbit_video(path + ".tmp.mp4", worker.sample(0), worker.renderer, frames, sweep_deg=180.0)
-    finally:
-        worker.close()
-    os.replace(path + ".tmp.mp4", path)
-    return path
+    from datagen.testing.orbit_video import render_orbit_video
+    return render_orbit_video(path, frames, seed=seed)
 
 
 def main(argv=None):

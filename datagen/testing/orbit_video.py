@@ -48,3 +48,49 @@ def write_orbit_video(path, scene, renderer, frames, fps=30.0, **orbit):
         writer.write(cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     writer.release()
     return images, poses
+
+
+def render_orbit_video(path, frames, size_wh=(640, 480), seed=7300, fps=30.0, sweep_deg=180.0):
+    """Write an MP4 of `frames` frames of `size_wh` (width, height) px at `fps` to `path`,
+    atomically: the camera sweeps `sweep_deg` around scene 0 of a default render of `seed`
+    (the synthetic table, CAMERA's intrinsics at that size). Returns `path`."""
+    import copy
+
+    from datagen.config import DEFAULTS, render_setup
+    from datagen.worker import SceneWorker
+    from nocs.atomic import atomic_path
+
+    cfg = copy.deepcopy(DEFAULTS)
+    cfg["seed"] = seed
+    cfg["image"] = {"width": int(size_wh[0]), "height": int(size_wh[1])}
+    folder = os.path.dirname(os.path.abspath(path))
+    with atomic_path(path) as tmp:
+        worker = SceneWorker(render_setup(cfg, folder), folder)
+        try:
+            write_orbit_video(tmp, worker.sample(0), worker.renderer, frames, fps=fps, sweep_deg=sweep_deg)
+        finally:
+            worker.close()
+    return path
+
+
+def main(argv=None):
+    """python -m datagen.testing.orbit_video OUT.mp4 [--frames N] [--size WxH] [--seed S]:
+    a test video for `fpc-infer --video` (no camera or video at hand)."""
+    from nocs.cli_args import ArgumentParser, image_size, int_at_least
+    from nocs.errors import exit_on_data_error
+
+    @exit_on_data_error
+    def run(argv):
+        p = ArgumentParser(prog="python -m datagen.testing.orbit_video", description=main.__doc__.split(":")[0])
+        p.add_argument("out", metavar="OUT.mp4")
+        p.add_argument("--frames", type=int_at_least(1), default=300)
+        p.add_argument("--size", type=image_size(16), default=(640, 480), metavar="WxH")
+        p.add_argument("--seed", type=int, default=7300)
+        args = p.parse_args(argv)
+        print(render_orbit_video(args.out, args.frames, args.size, args.seed))
+
+    run(argv)
+
+
+if __name__ == "__main__":
+    main()
