@@ -8,7 +8,7 @@ export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: demo test setup setup-test bench-mutation-setup bench-mutation clean
 
-$(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh scripts/apt_install.sh
+$(VENV)/.installed: requirements.txt pyproject.toml scripts/setup.sh scripts/apt_install.sh scripts/install_torch.sh
 	bash scripts/setup.sh
 
 setup: $(VENV)/.installed
