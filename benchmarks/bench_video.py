@@ -5,7 +5,7 @@ with --write, the section "fpc-infer --video (bench_video.py)" of benchmarks/RES
     python benchmarks/bench_video.py [--frames 300] [--threads N] [--batches 1 4] [--repeats 3] [--write]
 
 The video: --frames renders of a camera circling one default scene (seed 7300;
-datagen.testing.orbit_video), 30 frames/s, mp4v. Per --batch value (runs interleaved, median of
+scripts/orbit_video.py), 30 frames/s, mp4v. Per --batch value (runs interleaved, median of
 --repeats): the whole command's wall time from start to exit (imports, checkpoint, every frame,
 the folder published) as frames/s, and the two rates the command prints: over the stream (from
 opening the video to the last frame done) and steady (past the first tenth of the frames).
@@ -32,7 +32,7 @@ def orbit_video(path, frames, seed=7300):
     """Render the benchmark's video (640x480, `frames` frames) to `path` unless it is there."""
     if os.path.isfile(path):
         return path
-    from datagen.testing.orbit_video import render_orbit_video
+    from scripts.orbit_video import render_orbit_video
     return render_orbit_video(path, frames, seed=seed)
 
 
