@@ -10,7 +10,7 @@ import cv2
 from tqdm import tqdm
 
 import nocs
-from datagen.config import render_setup
+from datagen.config import DEFAULTS, render_setup
 from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.shards import shard_indices
@@ -142,7 +142,8 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
     views = setup.views_per_scene
     n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
     check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
-    claim = claim_manifest(out, manifest_of(setup, n_scenes))   # held while this run renders
+    # held while this run renders; a folder rendered before a setting existed holds its default
+    claim = claim_manifest(out, manifest_of(setup, n_scenes), added_defaults={"config": DEFAULTS})
     try:
         mark_shared_folder(out, COMMAND)   # its run marker (nocs.output_folder), once the folder is its
         return _render_claimed(setup, out, indices, workers, progress, log)

@@ -306,12 +306,29 @@ def _short(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
+def with_added_defaults(recorded: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """`recorded` (nested dict) with each key it lacks taken from `defaults`: a setting added after
+    an output was made holds its default there, where defaults reproduce earlier outputs."""
+    out = dict(recorded)
+    for k, d in defaults.items():
+        if k not in out:
+            out[k] = d
+        elif isinstance(out[k], dict) and isinstance(d, dict):
+            out[k] = with_added_defaults(out[k], d)
+    return out
+
+
 def check_same_settings(path: StrPath, recorded: dict[str, Any], current: dict[str, Any], made: str,
-                        advice: str, ignore: Sequence[str] = ()) -> None:
+                        advice: str, ignore: Sequence[str] = (),
+                        added_defaults: dict[str, Any] | None = None) -> None:
     """The rerun-compatibility check of every resumable command (datagen render's manifest,
     fpc-train's model config): DataError(path, '<made> (<key> <old> there, <new> here, ...):
     <advice>') when the settings an output was made with (`recorded`) differ from this run's
-    (`current`), both nested dicts; keys in `ignore` (and below them) are left out."""
+    (`current`), both nested dicts; keys in `ignore` (and below them) are left out. Keys that
+    `recorded` lacks take their value from `added_defaults` (settings added since; see
+    with_added_defaults)."""
+    if added_defaults is not None:
+        recorded = with_added_defaults(recorded, added_defaults)
     keys = [k for k in differing_keys(recorded, current)
             if not any(k == i or k.startswith(i + ".") for i in ignore)]
     if not keys:

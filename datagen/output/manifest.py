@@ -80,8 +80,11 @@ def _flock(fd: int, mode: int) -> bool | None:
         return None
 
 
-def claim_manifest(out: StrPath, new: dict[str, Any]) -> ManifestClaim:
+def claim_manifest(out: StrPath, new: dict[str, Any],
+                   added_defaults: dict[str, Any] | None = None) -> ManifestClaim:
     """Write `<out>/manifest.json` (the dict `new`) or check the one there -> ManifestClaim.
+    Settings the manifest there lacks count as `added_defaults` (e.g. {"config": the defaults}:
+    settings added since that folder was rendered, whose defaults draw as before).
 
     DataError(manifest, '<why> (<key> <old> there, <new> here, ...): <advice>') when a finished
     scene or another live run holds other settings (`scenes` aside: a dataset may be extended,
@@ -96,17 +99,17 @@ def claim_manifest(out: StrPath, new: dict[str, Any]) -> ManifestClaim:
             if alone is None:
                 print(f"warning: {out}: no file locks here: runs started side by side with other "
                       "settings are not caught (one after the other they are)", file=sys.stderr)
-                _write_or_check(path, out, new)
+                _write_or_check(path, out, new, added_defaults)
                 return ManifestClaim(fd)
             if alone:
-                _write_or_check(path, out, new)
+                _write_or_check(path, out, new, added_defaults)
                 _flock(fd, fcntl.LOCK_SH)           # not atomic: a run may slip in here
-                _check_live(path, read_manifest(path), new)
+                _check_live(path, read_manifest(path), new, added_defaults)
                 return ManifestClaim(fd)
             _flock(fd, fcntl.LOCK_SH)               # waits while another run claims
             old = read_manifest(path)
             if old is not None:
-                _check_live(path, old, new)
+                _check_live(path, old, new, added_defaults)
                 if int(new["scenes"]) > int(old.get("scenes", 0)):
                     write_manifest(path, new)
                 return ManifestClaim(fd)
@@ -118,17 +121,20 @@ def claim_manifest(out: StrPath, new: dict[str, Any]) -> ManifestClaim:
         raise
 
 
-def _write_or_check(path: StrPath, out: StrPath, new: dict[str, Any]) -> None:
+def _write_or_check(path: StrPath, out: StrPath, new: dict[str, Any],
+                    added_defaults: dict[str, Any] | None) -> None:
     """With no other run live: check the manifest against `new` once a scene exists, then write."""
     old = read_manifest(path) if has_scenes(out) else None
     if old is not None:
-        check_same_settings(path, old, new, OTHER_SETTINGS, ADVICE, ignore=("scenes",))
+        check_same_settings(path, old, new, OTHER_SETTINGS, ADVICE, ignore=("scenes",),
+                            added_defaults=added_defaults)
         new["scenes"] = max(int(old.get("scenes", 0)), int(new["scenes"]))
     write_manifest(path, new)
 
 
-def _check_live(path: StrPath, old: dict[str, Any] | None, new: dict[str, Any]) -> None:
+def _check_live(path: StrPath, old: dict[str, Any] | None, new: dict[str, Any],
+                added_defaults: dict[str, Any] | None) -> None:
     """The manifest a live run wrote (`old`; None: removed under us) must hold `new`'s settings."""
     if old is None:
         raise DataError(path, f"{OTHER_RUN}: the manifest was removed: {ADVICE}")
-    check_same_settings(path, old, new, OTHER_RUN, ADVICE, ignore=("scenes",))
+    check_same_settings(path, old, new, OTHER_RUN, ADVICE, ignore=("scenes",), added_defaults=added_defaults)

@@ -55,3 +55,23 @@ def test_two_seeds_started_together_into_one_folder_leave_one_seed(tmp_path):
     assert seed == (1 if procs[0].returncode == 0 else 2)
     scenes = sorted(out.glob("0000*/scene.json"))
     assert len(scenes) == 3 and all(json.loads(s.read_text())["seed"][0] == seed for s in scenes)
+
+
+def test_a_folder_rendered_before_a_setting_existed_resumes_when_it_is_at_its_default(tmp_path):
+    """A manifest that lacks a setting added since (here scene.distractor_shapes and the whole
+    backgrounds.photos key, as before the clutter settings came) reads as that setting's default:
+    the folder is extended with the defaults, and refused in one line with another value."""
+    out = tmp_path / "data"
+    assert subprocess.run(command(out, 1, scenes=1), capture_output=True, env=ENV).returncode == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    del manifest["config"]["scene"]["distractor_shapes"]
+    del manifest["config"]["backgrounds"]["photos"]
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    proc = subprocess.run(command(out, 1, scenes=2), capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(d for d in os.listdir(out) if d.isdigit()) == ["00000", "00001"]
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    proc = subprocess.run(command(out, 1, scenes=3) + ["scene.distractor_shapes=varied"],
+                          capture_output=True, text=True, timeout=300, env=ENV)
+    assert_one_line_error(proc, "manifest.json", "other settings", "config.scene.distractor_shapes 'simple' there, 'varied' here")
+    assert not (out / "00002").exists()
