@@ -8,6 +8,8 @@ Imports nothing heavy (no torch): the network, the post-processing and the losse
 keyword defaults from here.
 """
 
+from typing import Any
+
 from nocs import categories
 from nocs.cameras import INTRINSICS_RULE
 from nocs.limits import check_image_size, check_memory_estimate
@@ -57,7 +59,7 @@ AUGMENT = {
     "noise_prob": 0.5, "noise_std": [2.0, 8.0],                # Gaussian noise, grey levels
 }
 
-TRAIN = {
+TRAIN: dict[str, Any] = {
     "seed": 0,
     "output_dir": "out/train",
     "device": "auto",                  # auto | cpu | cuda | cuda:N (fastposecnn.device; auto: cuda

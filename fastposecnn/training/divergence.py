@@ -13,9 +13,13 @@ n - 1, so a step that breaks the rule condemns the weights before it too (the ch
 writes a step's files only once the next step has passed).
 """
 
+from __future__ import annotations
+
 import collections
 import math
 import statistics
+from collections.abc import Mapping
+from typing import Any
 
 
 class TrainingDiverged(RuntimeError):
@@ -26,24 +30,24 @@ class DivergenceCheck:
     """The divergence rule over one run's steps; its losses (`state()`) are part of the training
     state, so a resumed run judges as the uninterrupted one."""
 
-    def __init__(self, rule):
+    def __init__(self, rule: Mapping[str, Any]) -> None:
         self.loss_factor, self.max_grad_norm = rule["loss_factor"], rule["max_grad_norm"]
-        self.recent = collections.deque(maxlen=int(rule["window_steps"]))
-        self.first = None            # the stage's first loss
+        self.recent: collections.deque[float] = collections.deque(maxlen=int(rule["window_steps"]))
+        self.first: float | None = None            # the stage's first loss
 
-    def new_stage(self):
+    def new_stage(self) -> None:
         self.recent.clear()
         self.first = None
 
-    def state(self):
+    def state(self) -> dict[str, Any]:
         return {"first": self.first, "recent": list(self.recent)}
 
-    def load(self, state):
+    def load(self, state: Mapping[str, Any]) -> None:
         self.first = state["first"]
         self.recent.clear()
         self.recent.extend(state["recent"])
 
-    def check_loss(self, step, terms):
+    def check_loss(self, step: int, terms: Mapping[str, float]) -> None:
         """TrainingDiverged when a term of step `step` (a dict of floats, "loss" the total) is not
         finite or the loss breaks loss_factor."""
         bad = [k for k, v in terms.items() if not math.isfinite(v)]
@@ -59,7 +63,7 @@ class DivergenceCheck:
             raise TrainingDiverged(f"step {step}: loss {loss:.4g} is over {self.loss_factor:g} x "
                                    f"{what} (divergence.loss_factor)")
 
-    def check_grad_norm(self, step, norm, loss):
+    def check_grad_norm(self, step: int, norm: float, loss: float) -> None:
         """TrainingDiverged when the gradient norm of step `step` is not finite or exceeds
         max_grad_norm."""
         if not math.isfinite(norm):
@@ -68,7 +72,7 @@ class DivergenceCheck:
             raise TrainingDiverged(f"step {step}: gradient norm {norm:.4g} is over "
                                    f"{self.max_grad_norm:g} (divergence.max_grad_norm; loss {loss:.4g})")
 
-    def passed(self, loss):
+    def passed(self, loss: float) -> None:
         """Record the loss of a step that passed."""
         if self.first is None:
             self.first = float(loss)

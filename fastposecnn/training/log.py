@@ -1,11 +1,15 @@
 """Training log: one CSV row per logged step (losses, learning rate, speed, validation metrics)
 and a PNG of the curves, both rewritten atomically so a killed run leaves them whole."""
 
+from __future__ import annotations
+
 import csv
 import io
 import math
 import os
 import shutil
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import matplotlib
 
@@ -14,12 +18,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from nocs.atomic import atomic_path, atomic_write_bytes  # noqa: E402
 from fastposecnn.config import TRAIN  # noqa: E402
+from nocs.type_aliases import StrPath  # noqa: E402
 
 LOSS_PLOT_KEYS = ("loss", "mask_ce", "quaternion", "xy_voted", "log_z", "sizes_m")
 RUN_RECORD = ("log.csv", "curves.png", "config.yaml")
 
 
-def copy_run_record(run_dir, dest):
+def copy_run_record(run_dir: StrPath, dest: StrPath) -> StrPath:
     """Copy a training run's record (RUN_RECORD: its log, curves and config) into `dest`, e.g.
     a folder of the repository that RESULTS.md names -> dest."""
     os.makedirs(dest, exist_ok=True)
@@ -32,14 +37,16 @@ class TrainLog:
     """Rows of dicts kept in memory; `write()` saves log.csv and curves.png in `out_dir`;
     `metrics`: the validation metrics plotted."""
 
-    def __init__(self, out_dir, rows=None, metrics=TRAIN["val"]["metrics"]):
+    def __init__(self, out_dir: StrPath, rows: Iterable[dict[str, Any]] | None = None,
+                 metrics: Iterable[str] = TRAIN["val"]["metrics"]) -> None:
         self.csv_path = os.path.join(out_dir, "log.csv")
         self.png_path = os.path.join(out_dir, "curves.png")
         self.rows = list(rows or [])
         self.metrics = tuple(metrics)
 
     @classmethod
-    def load(cls, out_dir, max_step=None, metrics=TRAIN["val"]["metrics"]):
+    def load(cls, out_dir: StrPath, max_step: int | None = None,
+             metrics: Iterable[str] = TRAIN["val"]["metrics"]) -> TrainLog:
         """Read an existing log.csv (rows with step > max_step dropped: they were not kept)."""
         log = cls(out_dir, metrics=metrics)
         if os.path.isfile(log.csv_path):
@@ -50,10 +57,10 @@ class TrainLog:
                         log.rows.append(row)
         return log
 
-    def append(self, row):
+    def append(self, row: Mapping[str, Any]) -> None:
         self.rows.append(dict(row))
 
-    def write(self):
+    def write(self) -> None:
         keys = []
         for row in self.rows:
             keys += [k for k in row if k not in keys]
@@ -65,7 +72,7 @@ class TrainLog:
         atomic_write_bytes(self.csv_path, buf.getvalue().encode())
         self.plot()
 
-    def plot(self):
+    def plot(self) -> None:
         """Loss terms (log scale) against step on the left, validation metrics on the right."""
         train = [r for r in self.rows if r.get("kind") == "train"]
         val = [r for r in self.rows if r.get("kind") == "val"]
@@ -97,7 +104,7 @@ class TrainLog:
         plt.close(fig)
 
 
-def _number(text):
+def _number(text: str) -> Any:
     try:
         value = float(text)
     except (TypeError, ValueError):
@@ -105,7 +112,7 @@ def _number(text):
     return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
 
 
-def _format(value):
+def _format(value: Any) -> Any:
     if isinstance(value, float):
         return "nan" if math.isnan(value) else f"{value:.6g}"
     return value

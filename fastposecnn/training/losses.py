@@ -9,6 +9,10 @@ are read in the GT class's channel block (fastposecnn.model.outputs), at full-re
 of the outputs in either form (stride form: bilinear samples, no full-size upsampling).
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 
@@ -25,32 +29,34 @@ INSTANCE_TERMS = ("quaternion", "xy_voted", "xy_dense", "log_z", "sizes_m")
 _LOSS = TRAIN["loss"]
 
 
-def focal_loss(logits, target, alpha=0.5, gamma=2.0):
+def focal_loss(logits: torch.Tensor, target: torch.Tensor, alpha: float = 0.5, gamma: float = 2.0) -> torch.Tensor:
     """Mean over pixels of -alpha (1 - p_t)^gamma log p_t; logits (B, C, H, W), target (B, H, W)."""
     logp_t = torch.log_softmax(logits.float(), dim=1).gather(1, target[:, None]).squeeze(1)
     return (-alpha * (1 - logp_t.exp()).pow(gamma) * logp_t).mean()
 
 
-def mask_losses(logits, class_map, alpha=0.5, gamma=2.0):
+def mask_losses(logits: torch.Tensor, class_map: torch.Tensor, alpha: float = 0.5,
+                gamma: float = 2.0) -> dict[str, torch.Tensor]:
     """-> {"mask_ce", "mask_focal"} scalars for logits (B, C, H, W) and class_map (B, H, W) int64."""
     return {"mask_ce": F.cross_entropy(logits.float(), class_map),
             "mask_focal": focal_loss(logits, class_map, alpha, gamma)}
 
 
-def predicted_instances(mask_logits, min_area):
+def predicted_instances(mask_logits: torch.Tensor, min_area: int) -> torch.Tensor:
     """(B, C, H, W) logits -> (B, H, W) int64 labels (0 = none) of the predicted instances:
     4-connected same-class components of the argmax map with >= min_area pixels."""
     return break_masks(mask_logits.detach().max(dim=1).indices, min_area).labels
 
 
-def _group_mean(values, group, count):
+def _group_mean(values: torch.Tensor, group: torch.Tensor, count: int) -> torch.Tensor:
     """(P, n) values, (P,) group ids 0..count-1 -> (count, n) means (0 for empty groups)."""
     sums = torch.zeros(count, values.shape[1], dtype=values.dtype, device=values.device).index_add(0, group, values)
     n = torch.bincount(group, minlength=count).clamp(min=1).to(values.dtype)
     return sums / n[:, None]
 
 
-def _supports(batch, pred_labels, min_iou, fallback_to_gt, device):
+def _supports(batch: dict[str, Any], pred_labels: torch.Tensor | None, min_iou: float, fallback_to_gt: bool,
+              device: torch.device) -> tuple[Any, Any, Any, list[torch.Tensor]]:
     """Per GT instance of the batch: the mask its pose values are aggregated over.
 
     -> (image index (M,), support masks (M, H, W), GT fields {name: (M, ...)}, matched (N_all,)
@@ -79,7 +85,9 @@ def _supports(batch, pred_labels, min_iou, fallback_to_gt, device):
             matched)
 
 
-def instance_losses(outputs, batch, pred_labels=None, min_iou=0.0, fallback_to_gt=True, eps=0.1):
+def instance_losses(outputs: dict[str, torch.Tensor], batch: dict[str, Any],
+                    pred_labels: torch.Tensor | None = None, min_iou: float = 0.0, fallback_to_gt: bool = True,
+                    eps: float = 0.1) -> dict[str, Any]:
     """Per-term mean instance losses -> dict of INSTANCE_TERMS scalars (+ "num_instances",
     "matched_fraction").
 
@@ -132,16 +140,18 @@ class FastPoseLoss:
     fastposecnn.config.TRAIN["loss"] (weights: LOSS_WEIGHTS, missing terms keep their default).
     """
 
-    def __init__(self, *, weights=None, focal_alpha=_LOSS["focal_alpha"], focal_gamma=_LOSS["focal_gamma"],
-                 quaternion_eps=_LOSS["quaternion_eps"], match_min_iou=_LOSS["match_min_iou"],
-                 unmatched_use_gt=_LOSS["unmatched_use_gt"], min_instance_area=_LOSS["min_instance_area"]):
+    def __init__(self, *, weights: dict[str, float] | None = None, focal_alpha: float = _LOSS["focal_alpha"],
+                 focal_gamma: float = _LOSS["focal_gamma"], quaternion_eps: float = _LOSS["quaternion_eps"],
+                 match_min_iou: float = _LOSS["match_min_iou"], unmatched_use_gt: bool = _LOSS["unmatched_use_gt"],
+                 min_instance_area: int = _LOSS["min_instance_area"]) -> None:
         self.weights = dict(LOSS_WEIGHTS, **(weights or {}))
         self.focal_alpha, self.focal_gamma = focal_alpha, focal_gamma
         self.quaternion_eps = quaternion_eps
         self.match_min_iou, self.unmatched_use_gt = match_min_iou, unmatched_use_gt
         self.min_instance_area = min_instance_area
 
-    def terms(self, outputs, batch, stage="all", pred_labels=None):
+    def terms(self, outputs: dict[str, torch.Tensor], batch: dict[str, Any], stage: str = "all",
+              pred_labels: torch.Tensor | None = None) -> dict[str, Any]:
         """-> dict of the loss terms (tensors) and counters of one batch; pred_labels (B, H, W)
         replaces the predicted instances (tests, oracles)."""
         terms = mask_losses(outputs["mask"], batch["class_map"], self.focal_alpha, self.focal_gamma)
@@ -152,7 +162,8 @@ class FastPoseLoss:
                                          self.unmatched_use_gt, self.quaternion_eps))
         return terms
 
-    def __call__(self, outputs, batch, stage="all", pred_labels=None):
+    def __call__(self, outputs: dict[str, torch.Tensor], batch: dict[str, Any], stage: str = "all",
+                 pred_labels: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
         terms = self.terms(outputs, batch, stage, pred_labels)
         loss = sum(self.weights[k] * v for k, v in terms.items() if k in self.weights)
         logged = {k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in terms.items()}

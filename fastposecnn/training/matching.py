@@ -1,9 +1,12 @@
 """Pairing of GT instances with predicted instances by 2-D mask IoU (the training losses' matching)."""
 
+from __future__ import annotations
+
 import torch
 
 
-def match_instances(pred_labels, instance_map, num_gt):
+def match_instances(pred_labels: torch.Tensor, instance_map: torch.Tensor,
+                    num_gt: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Pair each GT instance with the predicted instance of highest 2-D mask IoU.
 
     pred_labels (H, W) int (0 = background, any positive ids); instance_map (H, W) int

@@ -1,12 +1,16 @@
 """Optimiser and learning-rate schedule of a training stage: RAdam with weight decay, and either
 ReduceLROnPlateau on the validation loss or a linear warm-up followed by a cosine decay."""
 
+from __future__ import annotations
+
 import math
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import torch
 
 
-def cosine_factor(step, warmup_steps, total_steps, floor):
+def cosine_factor(step: int, warmup_steps: int, total_steps: int, floor: float) -> float:
     """Learning-rate factor at `step` of a stage: linear warm-up to 1 over warmup_steps, then a
     cosine decay to `floor` at total_steps (and `floor` beyond)."""
     if step < warmup_steps:
@@ -16,7 +20,8 @@ def cosine_factor(step, warmup_steps, total_steps, floor):
     return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * progress))
 
 
-def make_optimizer(params, optim, stage_total_steps):
+def make_optimizer(params: Iterable[Any], optim: Mapping[str, Any],
+                   stage_total_steps: int) -> tuple[torch.optim.Optimizer, Any, bool]:
     """RAdam over `params` and the stage's scheduler, from the config's `optim` section.
 
     -> (optimizer, scheduler, per_step): per_step is True when the scheduler steps after every

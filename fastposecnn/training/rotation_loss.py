@@ -2,6 +2,8 @@
 about the object's y axis that the instance is invariant under (right-multiplied: R_gt R_y(phi),
 since a symmetry about the object's own axis acts on the object side of R_obj2cam)."""
 
+from __future__ import annotations
+
 import math
 
 import torch
@@ -9,7 +11,7 @@ import torch
 SYM_STEPS = 360
 
 
-def quaternion_multiply(q1, q2):
+def quaternion_multiply(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     """Hamilton product (..., 4) x (..., 4) -> (..., 4), (w, x, y, z); R(q1 q2) = R(q1) R(q2)."""
     w1, x1, y1, z1 = q1.unbind(-1)
     w2, x2, y2, z2 = q2.unbind(-1)
@@ -19,7 +21,7 @@ def quaternion_multiply(q1, q2):
                         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], dim=-1)
 
 
-def quaternion_from_rotation(R):
+def quaternion_from_rotation(R: torch.Tensor) -> torch.Tensor:
     """(M, 3, 3) rotations -> (M, 4) unit quaternions (w, x, y, z) (sign arbitrary, torch)."""
     m = R
     k = torch.stack([
@@ -34,7 +36,7 @@ def quaternion_from_rotation(R):
     return torch.linalg.eigh(k.double() / 3.0)[1][..., -1].to(R.dtype)
 
 
-def symmetry_rotations(symmetry_orders, steps=SYM_STEPS):
+def symmetry_rotations(symmetry_orders: torch.Tensor, steps: int = SYM_STEPS) -> tuple[torch.Tensor, torch.Tensor]:
     """(M,) orders (0 continuous, n n-fold) -> (steps, 4) quaternions of R_y(2 pi j / steps) and
     a (M, steps) bool mask of the angles each instance is invariant under (j = 0 always)."""
     phi = torch.arange(steps, dtype=torch.float64, device=symmetry_orders.device) * (2 * math.pi / steps)
@@ -47,7 +49,8 @@ def symmetry_rotations(symmetry_orders, steps=SYM_STEPS):
     return q_y, valid
 
 
-def sym_quaternion_loss(q_pred, R_gt, symmetry_orders, eps=0.1, steps=SYM_STEPS):
+def sym_quaternion_loss(q_pred: torch.Tensor, R_gt: torch.Tensor, symmetry_orders: torch.Tensor, eps: float = 0.1,
+                        steps: int = SYM_STEPS) -> torch.Tensor:
     """SymQuaternion loss per instance (M,): min over symmetries phi of
     log(1 - <q(R_gt R_y(phi)), q_pred>^2 + eps) - log(eps); q_pred (M, 4) unit, R_gt (M, 3, 3)."""
     q_gt = quaternion_from_rotation(R_gt.double())

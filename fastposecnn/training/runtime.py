@@ -1,7 +1,10 @@
 """Where a training run executes: torchrun's process group, the device, autocast."""
 
+from __future__ import annotations
+
 import contextlib
 import os
+from typing import Any
 
 import torch
 import torch.distributed as dist
@@ -10,7 +13,7 @@ from nocs.errors import ConfigError
 from fastposecnn.device import device_line, resolve_device
 
 
-def distributed_context():
+def distributed_context() -> tuple[int, int, int]:
     """(rank, world, local_rank) from torchrun's environment; initialises the process group."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
@@ -20,12 +23,12 @@ def distributed_context():
     return dist.get_rank(), world, int(os.environ.get("LOCAL_RANK", "0"))
 
 
-def end_distributed(world):
+def end_distributed(world: int) -> None:
     if world > 1 and dist.is_initialized():
         dist.destroy_process_group()
 
 
-def select_device(name, local_rank=0, world=1, announce=False):
+def select_device(name: str, local_rank: int = 0, world: int = 1, announce: bool = False) -> torch.device:
     """The device of a run's `device` key (fastposecnn.device.resolve_device; ConfigError when
     it is not served here); announce: print the line saying which device it is."""
     try:
@@ -37,7 +40,7 @@ def select_device(name, local_rank=0, world=1, announce=False):
     return device
 
 
-def autocast(device, amp):
+def autocast(device: torch.device, amp: str) -> contextlib.AbstractContextManager[Any]:
     """Autocast to bf16/fp16 on CUDA (amp 'bf16' | 'fp16'); a no-op on the CPU or with 'none'."""
     if device.type != "cuda" or amp == "none":
         return contextlib.nullcontext()
