@@ -1,9 +1,13 @@
 """Callbacks of the training loop (as detectron2's HookBase): progress, logging, validation and
 checkpoints. Each hook sees the Trainer before training, after every step and at the end."""
 
+from __future__ import annotations
+
 import math
 import os
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -15,35 +19,38 @@ from fastposecnn.checkpoint import checkpoint_bytes
 from fastposecnn.training.log import TrainLog
 from fastposecnn.training.state import load_state, state_bytes
 
+if TYPE_CHECKING:
+    from fastposecnn.training.trainer import Trainer
+
 
 class Hook:
     """Base: override what you need."""
 
-    def before_train(self, trainer):
+    def before_train(self, trainer: Trainer) -> None:
         pass
 
-    def after_step(self, trainer, terms, n_images):
+    def after_step(self, trainer: Trainer, terms: dict[str, float], n_images: int) -> None:
         pass
 
-    def after_train(self, trainer):
+    def after_train(self, trainer: Trainer) -> None:
         pass
 
 
 class ProgressHook(Hook):
     """A tqdm bar over the steps, with the stage, loss and images/s (rank 0 only)."""
 
-    def before_train(self, trainer):
+    def before_train(self, trainer: Trainer) -> None:
         self.bar = tqdm(total=trainer.total, initial=trainer.step, disable=not trainer.main,
                         desc="fpc-train", dynamic_ncols=True)
         self.images, self.t0 = 0, time.perf_counter()
 
-    def after_step(self, trainer, terms, n_images):
+    def after_step(self, trainer: Trainer, terms: dict[str, float], n_images: int) -> None:
         self.images += n_images
         speed = self.images / max(time.perf_counter() - self.t0, 1e-9)
         self.bar.update(1)
         self.bar.set_postfix(stage=trainer.stage, loss=f"{terms['loss']:.3f}", img_s=f"{speed:.2f}")
 
-    def after_train(self, trainer):
+    def after_train(self, trainer: Trainer) -> None:
         self.bar.close()
 
 
@@ -51,13 +58,15 @@ class LogHook(Hook):
     """Mean loss terms every schedule.log_every_steps (and at each stage's end) -> log.csv rows;
     the log (CSV and curves.png) is written whenever a checkpoint is and at the end."""
 
-    def __init__(self, log):
+    acc: dict[str, float]
+
+    def __init__(self, log: TrainLog) -> None:
         self.log = log
 
-    def before_train(self, trainer):
+    def before_train(self, trainer: Trainer) -> None:
         self.acc, self.n, self.images, self.t0 = {}, 0, 0, time.perf_counter()
 
-    def after_step(self, trainer, terms, n_images):
+    def after_step(self, trainer: Trainer, terms: dict[str, float], n_images: int) -> None:
         for k, v in terms.items():
             self.acc[k] = self.acc.get(k, 0.0) + v
         self.n += 1
@@ -73,7 +82,7 @@ class LogHook(Hook):
             self.log.append(row)
         self.before_train(trainer)
 
-    def after_train(self, trainer):
+    def after_train(self, trainer: Trainer) -> None:
         if trainer.main:
             self.log.write()
 
@@ -83,15 +92,15 @@ class ValidationHook(Hook):
     metrics on the held-out set (rank 0), the plateau scheduler's step, and the best score.
     Sets trainer.is_best for the checkpoint hook."""
 
-    def __init__(self, log, validate_fn):
+    def __init__(self, log: TrainLog, validate_fn: Callable[[Trainer], dict[str, Any]]) -> None:
         self.log, self.validate_fn = log, validate_fn
         self.said_none = False       # "no validation set" is said once
 
-    def after_step(self, trainer, terms, n_images):
+    def after_step(self, trainer: Trainer, terms: dict[str, float], n_images: int) -> None:
         trainer.is_best = False
         if trainer.step % trainer.cfg["schedule"]["val_every_steps"] and not trainer.at_stage_end():
             return
-        row = {"kind": "val", "step": trainer.step, "epoch": trainer.epoch, "stage": trainer.stage}
+        row: dict[str, Any] = {"kind": "val", "step": trainer.step, "epoch": trainer.epoch, "stage": trainer.stage}
         if trainer.val_set is not None and trainer.main:
             with torch.random.fork_rng(devices=[trainer.device] if trainer.device.type == "cuda" else []):
                 row.update(self.validate_fn(trainer))
@@ -130,16 +139,16 @@ class CheckpointHook(Hook):
     otherwise (an error, Ctrl-C); a diverged run drops them, so the files kept are the last good
     ones."""
 
-    def __init__(self, log):
+    def __init__(self, log: TrainLog) -> None:
         self.log = log
-        self.pending = []            # [(path, bytes)] of the last checkpointed step, unwritten
+        self.pending: list[tuple[str, bytes]] = []  # [(path, bytes)] of the last checkpointed step, unwritten
 
-    def write_pending(self):
+    def write_pending(self) -> None:
         for path, data in self.pending:
             atomic_write_bytes(path, data)
         self.pending = []
 
-    def after_step(self, trainer, terms, n_images):
+    def after_step(self, trainer: Trainer, terms: dict[str, float], n_images: int) -> None:
         self.write_pending()         # this step passed: the weights before it were good
         best = getattr(trainer, "is_best", False)
         if trainer.step % trainer.cfg["schedule"]["ckpt_every_steps"] and not (
@@ -159,13 +168,13 @@ class CheckpointHook(Hook):
         if trainer.stop:
             self.write_pending()
 
-    def after_train(self, trainer):
+    def after_train(self, trainer: Trainer) -> None:
         if trainer.diverged:
             self.pending = []
         self.write_pending()
 
 
-def standard_hooks(trainer, resume=False):
+def standard_hooks(trainer: Trainer, resume: bool = False) -> list[Hook]:
     """Progress, logging, validation and checkpoint hooks of a run in trainer.out_dir; with
     resume, the log and the state are read back from there first."""
     from fastposecnn.training.validate import validate

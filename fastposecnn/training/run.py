@@ -1,32 +1,36 @@
 """A training run in its folder: the output-folder policy, the resume check, the run files, and
 `train(cfg)` that ties them to the Trainer and its hooks."""
 
+from __future__ import annotations
+
 import contextlib
 import json
 import os
 import shutil
 import sys
 from datetime import datetime, timezone
+from typing import Any
 
 import torch
 import yaml
 
 import nocs
 from nocs.atomic import atomic_write_bytes, remove_stale_files
-from nocs.output_folder import claim_output_folder, is_run_of, lock_run_folder
+from nocs.output_folder import FolderLock, claim_output_folder, is_run_of, lock_run_folder
 from nocs.config import check_same_settings
 from nocs.errors import DataError
 from fastposecnn.training.hooks import standard_hooks
 from fastposecnn.training.runtime import end_distributed
 from fastposecnn.training.state import load_state
 from fastposecnn.training.trainer import Trainer
+from nocs.type_aliases import StrPath
 
 STATE_FILE = os.path.join("checkpoints", "last_state.pt")
 CHECKPOINT_FILES = (STATE_FILE, os.path.join("checkpoints", "last.pt"), os.path.join("checkpoints", "best.pt"))
 COMMAND = "fpc-train"
 
 
-def check_resumable(cfg):
+def check_resumable(cfg: dict[str, Any]) -> None:
     """DataError unless output_dir holds a run whose model config equals cfg's."""
     path = os.path.join(cfg["output_dir"], STATE_FILE)
     if not os.path.isfile(path):
@@ -37,7 +41,7 @@ def check_resumable(cfg):
                         "resume with the run's config.yaml, or train into another output_dir")
 
 
-def is_unstarted_run(out_dir):
+def is_unstarted_run(out_dir: StrPath) -> bool:
     """True when out_dir holds an fpc-train run that saved no checkpoint (one killed before its
     first: run.json, config.yaml, the log, a half-written temporary): nothing to resume."""
     return (os.path.isdir(out_dir) and bool(os.listdir(out_dir))
@@ -45,7 +49,8 @@ def is_unstarted_run(out_dir):
             and not any(os.path.exists(os.path.join(out_dir, f)) for f in CHECKPOINT_FILES))
 
 
-def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
+def prepare_output_dir(cfg: dict[str, Any], resume: bool = False, force: bool = False,
+                       config_path: StrPath | None = None) -> FolderLock:
     """The folder policy of fpc-train -> the folder's lock (nocs.output_folder.FolderLock; hold it for
     the run). --resume continues the run there; otherwise the folder must be absent or empty, or
     force replaces an earlier fpc-train run as a whole (never a mix of two, never a run another
@@ -76,7 +81,9 @@ def prepare_output_dir(cfg, resume=False, force=False, config_path=None):
     return lock
 
 
-def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None, device=None, config_path=None):
+def write_run_files(cfg: dict[str, Any], out_dir: StrPath, resumed_step: int | None = None,
+                    intrinsics: dict[str, Any] | None = None, device: torch.device | str | None = None,
+                    config_path: StrPath | None = None) -> None:
     """Save the resolved config and run.json (seed, versions, command line, the --config file, the
     device used, optim.batch_size per rank and in total, and `intrinsics`: the camera each data
     folder was read with, Trainer.cameras) beside the outputs."""
@@ -98,7 +105,7 @@ def write_run_files(cfg, out_dir, resumed_step=None, intrinsics=None, device=Non
     atomic_write_bytes(os.path.join(out_dir, name), json.dumps(run, indent=2).encode())
 
 
-def remove_unstarted_run(out_dir):
+def remove_unstarted_run(out_dir: StrPath) -> None:
     """Empty the folder of a new run that failed before its first resumable state was saved
     (nothing --resume could continue), so a plain rerun starts afresh."""
     if os.path.exists(os.path.join(out_dir, STATE_FILE)):
@@ -111,7 +118,8 @@ def remove_unstarted_run(out_dir):
                 os.remove(entry.path)
 
 
-def train(cfg, resume=False, force=False, config_path=None):
+def train(cfg: dict[str, Any], resume: bool = False, force: bool = False,
+          config_path: StrPath | None = None) -> dict[str, Any]:
     """Run (or resume) the training described by a resolved config; returns a summary dict.
 
     Everything that can be checked (config, data, model, output folder) is checked before the

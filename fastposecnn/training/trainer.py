@@ -6,10 +6,14 @@ curves.png, checkpoints/{last,best}.pt (fastposecnn.checkpoint format, loadable 
 and checkpoints/last_state.pt (model, optimiser, scheduler, RNG, step: what --resume reads).
 """
 
+from __future__ import annotations
+
 import copy
 import math
 import os
 import sys
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,7 +34,7 @@ from fastposecnn.training.runtime import autocast, distributed_context, select_d
 from fastposecnn.training.state import ResumableSampler, rng_state, set_rng_state
 
 
-def datasets(cfg):
+def datasets(cfg: dict[str, Any]) -> tuple[NocsViews, NocsViews | None]:
     """(training NocsViews with crop and augmentation, validation NocsViews or None)."""
     data = cfg["data"]
     size = tuple(data["size"]) if data["size"] else None
@@ -51,7 +55,7 @@ def datasets(cfg):
     return train, val
 
 
-def camera_record(train, val, announce=True):
+def camera_record(train: NocsViews, val: NocsViews | None, announce: bool = True) -> dict[str, Any]:
     """{"train": [...], "val": [...] or None}: per render folder, the intrinsics its views are read
     with and where they came from (fastposecnn.data.view_cameras; run.json and the checkpoints
     record it). announce: state them on stdout, one line per folder, and each override of a
@@ -66,7 +70,7 @@ def camera_record(train, val, announce=True):
     return record
 
 
-def lay_out_for_ddp(model):
+def lay_out_for_ddp(model: torch.nn.Module) -> torch.nn.Module:
     """Parameters in channels_last, the layout of network_input's (B, 3, H, W) view of (B, H, W,
     3) images: convolutions keep it, so each gradient has its parameter's strides, as DDP's bucket
     views need ('Grad strides do not match bucket view strides' otherwise). Only under DDP: one
@@ -77,7 +81,10 @@ def lay_out_for_ddp(model):
 class Trainer:
     """One training run (see `train`): model, data, optimiser, counters; `run()` trains."""
 
-    def __init__(self, cfg, hooks=()):
+    is_best: bool                # set by the hooks: training.hooks
+    last_train_loss: float
+
+    def __init__(self, cfg: dict[str, Any], hooks: Iterable[Any] = ()) -> None:
         self.cfg = copy.deepcopy(cfg)
         self.rank, self.world, local = distributed_context()
         self.main = self.rank == 0
@@ -122,7 +129,7 @@ class Trainer:
 
     # -- stages and state
 
-    def enter_stage(self, stage):
+    def enter_stage(self, stage: str) -> None:
         """Freeze/unfreeze for `stage`, new optimiser and scheduler over its trainable parameters."""
         self.stage = stage
         self.divergence.new_stage()
@@ -135,14 +142,14 @@ class Trainer:
             dev = [self.device.index] if self.device.type == "cuda" else None
             self.net = torch.nn.parallel.DistributedDataParallel(self.model, device_ids=dev)
 
-    def state_dict(self):
+    def state_dict(self) -> dict[str, Any]:
         return {"step": self.step, "epoch": self.epoch, "batch_in_epoch": self.batch_in_epoch,
                 "stage": self.stage, "best": self.best, "model": self.model.state_dict(),
                 "optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict(),
                 "scaler": self.scaler.state_dict(), "rng": rng_state(), "config": self.cfg,
                 "skipped": self.skipped, "divergence": self.divergence.state()}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: dict[str, Any]) -> None:
         """Continue from a state of `state_dict` (the same model config: see check_resumable)."""
         self.model.load_state_dict(state["model"])
         if state["stage"] != self.stage:
@@ -159,7 +166,7 @@ class Trainer:
 
     # -- one step
 
-    def train_step(self, batch):
+    def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         """Forward, loss, backward, clipped optimiser step -> logged terms (+ "grad_norm").
         Raises TrainingDiverged (before the step is applied) when the step breaks the divergence
         rule (training.divergence)."""
@@ -184,13 +191,13 @@ class Trainer:
             self.scheduler.step()
         return terms
 
-    def check_finite_model(self):
+    def check_finite_model(self) -> None:
         """TrainingDiverged when a parameter or buffer is non-finite (never saved)."""
         bad = non_finite_parameters(self.model)
         if bad:
             raise TrainingDiverged(f"step {self.step}: non-finite values in {bad[0]}")
 
-    def check_bad(self, batch):
+    def check_bad(self, batch: dict[str, Any]) -> None:
         """Raise on the batch's unreadable views, or count them with data.skip_bad."""
         for path, problem in batch["bad"]:
             if not self.cfg["data"]["skip_bad"]:
@@ -199,7 +206,7 @@ class Trainer:
 
     # -- the loop
 
-    def loader(self):
+    def loader(self) -> torch.utils.data.DataLoader:
         self.train_set.set_epoch(self.epoch)
         sampler = ResumableSampler(len(self.train_set), self.cfg["seed"], self.epoch,
                                    self.cfg["optim"]["batch_size"], self.batch_in_epoch,
@@ -211,7 +218,7 @@ class Trainer:
             generator=torch.Generator().manual_seed(self.cfg["seed"]),
             persistent_workers=False, prefetch_factor=4 if workers else None)
 
-    def batches(self):
+    def batches(self) -> Iterator[dict[str, Any]]:
         """Training batches from the current position on, epoch after epoch (bad views raised
         or counted, empty batches skipped); DataError when a whole epoch has no readable view."""
         while True:
@@ -228,10 +235,10 @@ class Trainer:
             self.epoch += 1
             self.batch_in_epoch = 0
 
-    def at_stage_end(self):
+    def at_stage_end(self) -> bool:
         return self.step in (self.s1, self.total)
 
-    def run(self):
+    def run(self) -> dict[str, Any]:
         """Train to the end of the schedule (or schedule.stop_at_step); returns a summary dict."""
         for hook in self.hooks:
             hook.before_train(self)

@@ -1,6 +1,11 @@
 """In-process validation during training: losses on held-out views, then decode + NOCS
 evaluation (metrics.evaluate) of the predictions -> headline mean APs in percent."""
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 import torch
 
@@ -12,8 +17,12 @@ from fastposecnn.postprocess import decode
 from fastposecnn.preprocess import network_input
 from fastposecnn.training import stages
 
+if TYPE_CHECKING:
+    from fastposecnn.training.losses import FastPoseLoss
+    from fastposecnn.training.trainer import Trainer
 
-def gt_from_instances(inst):
+
+def gt_from_instances(inst: dict[str, Any]) -> dict[str, Any]:
     """Instance list of a sample (fastposecnn.data.targets.instance_list; numpy or tensors) ->
     the gt_* fields of a result record."""
     inst = {k: np.asarray(v.cpu() if torch.is_tensor(v) else v) for k, v in inst.items()}
@@ -21,7 +30,7 @@ def gt_from_instances(inst):
                      inst["translations_m"], inst["extents"], inst["handle_visibility"])
 
 
-def headline_metrics(results, names):
+def headline_metrics(results: list[dict[str, Any]], names: Sequence[str]) -> dict[str, float]:
     """Result records -> {name: mean AP in percent} via metrics.evaluate (reference semantics).
 
     Where the reference mean is NaN (a class with predictions but no GT in this set), the mean
@@ -37,14 +46,17 @@ def headline_metrics(results, names):
     return out
 
 
-def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad=None,
-            table=categories.NOCS):
+def predict(model: torch.nn.Module, loader: Iterable[dict[str, Any]], device: torch.device,
+            decode_kwargs: dict[str, Any], loss: FastPoseLoss | None = None, stage: str = "all",
+            on_bad: Callable[[dict[str, Any]], None] | None = None,
+            table: categories.CategoryTable = categories.NOCS) -> tuple[list[dict[str, Any]], dict[str, float]]:
     """Run the model over a loader of NocsViews batches -> (result records, mean loss terms or {}).
 
     decode_kwargs: keyword arguments of postprocess.decode; loss: a FastPoseLoss (or None);
     on_bad(batch) is called for every batch (it raises or counts the batch's unreadable views);
     without it such views are left out silently; table: the category table the records carry.
     """
+    sums: dict[str, float]
     results, sums, count = [], {}, 0
     model.eval()
     with torch.no_grad():
@@ -69,7 +81,7 @@ def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad
     return results, {k: v / max(count, 1) for k, v in sums.items()}
 
 
-def validate(trainer):
+def validate(trainer: Trainer) -> dict[str, Any]:
     """Validation row of a Trainer: mean loss terms (+ headline APs once the pose heads train)."""
     cfg = trainer.cfg
     loader = torch.utils.data.DataLoader(trainer.val_set, batch_size=cfg["optim"]["batch_size"],
