@@ -7,17 +7,25 @@ Depth files: a --dataset view's `<prefix>_depth.png`; an --images file's by the 
 at the colour image's size.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, cast
 
 from nocs.dataset_io import paired_depth_path, read_depth_m
 from nocs.errors import DataError
 from nocs.input_files import check_regular_file
 from fastposecnn.postprocess.depth_pose import DepthSettings, refine_with_depth
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    from fastposecnn.inference.inputs import InputItem
 
 MODALITY_RGB, MODALITY_RGBD = "rgb", "rgbd"
 
 
-def depth_path(item):
+def depth_path(item: InputItem) -> str:
     """The depth file of an InputItem; DataError naming its colour image when the naming pairs
     none."""
     if item.prefix is not None:
@@ -36,26 +44,26 @@ class DepthInput:
     unit_mm: float = 1.0
     settings: DepthSettings = field(default_factory=DepthSettings)
 
-    def check_files(self, items):
+    def check_files(self, items: Iterable[InputItem]) -> None:
         """DataError naming the first depth file that is missing (or not a regular file), before
         any work is done."""
         for item in items:
             check_regular_file(depth_path(item))
 
-    def read(self, item, size_wh):
+    def read(self, item: InputItem, size_wh: tuple[int, int]) -> Array:
         """(H, W) float32 metres of the item's depth; DataError naming the file when it is
         unreadable, of another type or not size_wh = (W, H) (its colour image's size)."""
         path = depth_path(item)
         try:
-            return read_depth_m(path, tuple(size_wh), self.unit_mm)
+            return read_depth_m(path, cast("tuple[int, int]", tuple(size_wh)), self.unit_mm)
         except DataError as err:
             if err.path != path:
                 raise
             raise DataError(path, f"depth image of {item.path}: {err.problem}") from None
 
-    def refine(self, det, depth_m):
+    def refine(self, det: dict[str, Array], depth_m: Array) -> dict[str, Array]:
         """Detections (numpy, input pixels, with processed-size masks) -> with depth translations."""
         return refine_with_depth(det, det["masks"], depth_m, self.settings)
 
-    def run_info(self):
+    def run_info(self) -> dict[str, Any]:
         return {"depth_unit_mm": self.unit_mm, **self.settings.as_dict()}

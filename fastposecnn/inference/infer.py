@@ -11,14 +11,18 @@ K (B, 3, 3) float64 numpy intrinsics at the processed size, sizes_wh [(W, H)] pr
 prefixes [view prefix or None], paths [image path].
 """
 
+from __future__ import annotations
+
 import collections
 import contextlib
 import json
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -34,10 +38,12 @@ from nocs.label_io import load_view_label
 from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
 from fastposecnn.data.view_cameras import STATED_BY_FILE
-from fastposecnn.inference.depth_input import MODALITY_RGB, MODALITY_RGBD
+from fastposecnn.inference.depth_input import MODALITY_RGB, MODALITY_RGBD, DepthInput
+from fastposecnn.inference.inputs import InputItem
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.preprocess import network_input
+from nocs.type_aliases import Array, StrPath
 
 
 COMMAND = "fpc-infer"
@@ -53,20 +59,20 @@ class Geometry:
     source: str = ""
 
     @property
-    def input_wh(self):
+    def input_wh(self) -> tuple[int, int]:
         return self.input_intrinsics.width, self.input_intrinsics.height
 
     @property
-    def processed_wh(self):
+    def processed_wh(self) -> tuple[int, int]:
         return self.processed_intrinsics.width, self.processed_intrinsics.height
 
-    def processed_at(self, size_wh):
+    def processed_at(self, size_wh: Sequence[int] | None) -> Geometry:
         """The same input, processed at size_wh = (W, H) (intrinsics rescaled)."""
         intr = self.input_intrinsics
         return Geometry(intr, intr if size_wh is None else intr.at_size(*size_wh), self.source)
 
 
-def fitted_size(trained_wh, input_wh, multiple=2):
+def fitted_size(trained_wh: Sequence[int], input_wh: Sequence[int], multiple: int = 2) -> tuple[int, int]:
     """The size an input of input_wh is processed at by a network trained at trained_wh: that
     size when the aspect ratios agree, else the input scaled to the same pixel count (its aspect
     ratio kept, sides rounded to `multiple`)."""
@@ -95,24 +101,26 @@ class GeometryRule:
     input's size); check(w, h), when given, is called with each new processed size.
     """
 
-    def __init__(self, intrinsics_text=None, dataset=None, processed_size=None, check=None):
+    def __init__(self, intrinsics_text: str | None = None, dataset: StrPath | None = None,
+                 processed_size: Callable[[tuple[int, int]], Sequence[int] | None] | None = None,
+                 check: Callable[[int, int], object] | None = None) -> None:
         self.intrinsics_text = intrinsics_text
         self.dataset = dataset
         self.processed_size = processed_size or (lambda wh: wh)
         self.check = check
-        self.first = None               # (path, w, h) of the first image (bare numbers)
-        self.cache = {}
+        self.first: tuple[str, int, int] | None = None  # (path, w, h) of the first image (bare numbers)
+        self.cache: dict[tuple[str | None, int, int], Geometry] = {}
 
     @property
-    def numbers(self):
+    def numbers(self) -> bool:
         """Whether --intrinsics gives numbers (not a preset, not the dataset's own)."""
         text = self.intrinsics_text
         return text is not None and text.strip().lower() not in NAMED_INTRINSICS
 
-    def describe(self):
+    def describe(self) -> str:
         """One sentence: what intrinsics apply to the run's images."""
         text = self.intrinsics_text
-        if self.numbers and intrinsics_size(text) is not None:
+        if self.numbers and intrinsics_size(cast(str, text)) is not None:
             return f"--intrinsics {text}, rescaled to images of other sizes of that aspect ratio"
         if self.numbers:
             return f"--intrinsics {text} for the images' one size"
@@ -120,18 +128,18 @@ class GeometryRule:
             return "each view's render folder's intrinsics (manifest.json, intrinsics.txt, layout)"
         return f"{(text or 'camera').strip().lower()} intrinsics fitted to each image's size (square pixels)"
 
-    def folder_camera(self, folder, w, h):
+    def folder_camera(self, folder: str, w: int, h: int) -> tuple[Intrinsics, str]:
         """(Intrinsics, source) a --dataset folder states or its layout gives, for w x h views."""
         intr, rule = dataset_intrinsics(folder, None, (w, h), with_source=True)
         return intr, (os.path.join(folder, rule) if rule in STATED_BY_FILE else f"{rule} for {folder}")
 
-    def intrinsics(self, path, w, h, folder=None):
+    def intrinsics(self, path: str, w: int, h: int, folder: str | None = None) -> tuple[Intrinsics, str]:
         """(Intrinsics of the w x h image at `path`, their source); DataError when they cannot be."""
         text = self.intrinsics_text
         try:
             if text is None and folder is not None:
                 return self.folder_camera(folder, w, h)
-            if self.numbers and intrinsics_size(text) is None:
+            if self.numbers and intrinsics_size(cast(str, text)) is None:
                 if self.first is None:
                     self.first = (path, w, h)
                 first, fw, fh = self.first
@@ -151,7 +159,7 @@ class GeometryRule:
         except ValueError as err:
             raise DataError(path, str(err)) from None
 
-    def __call__(self, path, w, h):
+    def __call__(self, path: str, w: int, h: int) -> Geometry:
         """Geometry of the image at `path`, w x h pixels (one per size and --dataset folder, cached)."""
         folder = camera_folder(path, self.dataset) if self.dataset is not None else None
         if (folder, w, h) not in self.cache:
@@ -167,7 +175,9 @@ class GeometryRule:
         return self.cache[(folder, w, h)]
 
 
-def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None, fit=True):
+def run_geometry(intrinsics_text: str | None = None, dataset: StrPath | None = None,
+                 size_wh: Sequence[int] | None = None, check: Callable[[int, int], object] | None = None,
+                 fit: bool = True) -> GeometryRule:
     """The GeometryRule of a run processed at size_wh (None: each input's own size; else
     fitted_size of it, or exactly size_wh when not `fit`)."""
     if size_wh is None:
@@ -179,10 +189,10 @@ def run_geometry(intrinsics_text=None, dataset=None, size_wh=None, check=None, f
     return GeometryRule(intrinsics_text, dataset, processed, check)
 
 
-def intrinsics_summary(run):
+def intrinsics_summary(run: dict[str, Any]) -> str:
     """One line of a run's record (detections.json "run"): the input intrinsics its images were
     processed with, where they came from, and how many images each."""
-    counts = {}
+    counts: dict[tuple[Intrinsics, str], int] = {}
     for entry in run["sizes"]:
         k = entry["intrinsics"]
         key = (Intrinsics(k["fx"], k["fy"], k["cx"], k["cy"], k["width"], k["height"]), entry["intrinsics_source"])
@@ -191,13 +201,14 @@ def intrinsics_summary(run):
         f"{k.text()} at {k.width}x{k.height} ({source}) for {n} image(s)" for (k, source), n in counts.items())
 
 
-def network_source(model, device, amp=None, full_resolution=False):
+def network_source(model: torch.nn.Module, device: torch.device | str, amp: torch.dtype | None = None,
+                   full_resolution: bool = False) -> Callable[[dict[str, Any]], dict[str, torch.Tensor]]:
     """Source calling `model` under inference_mode, with autocast to `amp` (torch.float16 /
     torch.bfloat16 / None) on the model's device type (bf16 on a CPU with AMX or AVX512-BF16 runs
     the network ~3x faster). Returns the stride form unless full_resolution."""
     dev = torch.device(device)
 
-    def source(batch):
+    def source(batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         ctx = (torch.autocast(dev.type, dtype=amp) if amp is not None
                else contextlib.nullcontext())
         with torch.inference_mode(), ctx:
@@ -208,7 +219,9 @@ def network_source(model, device, amp=None, full_resolution=False):
     return source
 
 
-def batches(items, geometry_of, batch_size, device, depth=None):
+def batches(items: Iterable[InputItem], geometry_of: Callable[[str, int, int], Geometry], batch_size: int,
+            device: torch.device | str, depth: DepthInput | None = None
+            ) -> Iterator[tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]]]:
     """Stage 1: -> (items, input-size colour images, geometries, batch dict) per chunk of at
     most `batch_size` consecutive images processed at one size. depth: a DepthInput (RGB-D
     mode): the batch dict also holds depths_m, each image's depth (metres) at its input size."""
@@ -216,11 +229,14 @@ def batches(items, geometry_of, batch_size, device, depth=None):
                          device, depth)
 
 
-def frame_batches(frames, geometry_of, batch_size, device, depth=None):
+def frame_batches(frames: Iterable[tuple[InputItem, Array]], geometry_of: Callable[[str, int, int], Geometry],
+                  batch_size: int, device: torch.device | str, depth: DepthInput | None = None
+                  ) -> Iterator[tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]]]:
     """Stage 1 over (item, (H, W, 3) uint8 RGB image) pairs (image files read, a video's frames):
     -> (items, images, geometries, batch dict) per chunk of at most `batch_size` consecutive
     images processed at one size (depth: as in `batches`)."""
-    def batch(chunk):
+    def batch(chunk: list[tuple[InputItem, Array, Geometry]]
+              ) -> tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]]:
         items, colors, geoms = zip(*chunk)
         extra = {} if depth is None else {"depths_m": [depth.read(it, g.input_wh) for it, g in zip(items, geoms)]}
         return list(items), list(colors), list(geoms), {**extra, 
@@ -229,7 +245,7 @@ def frame_batches(frames, geometry_of, batch_size, device, depth=None):
             "sizes_wh": [g.processed_wh for g in geoms],
             "prefixes": [it.prefix for it in items], "paths": [it.path for it in items]}
 
-    chunk = []
+    chunk: list[tuple[InputItem, Array, Geometry]] = []
     for item, color in frames:
         geometry = geometry_of(item.path, color.shape[1], color.shape[0])
         if chunk and (len(chunk) == batch_size or chunk[0][2].processed_wh != geometry.processed_wh):
@@ -240,7 +256,7 @@ def frame_batches(frames, geometry_of, batch_size, device, depth=None):
         yield batch(chunk)
 
 
-def to_input_frame(det, geometry):
+def to_input_frame(det: dict[str, Array], geometry: Geometry) -> dict[str, Array]:
     """Detections (numpy dict) at the processed size -> boxes and centroids in input pixels."""
     (in_w, in_h), (w, h) = geometry.input_wh, geometry.processed_wh
     sx, sy = in_w / w, in_h / h
@@ -255,7 +271,9 @@ def to_input_frame(det, geometry):
     return out
 
 
-def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu", depth=None):
+def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], batch: dict[str, Any],
+                 items: Sequence[InputItem], geometries: Sequence[Geometry], decode_kwargs: dict[str, Any],
+                 device: torch.device | str = "cpu", depth: DepthInput | None = None) -> list[dict[str, Array]]:
     """Stage 2: raw outputs of the batch of `items` -> detections (numpy dicts) in input-image
     pixels. Each image votes with its own generator (decode.image_generator of the seed and its
     output name), so its detections depend neither on the batch size nor on the other inputs.
@@ -271,7 +289,7 @@ def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu", 
     return dets
 
 
-def detection_list(det, table=categories.NOCS):
+def detection_list(det: dict[str, Array], table: categories.CategoryTable = categories.NOCS) -> list[dict[str, Any]]:
     """JSON-ready list of one image's detections (numpy dict in input pixels; class names from
     `table`): class, score, pose RT (4, 4), NOCS extents, size in metres, box, centroid."""
     dets = []
@@ -288,7 +306,9 @@ def detection_list(det, table=categories.NOCS):
     return dets
 
 
-def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=None):
+def detections_json(item: InputItem, det: dict[str, Array], intr: Intrinsics,
+                    table: categories.CategoryTable = categories.NOCS,
+                    intrinsics_source: str | None = None) -> dict[str, Any]:
     """JSON-ready dict of one image's detections (class names from `table`), with the input
     intrinsics `intr` and where they came from."""
     return {"image_id": item.image_id, "image_path": item.path,
@@ -296,7 +316,7 @@ def detections_json(item, det, intr, table=categories.NOCS, intrinsics_source=No
             "detections": detection_list(det, table)}
 
 
-def strict_json(obj, path):
+def strict_json(obj: Any, path: StrPath) -> bytes:
     """obj -> JSON bytes (RFC 8259: no NaN or Infinity); DataError naming `path` otherwise."""
     try:
         return json.dumps(obj, indent=1, allow_nan=False).encode()
@@ -304,20 +324,22 @@ def strict_json(obj, path):
         raise DataError(path, f"not written: {err}") from None
 
 
-def _write(folder, rel, data):
+def _write(folder: str, rel: str, data: bytes) -> None:
     path = os.path.join(folder, rel)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "wb") as f:
         f.write(data)
 
 
-def write_item(folder, item, color, det, geometry, with_gt, overlays, table=categories.NOCS,
-               modality=MODALITY_RGB):
+def write_item(folder: str, item: InputItem, color: Array, det: dict[str, Array], geometry: Geometry, with_gt: bool,
+               overlays: bool, table: categories.CategoryTable = categories.NOCS,
+               modality: str = MODALITY_RGB) -> dict[str, Any]:
     """Stage 3 for one image: its result pickle (GT from `<prefix>_label.pkl` when with_gt; the
     category table `table` and the `modality` carried) and overlay PNG under `folder` -> its
     detections.json entry."""
     gt = no_gt_fields()
     if with_gt:   # the label reader training uses: sizes from the NOCS map where a label has none
+        assert item.prefix is not None, "with_gt: --dataset views only"
         gt = gt_fields_from_label(load_view_label(item.prefix, table=table), item.prefix + "_label.pkl")
     save_result(os.path.join(folder, item.name + ".pkl"),
                 result_record(item.image_id, item.path, gt, det, table, modality))
@@ -328,7 +350,8 @@ def write_item(folder, item, color, det, geometry, with_gt, overlays, table=cate
     return detections_json(item, det, intr, table, geometry.source)
 
 
-def overlapped(stream, infer, write, timings=None):
+def overlapped(stream: Iterator[Any], infer: Callable[[Any], Any], write: Callable[[Any, Any], Any],
+               timings: dict[str, float] | None = None) -> Generator[Any, None, None]:
     """The stage loop of fpc-infer: stage 1 (next(stream), on a reader thread, one batch ahead),
     infer(batch) on this thread, write(batch, infer's value) on a writer thread (at most 3
     batches held). Yields write's values in stream order. timings: a dict that gets the seconds
@@ -337,22 +360,22 @@ def overlapped(stream, infer, write, timings=None):
     timings = {} if timings is None else timings
 
     @contextlib.contextmanager
-    def timed(stage):
+    def timed(stage: str) -> Iterator[None]:
         t0 = time.perf_counter()
         yield
         timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
 
-    def read_next():
+    def read_next() -> Any:
         with timed("read"):
             return next(stream, None)
 
-    def timed_write(got, value):
+    def timed_write(got: Any, value: Any) -> Any:
         with timed("write"):
             return write(got, value)
 
     reader = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-read")
     writer = ThreadPoolExecutor(1, thread_name_prefix="fpc-infer-write")
-    written = collections.deque()        # write futures, in stream order
+    written: collections.deque[Future[Any]] = collections.deque()  # write futures, in stream order
     try:
         ahead = reader.submit(read_next)     # one batch in flight: next() is serial
         while True:
@@ -372,9 +395,13 @@ def overlapped(stream, infer, write, timings=None):
         writer.shutdown(wait=True, cancel_futures=True)
 
 
-def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
-                  with_gt=False, overlays=True, run_info=None, force=False, inputs=(), progress=None,
-                  timings=None, table=categories.NOCS, depth=None):
+def run_inference(items: Sequence[InputItem], source: Callable[[dict[str, Any]], dict[str, torch.Tensor]],
+                  out_dir: StrPath, geometry_of: GeometryRule, *, decode_kwargs: dict[str, Any], batch_size: int = 1,
+                  device: torch.device | str = "cpu", with_gt: bool = False, overlays: bool = True,
+                  run_info: dict[str, Any] | None = None, force: bool = False, inputs: Iterable[StrPath] = (),
+                  progress: bool | None = None, timings: dict[str, float] | None = None,
+                  table: categories.CategoryTable = categories.NOCS,
+                  depth: DepthInput | None = None) -> dict[str, Any]:
     """Process `items` and publish out_dir: one `<name>.pkl` result per image (nocs.results_io
     format), `detections.json`, `overlays/<name>.png` and `infer_config.json` (run_info +
     resolved settings). geometry_of(path, w, h) -> each image's Geometry (a GeometryRule).
@@ -386,22 +413,23 @@ def run_inference(items, source, out_dir, geometry_of, *, decode_kwargs, batch_s
     (fastposecnn.inference.depth_input), None for RGB; the results record the modality."""
     modality = MODALITY_RGB if depth is None else MODALITY_RGBD
 
-    def infer(got):
+    def infer(got: tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]]) -> list[dict[str, Array]]:
         chunk, _, geoms, batch = got
         dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device, depth)
         for geometry in geoms:
             sizes[geometry] = sizes.get(geometry, 0) + 1
         return dets
 
-    def write_chunk(tmp, got, dets):
+    def write_chunk(tmp: str, got: tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]],
+                    dets: list[dict[str, Array]]) -> list[dict[str, Any]]:
         chunk, colors, geoms, _ = got
         return [write_item(tmp, item, color, det, geometry, with_gt, overlays, table, modality)
                 for item, color, det, geometry in zip(chunk, colors, dets, geoms)]
 
-    sizes = {}                           # Geometry -> images processed with it
+    sizes: dict[Geometry, int] = {}  # Geometry -> images processed with it
 
-    def build(tmp):
-        report = {"run": dict(run_info or {}), "images": []}
+    def build(tmp: str) -> dict[str, Any]:
+        report: dict[str, Any] = {"run": dict(run_info or {}), "images": []}
         show = progress if progress is not None else len(items) > 1
         with tqdm(total=len(items), desc="fpc-infer", unit="img", disable=not show) as bar:
             stream = batches(items, geometry_of, batch_size, device, depth)

@@ -1,10 +1,14 @@
 """What fpc-infer processes: image files and folders, or every view of a NOCS-layout dataset."""
 
+from __future__ import annotations
+
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from nocs.dataset_io import find_views
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp")
 _NOT_COLOR = ("_mask.png", "_coord.png", "_depth.png")
@@ -16,12 +20,12 @@ class InputItem:
     stem of its output files."""
 
     path: str
-    prefix: str
+    prefix: str | None
     image_id: str
     name: str
 
 
-def collect_inputs(images=None, dataset=None):
+def collect_inputs(images: Iterable[StrPath] | None = None, dataset: StrPath | None = None) -> list[InputItem]:
     """--images paths (files or folders, a folder's images sorted, `_color.png` files only when it
     holds any) or a --dataset root (every view's `_color.png`) -> list[InputItem]."""
     items = []

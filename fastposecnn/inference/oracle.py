@@ -7,6 +7,11 @@ block of its class. Fed through `fastposecnn.postprocess.decode`, what is lost i
 loses (mask breaking merging touching same-class objects, pixels lost to resizing, voting noise).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 import torch
 
@@ -17,11 +22,13 @@ from nocs.label_io import load_view_label
 from nocs.resize import resize_nearest
 from fastposecnn.data.targets import build_targets
 from fastposecnn.model.outputs import POSE_FIELDS, channels, class_block
+from nocs.type_aliases import ArrayLike
 
 ORACLE_LOGIT = 20.0
 
 
-def oracle_outputs(targets, logit=ORACLE_LOGIT, num_classes=categories.NUM_CLASSES_WITH_BG):
+def oracle_outputs(targets: dict[str, torch.Tensor], logit: float = ORACLE_LOGIT,
+                   num_classes: int = categories.NUM_CLASSES_WITH_BG) -> dict[str, torch.Tensor]:
     """Dense targets, batched (B, ...) torch tensors with keys class_map (B, H, W) and the pose
     fields without class blocks (quaternion (B, 4, H, W), xy, log_z, sizes_m) -> raw outputs
     dict at full resolution, float32, zero outside each pixel's class block."""
@@ -38,7 +45,8 @@ def oracle_outputs(targets, logit=ORACLE_LOGIT, num_classes=categories.NUM_CLASS
     return out
 
 
-def oracle_targets_for_views(prefixes, sizes_wh, Ks, table=categories.NOCS):
+def oracle_targets_for_views(prefixes: Sequence[str], sizes_wh: Sequence[tuple[int, int]], Ks: Sequence[ArrayLike],
+                             table: categories.CategoryTable = categories.NOCS) -> dict[str, torch.Tensor]:
     """Targets of views read from disk at the sizes the images are processed at.
 
     prefixes: view prefixes (`<dir>/<view>`); sizes_wh: (W, H) per view (the image size given to
@@ -46,7 +54,7 @@ def oracle_targets_for_views(prefixes, sizes_wh, Ks, table=categories.NOCS):
     -> batched dict for `oracle_outputs`.
     DataError (naming the file) when a mask or label is missing or bad.
     """
-    fields = {name: [] for name in ("class_map",) + POSE_FIELDS}
+    fields: dict[str, list[torch.Tensor]] = {name: [] for name in ("class_map",) + POSE_FIELDS}
     for prefix, size, K in zip(prefixes, sizes_wh, Ks):
         mask = read_mask(prefix + "_mask.png")
         label = load_view_label(prefix, mask, table)
@@ -56,13 +64,14 @@ def oracle_targets_for_views(prefixes, sizes_wh, Ks, table=categories.NOCS):
     return {k: torch.stack(v) for k, v in fields.items()}
 
 
-def oracle_source(device="cpu", table=categories.NOCS):
+def oracle_source(device: torch.device | str = "cpu", table: categories.CategoryTable = categories.NOCS
+                  ) -> Callable[[dict[str, Any]], dict[str, torch.Tensor]]:
     """A raw-output source for fastposecnn.inference.infer.run_inference (`source(batch) ->
     outputs`) that ignores the images and returns the oracle outputs of the batch's views
     (batch["prefixes"], batch["sizes_wh"], batch["K"]); needs dataset input (view prefixes)."""
     dev = torch.device(device)
 
-    def source(batch):
+    def source(batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         prefixes = batch["prefixes"]
         missing = [p for p in zip(prefixes, batch["paths"]) if p[0] is None]
         if missing:

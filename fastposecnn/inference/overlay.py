@@ -1,19 +1,25 @@
 """Overlay images: predicted 3D boxes and axes (nocs.draw.draw_pose) with class and score."""
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 
 from nocs import categories
 from nocs.draw import draw_pose
+from nocs.type_aliases import Array
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
-def _overlaps(a, b):
+def _overlaps(a: Sequence[int], b: Sequence[int]) -> bool:
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
-def place_label(size_wh, box, taken, image_wh):
+def place_label(size_wh: tuple[int, int], box: Array, taken: Sequence[Sequence[int]],
+                image_wh: tuple[int, int]) -> tuple[int, int, int, int]:
     """(x1, y1, x2, y2) of a label of size_wh near a detection's box [y1, x1, y2, x2]: above the
     box, else inside its top, else below; moved down past labels already `taken`, inside the image."""
     (w, h), (W, H) = size_wh, image_wh
@@ -29,7 +35,8 @@ def place_label(size_wh, box, taken, image_wh):
     return (x, starts[0], x + w, starts[0] + h)          # no free place: above the box
 
 
-def draw_detections(image_rgb, K, detections, table=categories.NOCS):
+def draw_detections(image_rgb: Array, K: Array, detections: dict[str, Array],
+                    table: categories.CategoryTable = categories.NOCS) -> Array:
     """(H, W, 3) uint8 RGB, (3, 3) K of that image, detections dict of numpy arrays (class_ids,
     scores, RTs, extents, bboxes) -> new image with each pose box, its axes and a label (class
     and score on a dark plate, placed so that labels do not cover each other); names and colours
@@ -40,6 +47,7 @@ def draw_detections(image_rgb, K, detections, table=categories.NOCS):
     thick = 1 if max(H, W) < 400 else 2
     text_thick = max(1, int(round(font * 2)))
     pad = max(1, int(round(2 * font)))
+    taken: list[tuple[int, int, int, int]]
     labels, taken = [], []
     for cid, score, RT, ext, box in zip(detections["class_ids"], detections["scores"],
                                         detections["RTs"], detections["extents"], detections["bboxes"]):

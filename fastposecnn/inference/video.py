@@ -14,6 +14,8 @@ read by then are finished and published (the MP4 and the JSON lines hold the sam
 second Ctrl-C, or SIGTERM, aborts and publishes nothing.
 """
 
+from __future__ import annotations
+
 import contextlib
 import json
 import os
@@ -21,7 +23,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -31,10 +35,14 @@ from nocs import categories
 from nocs.output_folder import publish_folder
 from nocs.errors import DataError
 from nocs.input_files import check_regular_file
-from fastposecnn.inference.infer import (COMMAND, decode_batch, detection_list,
+from fastposecnn.inference.infer import (COMMAND, Geometry, GeometryRule, decode_batch, detection_list,
                                          frame_batches, overlapped)
 from fastposecnn.inference.inputs import InputItem
 from fastposecnn.inference.overlay import draw_detections
+from nocs.type_aliases import Array, StrPath
+
+if TYPE_CHECKING:
+    import torch
 
 VIDEO_FILE = "overlay.mp4"
 DETECTIONS_FILE = "detections.jsonl"
@@ -52,7 +60,7 @@ class FrameItem(InputItem):
     time_s: float = 0.0
 
 
-def frame_item(source, index, time_s):
+def frame_item(source: str, index: int, time_s: float) -> FrameItem:
     stem = f"frame_{index:06d}"
     return FrameItem(source, None, stem, "results_" + stem, index, time_s)
 
@@ -62,7 +70,7 @@ class Capture:
     frame_count (the count a file states, None for a device) and the first frame, read already
     (a stream without one is refused)."""
 
-    def __init__(self, capture, name, live):
+    def __init__(self, capture: cv2.VideoCapture, name: str, live: bool) -> None:
         self.capture, self.name, self.live = capture, name, live
         fps = capture.get(cv2.CAP_PROP_FPS)
         self.fps = float(fps) if np.isfinite(fps) and fps > 0 else LIVE_FPS
@@ -77,7 +85,7 @@ class Capture:
         self.first = first
         self.size_wh = (first.shape[1], first.shape[0])
 
-    def frames(self, stop):
+    def frames(self, stop: threading.Event) -> Iterator[tuple[FrameItem, Array]]:
         """Yield (FrameItem, (H, W, 3) uint8 RGB) until the stream ends or `stop` is set."""
         bgr, index = self.first, 0
         while bgr is not None and not stop.is_set():
@@ -89,12 +97,12 @@ class Capture:
             ok, bgr = self.capture.read()
             bgr, index = (bgr if ok else None), index + 1
 
-    def release(self):
+    def release(self) -> None:
         self.capture.release()
 
 
 @contextlib.contextmanager
-def _quiet_opencv():
+def _quiet_opencv() -> Iterator[None]:
     """OpenCV's own log lines (FFmpeg's, V4L's) kept off stderr: a failure is our one line."""
     level = cv2.utils.logging.getLogLevel()
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
@@ -104,7 +112,7 @@ def _quiet_opencv():
         cv2.utils.logging.setLogLevel(level)
 
 
-def open_video(path):
+def open_video(path: StrPath) -> Capture:
     """Capture of the video file at `path`; DataError naming it when OpenCV cannot read it or
     it holds no frame."""
     check_regular_file(path)
@@ -116,7 +124,7 @@ def open_video(path):
         return Capture(capture, os.fspath(path), live=False)
 
 
-def open_camera(index):
+def open_camera(index: int) -> Capture:
     """Capture of capture device `index` (cv2.VideoCapture(index)); DataError when none opens."""
     name = f"--camera {index}"
     with _quiet_opencv():
@@ -127,7 +135,7 @@ def open_camera(index):
 
 
 @contextlib.contextmanager
-def first_interrupt_stops():
+def first_interrupt_stops() -> Iterator[threading.Event]:
     """Yield an Event that the first Ctrl-C sets (the stream ends there); a second Ctrl-C raises
     KeyboardInterrupt as usual. Only in the main thread (elsewhere the Event is never set)."""
     stop = threading.Event()
@@ -135,7 +143,7 @@ def first_interrupt_stops():
         yield stop
         return
 
-    def handler(signum, frame):
+    def handler(signum: int, frame: object) -> None:
         stop.set()
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -146,7 +154,7 @@ def first_interrupt_stops():
         signal.signal(signal.SIGINT, previous)
 
 
-def steady_rate(done_s):
+def steady_rate(done_s: Sequence[float]) -> float | None:
     """Frames/s of a stream whose frames were done at times `done_s` (seconds, ascending), past
     the warm-up (the first tenth, at least one frame); None with fewer than 3 frames."""
     n = len(done_s)
@@ -160,19 +168,24 @@ class StreamWriter:
     """Stage 3 of a stream into folder `tmp`: per frame one JSON line and (overlays) one MP4
     frame of the overlay at the input size; `done_s` the time each frame was done."""
 
-    def __init__(self, tmp, fps, size_wh, overlays, table):
+    def __init__(self, tmp: str, fps: float, size_wh: tuple[int, int], overlays: bool,
+                 table: categories.CategoryTable) -> None:
+        self.done_s: list[float]
         self.table, self.done_s, self.detections = table, [], 0
         self.lines = open(os.path.join(tmp, DETECTIONS_FILE), "w", encoding="utf-8")
         self.video = None
         if overlays:
-            self.video = cv2.VideoWriter(os.path.join(tmp, VIDEO_FILE), cv2.VideoWriter_fourcc(*FOURCC),
+            self.video = cv2.VideoWriter(os.path.join(tmp, VIDEO_FILE),
+                                         cv2.VideoWriter_fourcc(*FOURCC),  # type: ignore[attr-defined]  # cv2's stubs
                                          fps, size_wh)
             if not self.video.isOpened():
                 raise DataError(os.path.join(tmp, VIDEO_FILE), f"OpenCV cannot write {FOURCC} MP4 here")
 
-    def write(self, items, colors, dets, geoms):
+    def write(self, items: Sequence[FrameItem], colors: Sequence[Array], dets: Sequence[dict[str, Array]],
+              geoms: Sequence[Geometry]) -> int:
         for item, color, det, geometry in zip(items, colors, dets, geoms):
-            record = {"frame": item.index, "time_s": item.time_s, "detections": detection_list(det, self.table)}
+            record: dict[str, Any] = {"frame": item.index, "time_s": item.time_s,
+                                      "detections": detection_list(det, self.table)}
             self.lines.write(json.dumps(record, allow_nan=False) + "\n")
             if self.video is not None:
                 image = draw_detections(color, geometry.input_intrinsics.K, det, self.table)
@@ -181,15 +194,17 @@ class StreamWriter:
             self.done_s.append(time.perf_counter())
         return len(items)
 
-    def close(self):
+    def close(self) -> None:
         self.lines.close()
         if self.video is not None:
             self.video.release()
 
 
-def run_stream(capture, source, out_dir, geometry_of, *, decode_kwargs, batch_size=1, device="cpu",
-               overlays=True, run_info=None, force=False, inputs=(), progress=True,
-               table=categories.NOCS):
+def run_stream(capture: Capture, source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], out_dir: StrPath,
+               geometry_of: GeometryRule, *, decode_kwargs: dict[str, Any], batch_size: int = 1,
+               device: torch.device | str = "cpu", overlays: bool = True, run_info: dict[str, Any] | None = None,
+               force: bool = False, inputs: Iterable[StrPath] = (), progress: bool = True,
+               table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """Process every frame of `capture` (a Capture) and publish out_dir (module docstring).
     geometry_of: the run's GeometryRule (called once per frame size). Returns the run record
     (infer_config.json) with "frames", "detections", "stopped" (Ctrl-C ended the stream) and
@@ -197,7 +212,7 @@ def run_stream(capture, source, out_dir, geometry_of, *, decode_kwargs, batch_si
     "steady_frames_per_s" (steady_rate) added; those two are printed, not written."""
     started = capture.opened_at
 
-    def build(tmp):
+    def build(tmp: str) -> dict[str, Any]:
         geometry = geometry_of(capture.name, *capture.size_wh)
         writer = StreamWriter(tmp, capture.fps, capture.size_wh, overlays, table)
         infer = lambda got: decode_batch(source, got[3], got[0], got[2], decode_kwargs, device)  # noqa: E731
