@@ -2,8 +2,12 @@
 onnx_export) run by onnxruntime, giving the dict network_source gives (the stride form of
 fastposecnn.model.outputs), so the same post-processing decodes it."""
 
+from __future__ import annotations
+
 import json
 import os
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 import torch
@@ -11,18 +15,19 @@ import torch
 from nocs.errors import DataError, UsageError
 from fastposecnn.export.onnx_export import FORMAT, INPUTS, KEY, OUTPUTS, STRIDE, VERSION
 from fastposecnn.torch_files import read_file_bytes
+from nocs.type_aliases import Array, ArrayLike, StrPath
 
 SUFFIX = ".onnx"
 CPU_PROVIDER = "CPUExecutionProvider"
 CUDA_PROVIDER = "CUDAExecutionProvider"
 
 
-def is_onnx_path(path):
+def is_onnx_path(path: StrPath) -> bool:
     """Whether `path` names an ONNX file (by its suffix: fpc-export writes FILE.onnx)."""
     return os.fspath(path).lower().endswith(SUFFIX)
 
 
-def providers_for(device):
+def providers_for(device: torch.device) -> list[Any]:
     """ONNX Runtime execution providers for a torch.device (cpu | cuda:N); UsageError where this
     onnxruntime build has no CUDA provider."""
     import onnxruntime
@@ -35,7 +40,8 @@ def providers_for(device):
     return [(CUDA_PROVIDER, {"device_id": device.index or 0}), CPU_PROVIDER]
 
 
-def onnx_session(data, path, providers=(CPU_PROVIDER,), threads=None):
+def onnx_session(data: bytes, path: StrPath, providers: Iterable[Any] = (CPU_PROVIDER,),
+                 threads: int | None = None) -> Any:
     """An onnxruntime.InferenceSession of the model bytes `data` (read from `path`, named in the
     errors); threads: intra-op threads (None: ONNX Runtime's default, one per core)."""
     import onnxruntime
@@ -53,7 +59,7 @@ def onnx_session(data, path, providers=(CPU_PROVIDER,), threads=None):
         raise DataError(path, f"not a readable ONNX model ({type(err).__name__}: {msg})") from None
 
 
-def session_summary(session, path):
+def session_summary(session: Any, path: StrPath) -> dict[str, Any]:
     """The checkpoint summary an fpc-export file carries (its `fastposecnn.checkpoint`); DataError
     for an ONNX model without the project's metadata or of other inputs and outputs."""
     props = session.get_modelmeta().custom_metadata_map
@@ -80,26 +86,28 @@ class OnnxModel:
     fpc-infer reads: model_config, class_names, categories, extra), `path` and its bytes `data`.
     providers: ONNX Runtime's execution providers (default: providers_for(device))."""
 
-    def __init__(self, path, device=torch.device("cpu"), threads=None, providers=None):
+    def __init__(self, path: StrPath, device: torch.device | str = torch.device("cpu"), threads: int | None = None,
+                 providers: Iterable[Any] | None = None) -> None:
         self.path = path
         self.data = read_file_bytes(path, "ONNX file", missing="ONNX file not found")
         providers = providers_for(torch.device(device)) if providers is None else providers
         self.session = onnx_session(self.data, path, providers, threads)
         self.summary = session_summary(self.session, path)
 
-    def run(self, images, K):
+    def run(self, images: ArrayLike, K: ArrayLike) -> dict[str, Array]:
         """images (B, 3, H, W) float32, K (B, 3, 3) -> {field: numpy array} in OUTPUTS order."""
         feeds = {"images": np.ascontiguousarray(images, dtype=np.float32),
                  "K": np.ascontiguousarray(K, dtype=np.float32)}
         return dict(zip(OUTPUTS, self.session.run(list(OUTPUTS), feeds)))
 
 
-def onnx_source(model, device="cpu"):
+def onnx_source(model: OnnxModel,
+                device: torch.device | str = "cpu") -> Callable[[dict[str, Any]], dict[str, Any]]:
     """Source (fastposecnn.inference.infer) running OnnxModel `model`: batch -> the raw-output
     dict of network_source(..., full_resolution=False), torch tensors on `device`."""
     dev = torch.device(device)
 
-    def source(batch):
+    def source(batch: dict[str, Any]) -> dict[str, Any]:
         images = batch["images"].detach().to("cpu", torch.float32).numpy()
         out = {name: torch.from_numpy(value).to(dev) for name, value in model.run(images, batch["K"]).items()}
         out["stride"] = STRIDE
