@@ -2,6 +2,11 @@
 evaluation (metrics.evaluate) of the predictions -> headline mean APs in percent, and the
 F1-best score threshold (metrics.detection_recall; fastposecnn.score_threshold)."""
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 import torch
 
@@ -14,8 +19,12 @@ from fastposecnn.preprocess import network_input
 from fastposecnn.score_threshold import VALIDATION_KEYS
 from fastposecnn.training import stages
 
+if TYPE_CHECKING:
+    from fastposecnn.training.losses import FastPoseLoss
+    from fastposecnn.training.trainer import Trainer
 
-def gt_from_instances(inst):
+
+def gt_from_instances(inst: dict[str, Any]) -> dict[str, Any]:
     """Instance list of a sample (fastposecnn.data.targets.instance_list; numpy or tensors) ->
     the gt_* fields of a result record."""
     inst = {k: np.asarray(v.cpu() if torch.is_tensor(v) else v) for k, v in inst.items()}
@@ -23,7 +32,7 @@ def gt_from_instances(inst):
                      inst["translations_m"], inst["extents"], inst["handle_visibility"])
 
 
-def headline_metrics(results, names):
+def headline_metrics(results: list[dict[str, Any]], names: Sequence[str]) -> dict[str, float]:
     """Result records -> {name: mean AP in percent} via metrics.evaluate (reference semantics).
 
     Where the reference mean is NaN (a class with predictions but no GT in this set), the mean
@@ -39,14 +48,17 @@ def headline_metrics(results, names):
     return out
 
 
-def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad=None,
-            table=categories.NOCS):
+def predict(model: torch.nn.Module, loader: Iterable[dict[str, Any]], device: torch.device,
+            decode_kwargs: dict[str, Any], loss: FastPoseLoss | None = None, stage: str = "all",
+            on_bad: Callable[[dict[str, Any]], None] | None = None,
+            table: categories.CategoryTable = categories.NOCS) -> tuple[list[dict[str, Any]], dict[str, float]]:
     """Run the model over a loader of NocsViews batches -> (result records, mean loss terms or {}).
 
     decode_kwargs: keyword arguments of postprocess.decode; loss: a FastPoseLoss (or None);
     on_bad(batch) is called for every batch (it raises or counts the batch's unreadable views);
     without it such views are left out silently; table: the category table the records carry.
     """
+    sums: dict[str, float]
     results, sums, count = [], {}, 0
     model.eval()
     with torch.no_grad():
@@ -71,7 +83,7 @@ def predict(model, loader, device, decode_kwargs, loss=None, stage="all", on_bad
     return results, {k: v / max(count, 1) for k, v in sums.items()}
 
 
-def threshold_metrics(results):
+def threshold_metrics(results: list[dict[str, Any]]) -> dict[str, float]:
     """Result records -> {VALIDATION_KEYS: the F1-best score threshold, its F1, precision and
     recall}, {} where no detection finds an object."""
     from metrics.detection_recall import f1_best_threshold
@@ -82,7 +94,7 @@ def threshold_metrics(results):
     return dict(zip(VALIDATION_KEYS, (best.threshold, best.f1, best.precision, best.recall)))
 
 
-def validate(trainer):
+def validate(trainer: Trainer) -> dict[str, Any]:
     """Validation row of a Trainer: mean loss terms (+ headline APs and the F1-best score
     threshold once the pose heads train)."""
     cfg = trainer.cfg
