@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from nocs import categories, dataset_io
+from nocs import categories, dataset_io, pose
 from nocs.atomic import atomic_write_bytes
 from nocs.errors import DataError
 from nocs.safe_pickle import read_pickle
@@ -119,18 +119,12 @@ LABEL_HINT = ("per-view label pickles are needed: <view>_label.pkl beside <view>
 def sizes_from_coord(coord: Array, mask: Array, instance_ids: Iterable[int]) -> Array:
     """Estimate NOCS extents (N, 3) from a NOCS map (H, W, 3) in [0, 1] and a mask (H, W).
 
-    Twice the largest |coordinate - 0.5| over each instance's pixels, per axis, rescaled to unit
-    diagonal (a lower bound of the true box when parts are hidden, exact when all faces show).
+    nocs.pose.extents_from_nocs of each instance's pixels that hold coordinates.
     """
     out = []
     for inst in instance_ids:
         pts = coord[mask == inst]
-        pts = pts[np.any(pts > 0, axis=1)]
-        if len(pts) == 0:
-            out.append(np.full(3, 1 / np.sqrt(3)))
-            continue
-        ext = 2 * np.abs(pts - 0.5).max(axis=0) + 1e-6
-        out.append(ext / np.linalg.norm(ext))
+        out.append(pose.extents_from_nocs(pts[np.any(pts > 0, axis=1)]))
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 

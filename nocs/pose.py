@@ -141,3 +141,14 @@ def umeyama_similarity(source: Array, target: Array) -> tuple[float, Array, Arra
     var_src = float((src_c ** 2).sum() / len(src))
     s = float((D * sign).sum() / var_src) if var_src > 0 else 0.0
     return s, R, mu_dst - s * R @ mu_src
+
+
+def extents_from_nocs(points: Array) -> Array:
+    """NOCS-unit box extents (3,) of NOCS coordinates (N, 3) in [0, 1] of one object: twice the
+    largest |coordinate - 0.5| per axis, rescaled to unit diagonal (a lower bound of the true box
+    where parts are hidden, exact where all faces show); a cube's for no points."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return np.full(3, 1 / np.sqrt(3))
+    ext = 2 * np.abs(pts - 0.5).max(axis=0) + 1e-6
+    return ext / np.linalg.norm(ext)

@@ -7,7 +7,7 @@ here only that instance, so that every view keeps a label its readers find) or w
 64 of its pixels have depth (SPD's rule). Its size comes from obj_models (datagen.release.models),
 its pose from NOCS's result pickle where one is given and matches (datagen.release.gt_results),
 else from the NOCS map: CAMERA models (no metric size) by a similarity fit to the back-projected
-depth, REAL's scanned models (known size) by PnP (datagen.release.align); a bad fit is left out.
+depth, REAL's scanned models (known size) by PnP (nocs.align); a bad fit is left out.
 Mugs keep the NOCS convention (tight-box frame; SPD's mug_meta re-labelling is not applied).
 Handle visibility: NOCS's where given, else estimated from the NOCS map (`handle_seen`).
 """
@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from datagen.config import DEFAULTS
-from datagen.release.align import fit_problem, pnp_known_scale, similarity_ransac
+from nocs.align import fit_problem, pnp_known_scale, similarity_ransac
 from datagen.release.gt_results import match_gt
 from datagen.release.models import model_size
 from nocs import categories

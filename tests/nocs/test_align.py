@@ -1,10 +1,9 @@
 """The alignment maths: Umeyama's similarity inside RANSAC (outliers rejected, bad fits judged),
-PnP with a known size, and the mug handle estimate."""
+PnP with a known size."""
 
 import numpy as np
 
-from datagen.release.align import fit_problem, pnp_known_scale, similarity_ransac
-from datagen.release.view_label import handle_seen
+from nocs.align import fit_problem, pnp_known_scale, similarity_ransac
 from nocs.pose import nocs_to_camera, project, rotation_x, rotation_y
 
 K = np.array([[577.5, 0, 319.5], [0, 577.5, 239.5], [0, 0, 1]])
@@ -39,13 +38,3 @@ def test_pnp_with_the_known_size():
     assert np.allclose(fit.R, R_TRUE, atol=5e-3) and np.linalg.norm(fit.t_m - T_TRUE) < 2e-3
     noisy = pnp_known_scale(nocs, uv + rng.normal(scale=6, size=uv.shape), K, 0.15)
     assert fit_problem(noisy).startswith("bad fit")
-
-
-def test_handle_seen_counts_points_beyond_the_body():
-    extents = np.array([0.8, 0.5, 0.33])             # handle toward +x: x reaches past the body
-    body_edge = -extents[0] / 2 + extents[2] + 0.5   # the body's +x side in NOCS values
-    body = np.column_stack([np.full(100, body_edge - 0.02), np.full(100, 0.5), np.full(100, 0.5)])
-    handle = np.column_stack([np.full(20, body_edge + 0.05), np.full(20, 0.5), np.full(20, 0.5)])
-    assert handle_seen(body, extents) == 0
-    assert handle_seen(np.vstack([body, handle]), extents) == 1
-    assert handle_seen(np.vstack([body, handle[:5]]), extents) == 0

@@ -1,4 +1,6 @@
-"""Pose of an instance from its NOCS-map pixels: pure functions (arrays in, a Fit out).
+"""Pose of an instance from its NOCS-map pixels: pure functions (arrays in, a Fit out). Used by
+`datagen labels` (the release's NOCS maps) and by fpc-infer's geometric decoding (a NOCS head's
+predicted map: fastposecnn.postprocess.nocs_pose).
 
 - `similarity_ransac` (CAMERA): NOCS points -> back-projected depth points, Umeyama's similarity
   (nocs.pose.umeyama_similarity) inside RANSAC, as NOCS's `estimateSimilarityTransform` and SPD's
@@ -36,7 +38,8 @@ MAX_RMS_PX = 1.5                 # PnP: RMS reprojection error of the inliers
 class Fit:
     """scale_m: s (metres per NOCS unit, the box diagonal), R (3, 3) object -> camera,
     t_m (3,) metres; inlier_fraction in [0, 1]; rms: the inliers' RMS residual (metres for a
-    similarity, pixels for PnP); unit: 'm' or 'px'."""
+    similarity, pixels for PnP); unit: 'm' or 'px'; inliers (N,) bool: which points the final
+    pose explains (None where no pose was found)."""
 
     scale_m: float
     R: np.ndarray
@@ -44,6 +47,7 @@ class Fit:
     inlier_fraction: float
     rms: float
     unit: str
+    inliers: np.ndarray | None = None
 
 
 def _residuals(nocs_c, points_m, s, R, t):
@@ -85,17 +89,19 @@ def similarity_ransac(nocs: np.ndarray, points_m: np.ndarray, rng: np.random.Gen
     residuals = _residuals(nocs_c, points_m, s, R, t)
     inliers = residuals < s * threshold
     rms = float(np.sqrt(np.mean(residuals[inliers] ** 2))) if inliers.any() else float("inf")
-    return Fit(s, R, t, float(inliers.mean()), rms, "m")
+    return Fit(s, R, t, float(inliers.mean()), rms, "m", inliers)
 
 
-def pnp_known_scale(nocs: np.ndarray, pixels_uv: np.ndarray, K: np.ndarray, scale_m: float) -> Fit:
+def pnp_known_scale(nocs: np.ndarray, pixels_uv: np.ndarray, K: np.ndarray, scale_m: float,
+                    inlier_px: float = PNP_INLIER_PX) -> Fit:
     """Rotation and translation from NOCS coordinates (N, 3) seen at pixels (N, 2) (u, v) with
-    camera matrix K (3, 3), for a model whose box diagonal is `scale_m` metres; N >= 6."""
+    camera matrix K (3, 3), for a model whose box diagonal is `scale_m` metres; N >= 6;
+    inlier_px: the reprojection error (pixels) of a RANSAC inlier."""
     obj = (np.asarray(nocs, dtype=np.float64) - 0.5) * scale_m
     img = np.asarray(pixels_uv, dtype=np.float64)
     K = np.asarray(K, dtype=np.float64)
     ok, rvec, tvec, inl = cv2.solvePnPRansac(obj, img, K, None, iterationsCount=100,
-                                            reprojectionError=PNP_INLIER_PX, confidence=0.999,
+                                            reprojectionError=float(inlier_px), confidence=0.999,
                                             flags=cv2.SOLVEPNP_EPNP)
     nan = Fit(scale_m, np.eye(3), np.zeros(3), 0.0, float("inf"), "px")
     if not ok or inl is None or len(inl) < 6:
@@ -104,9 +110,9 @@ def pnp_known_scale(nocs: np.ndarray, pixels_uv: np.ndarray, K: np.ndarray, scal
     rvec, tvec = cv2.solvePnPRefineLM(obj[idx], img[idx], K, None, rvec, tvec)
     projected, _ = cv2.projectPoints(obj, rvec, tvec, K, None)
     errors = np.linalg.norm(projected.reshape(-1, 2) - img, axis=1)
-    inliers = errors < PNP_INLIER_PX
+    inliers = errors < inlier_px
     rms = float(np.sqrt(np.mean(errors[inliers] ** 2))) if inliers.any() else float("inf")
-    return Fit(scale_m, cv2.Rodrigues(rvec)[0], tvec.ravel(), float(inliers.mean()), rms, "px")
+    return Fit(scale_m, cv2.Rodrigues(rvec)[0], tvec.ravel(), float(inliers.mean()), rms, "px", inliers)
 
 
 def fit_problem(fit: Fit) -> str | None:
