@@ -139,18 +139,23 @@ def load_checkpoint(path, device="cpu", data=None):
 
 def init_from_checkpoint(model, path):
     """Start `model` from the weights of the checkpoint at `path`, which must have been made with
-    the same model config -> {"file": base name, "sha256": hex, "step", "backbone_start" (the
-    checkpoint's own record of its encoder's start, or None), "training_data" (its record, or None)}."""
+    the same model config, except that `model` may add the NOCS head (model.nocs_head) to a
+    checkpoint without one (that decoder and head keep their fresh start) -> {"file": base name,
+    "sha256": hex, "step", "backbone_start" (the checkpoint's own record of its encoder's start,
+    or None), "training_data" (its record, or None), "added_heads": the decoders it lacked}."""
     data = read_file_bytes(path, "checkpoint file", missing="checkpoint not found")
     source, ckpt = load_checkpoint(path, data=data)
     mine, theirs = model.config, model_kwargs(ckpt["model_config"])
-    differ = sorted(k for k in mine if mine[k] != theirs.get(k))
+    added = ["nocs"] if mine["nocs_head"] and not theirs["nocs_head"] else []
+    differ = sorted(k for k in mine if mine[k] != theirs.get(k) and not (k == "nocs_head" and added))
     if differ:
         key = differ[0]
         raise DataError(path, f"made with another model config (model.{key}: {theirs.get(key)!r} "
                               f"there, {mine[key]!r} here)")
-    model.load_state_dict(source.state_dict())
+    missing, unexpected = model.load_state_dict(source.state_dict(), strict=not added)
+    assert not unexpected and all(k.split(".")[1] in added for k in missing), (missing, unexpected)
     sha = hashlib.sha256(data).hexdigest()
     extra = ckpt.get("extra") or {}
     return {"file": os.path.basename(path), "sha256": sha, "step": extra.get("step"),
-            "backbone_start": extra.get("backbone_start"), "training_data": extra.get("training_data")}
+            "backbone_start": extra.get("backbone_start"), "training_data": extra.get("training_data"),
+            "added_heads": added}

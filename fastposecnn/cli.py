@@ -179,7 +179,8 @@ def build_infer_parser() -> ArgumentParser:
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="decode settings (min_area, num_hypotheses, num_voters, cos_threshold, "
-                        "min_score, seed)")
+                        "min_score, seed, pose_from: heads | nocs, poses from a NOCS head's map by "
+                        "geometry, Umeyama against the depth with --depth, else PnP)")
     return p
 
 
@@ -242,6 +243,18 @@ def make_source(args: argparse.Namespace, device: torch.device, prefixes: Sequen
     info = {"checkpoint": path, "model_config": ckpt["model_config"], "source": "network",
             "checkpoint_record": checkpoint_provenance(ckpt, path, data)}
     return network_source(prepare_for_inference(model, inplace=True), device, AMP[args.amp]), info, size, table, ckpt
+
+
+def check_pose_from(decode_kwargs: dict[str, Any], ckpt: dict[str, Any] | None, path: str | None) -> None:
+    """Refuse decode setting pose_from: nocs where the network makes no NOCS map (a checkpoint
+    without model.nocs_head, the oracle)."""
+    if decode_kwargs.get("pose_from") != "nocs":
+        return
+    if path is None:
+        raise UsageError("pose_from=nocs: --oracle gives no NOCS map (use pose_from=heads)")
+    if not ((ckpt or {}).get("model_config") or {}).get("nocs_head"):
+        raise DataError(path, "pose_from=nocs: this checkpoint has no NOCS head (train one with "
+                              "model.nocs_head=true), use pose_from=heads")
 
 
 def check_dataset_table(dataset: str | None, table: CategoryTable, path: str,
@@ -348,7 +361,9 @@ def infer_main(argv: Sequence[str] | None = None) -> int:
     if depth is not None and args.images:   # their depth folders are read too (color/ + depth/)
         from fastposecnn.inference.depth_input import depth_path
         inputs += sorted({os.path.dirname(depth_path(item)) for item in items})
-    decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None)
+    decode_kwargs = checkpoint_decode(decode_kwargs, ckpt, scoring=args.dataset is not None,
+                                      modality="rgbd" if args.depth else "rgb")
+    check_pose_from(decode_kwargs, ckpt, checkpoint)
     if args.batch is None:     # results are batch-independent: batch for speed where inputs are small
         args.batch = (DEFAULT_STREAM_BATCH if stream else
                       DEFAULT_BATCH if args.size == "checkpoint" and trained_size else 1)

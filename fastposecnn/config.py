@@ -27,9 +27,11 @@ MODEL = {
     "pad_multiple": 32,                # inputs are padded to a multiple of this
     "depth": "metric",                 # metric: log t_z; canonical: log t_z f_c / f (any camera)
     "canonical_focal_px": 150.0,       # f_c, the canonical camera's focal length at the input
+    "nocs_head": False,                # a fifth decoder: the NOCS map (poses from geometry,
+                                       # decode.pose_from: nocs); training needs each view's _coord.png
 }
 # what a checkpoint made before a model key existed was built with
-MODEL_BEFORE = {"depth": "metric", "canonical_focal_px": MODEL["canonical_focal_px"]}
+MODEL_BEFORE = {"depth": "metric", "canonical_focal_px": MODEL["canonical_focal_px"], "nocs_head": False}
 
 DECODE = {
     "min_area": None,                  # pixels at the processed size; smaller components are
@@ -43,12 +45,20 @@ DECODE = {
                                        # 0 for --dataset (scored) runs
     "seed": 0,                         # voting's random generator (per decode call)
     "masks": True,                     # return (M, H, W) instance masks
+    "pose_from": None,                 # heads: rotation, translation and size from the heads
+                                       # (--depth: translation from the depth); nocs (a checkpoint
+                                       # with a NOCS head): from the NOCS map by geometry, Umeyama +
+                                       # RANSAC against the depth points with --depth, else PnP +
+                                       # RANSAC with the size head's size; null = the checkpoint's
+                                       # extra.pose_from for the mode (rgb / rgbd), else heads
 }
+POSE_FROM = ("heads", "nocs")
 
-DECODE_FALLBACK = {"min_area": 64, "min_score": 0.0}   # where neither the user nor the checkpoint says
+DECODE_FALLBACK = {"min_area": 64, "min_score": 0.0, "pose_from": "heads"}   # where neither the user nor the checkpoint says
 
 LOSS_WEIGHTS = {"mask_ce": 1.0, "mask_focal": 1.0, "quaternion": 0.1, "xy_voted": 0.01,
-                "xy_dense": 0.1, "log_z": 0.1, "sizes_m": 0.1}
+                "xy_dense": 0.1, "log_z": 0.1, "sizes_m": 0.1,
+                "nocs": 1.0}                   # the NOCS map's (model.nocs_head only)
 
 AUGMENT = {
     "brightness": 0.25, "contrast": 0.25, "saturation": 0.25,  # factors in [1 - a, 1 + a]
@@ -117,6 +127,8 @@ TRAIN = {
         "weights": dict(LOSS_WEIGHTS),
         "focal_alpha": 0.5, "focal_gamma": 2.0,
         "quaternion_eps": 0.1,         # SymQuaternion's eps
+        "nocs_symmetry_steps": 12,     # NOCS map loss: rotations about y a continuous symmetry
+                                       # is minimised over (n-fold: its n)
         "match_min_iou": 0.0,          # GT-prediction pairs at or below this 2-D IoU ...
         "unmatched_use_gt": True,      # ... use the GT mask instead (else are left out)
         "min_instance_area": 10,       # predicted components smaller than this are ignored
@@ -154,12 +166,12 @@ MODEL_RULES = {
     "num_classes": number(2, categories.MAX_CATEGORIES + 1, integer=True),
     "pyramid_channels": positive(integer=True), "segmentation_channels": positive(integer=True),
     "dropout": number(0, 1, lo_open=False), "pad_multiple": positive(integer=True),
-    "depth": one_of("metric", "canonical"), "canonical_focal_px": positive(),
+    "depth": one_of("metric", "canonical"), "canonical_focal_px": positive(), "nocs_head": boolean(),
 }
 DECODE_RULES = {
     "min_area": optional(number(1, integer=True)), "num_hypotheses": positive(integer=True),
     "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": optional(_FRACTION),
-    "seed": number(0, integer=True),
+    "seed": number(0, integer=True), "pose_from": optional(one_of(*POSE_FROM)),
 }
 TRAIN_RULES = {
     "seed": number(0, integer=True), "output_dir": text(),
@@ -191,6 +203,7 @@ TRAIN_RULES = {
     "schedule.stop_at_step": optional(positive(integer=True)),
     **{f"loss.weights.{k}": number(0) for k in LOSS_WEIGHTS},
     "loss.focal_alpha": _FRACTION, "loss.focal_gamma": number(0), "loss.quaternion_eps": positive(),
+    "loss.nocs_symmetry_steps": positive(integer=True),
     "loss.match_min_iou": _FRACTION, "loss.min_instance_area": number(1, integer=True),
     "val.min_instance_area": number(1, integer=True), "val.num_hypotheses": positive(integer=True),
     "val.metrics": list_of(one_of(*HEADLINES), min_length=1),
@@ -247,6 +260,7 @@ CHECKPOINT_RULES = {
     "extra.min_score": DECODE_RULES["min_score"],
     "extra.train_config.data.size": TRAIN_RULES["data.size"],
     "extra.train_config.val.min_instance_area": TRAIN_RULES["val.min_instance_area"],
+    "extra.pose_from.rgb": DECODE_RULES["pose_from"], "extra.pose_from.rgbd": DECODE_RULES["pose_from"],
     **{f"model_config.{k}": rule for k, rule in MODEL_RULES.items()},
 }
 
@@ -273,15 +287,17 @@ def check_checkpoint_settings(ckpt, path):
                                   f"{rule.expected}") from None
 
 
-def checkpoint_decode(decode_kwargs, checkpoint, scoring=False):
+def checkpoint_decode(decode_kwargs, checkpoint, scoring=False, modality="rgb"):
     """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
     min_area from its training config's val.min_instance_area (what it was validated and
     selected with); min_score from extra.min_score (the threshold it was shipped with), except
     for a run that is scored (`scoring`: fpc-infer --dataset; mAP ranks every detection by its
-    score, as the NOCS evaluation does); else DECODE_FALLBACK."""
+    score, as the NOCS evaluation does); pose_from from extra.pose_from[modality] ("rgb" |
+    "rgbd": what decoding won for that mode); else DECODE_FALLBACK."""
     extra = (checkpoint or {}).get("extra") or {}
     chosen = {"min_score": None if scoring else extra.get("min_score"),
-              "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area")}
+              "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area"),
+              "pose_from": (extra.get("pose_from") or {}).get(modality)}
     out = dict(decode_kwargs)
     for key, fallback in DECODE_FALLBACK.items():
         if out.get(key) is None:
@@ -314,4 +330,4 @@ def loss_kwargs(cfg):
     return {"weights": dict(lc["weights"]), "focal_alpha": lc["focal_alpha"],
             "focal_gamma": lc["focal_gamma"], "quaternion_eps": lc["quaternion_eps"],
             "match_min_iou": lc["match_min_iou"], "unmatched_use_gt": lc["unmatched_use_gt"],
-            "min_instance_area": lc["min_instance_area"]}
+            "min_instance_area": lc["min_instance_area"], "nocs_symmetry_steps": lc["nocs_symmetry_steps"]}

@@ -3,6 +3,7 @@
 import torch
 
 DENSE_KEYS = ("image", "K", "class_map", "instance_map", "quaternion", "xy", "log_z", "sizes_m")
+OPTIONAL_KEYS = ("nocs",)       # stacked where the samples have them (a NOCS head's target)
 
 
 def collate(samples):
@@ -19,13 +20,16 @@ def collate(samples):
              "instances": [s["instances"] for s in good]}
     for key in DENSE_KEYS:
         batch[key] = torch.stack([s[key] for s in good]) if good else None
+    for key in OPTIONAL_KEYS:
+        if good and key in good[0]:
+            batch[key] = torch.stack([s[key] for s in good])
     return batch
 
 
 def batch_to(batch, device):
     """Copy the tensors of a batch to `device` (non_blocking); lists of dicts included."""
     out = dict(batch)
-    for key in DENSE_KEYS:
+    for key in DENSE_KEYS + tuple(k for k in OPTIONAL_KEYS if k in out):
         if out[key] is not None:
             out[key] = out[key].to(device, non_blocking=True)
     out["instances"] = [{k: v.to(device, non_blocking=True) for k, v in inst.items()}

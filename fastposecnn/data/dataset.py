@@ -21,14 +21,16 @@ from fastposecnn.data.targets import build_targets
 from fastposecnn.data.view_cameras import view_cameras
 
 
-def crop_view(rgb, mask, intr, crop_wh, rng):
+def crop_view(rgb, mask, intr, crop_wh, rng, *maps):
     """A random crop of crop_wh = (W, H) pixels -> (rgb, mask, intrinsics with the principal
-    point moved by the crop's offset); the whole view when it is not larger than the crop."""
+    point moved by the crop's offset, *maps cropped alike, e.g. the (H, W, 3) NOCS map); the
+    whole view when it is not larger than the crop."""
     h, w = mask.shape
     cw, ch = min(crop_wh[0], w), min(crop_wh[1], h)
     x0, y0 = int(rng.integers(0, w - cw + 1)), int(rng.integers(0, h - ch + 1))
     out = Intrinsics(intr.fx, intr.fy, intr.cx - x0, intr.cy - y0, cw, ch)
-    return rgb[y0:y0 + ch, x0:x0 + cw], mask[y0:y0 + ch, x0:x0 + cw], out
+    return (rgb[y0:y0 + ch, x0:x0 + cw], mask[y0:y0 + ch, x0:x0 + cw], out,
+            *(m[y0:y0 + ch, x0:x0 + cw] for m in maps))
 
 
 class NocsViews(torch.utils.data.Dataset):
@@ -46,12 +48,14 @@ class NocsViews(torch.utils.data.Dataset):
     longer focal length takes, for depth that does not learn one camera; seed: the run seed (crop and augmentation of view i in epoch e draw from
     Generator([seed, e, i]), so any worker count gives the same samples); skip_bad: views with a
     missing file are left out at construction and listed in `self.skipped` (else DataError);
-    max_views: keep the first n views only.
+    max_views: keep the first n views only; nocs: each view's NOCS map `<prefix>_coord.png` is
+    read too (the "nocs" target of a model with a NOCS head; a view without one is a bad view).
     """
 
     def __init__(self, root, size=None, intrinsics=None, augment=None, seed=0, skip_bad=False,
-                 crop=None, max_views=None, zoom=None):
+                 crop=None, max_views=None, zoom=None, nocs=False):
         self.root = os.fspath(root)
+        self.nocs = bool(nocs)
         self.zoom = tuple(float(z) for z in zoom) if zoom else None
         self.size = tuple(size) if size else None
         self.crop = tuple(crop) if crop else None
@@ -99,12 +103,12 @@ class NocsViews(torch.utils.data.Dataset):
                 return size
         raise DataError(self.root, "no readable *_color.png")
 
-    @staticmethod
-    def _missing_file(prefix):
-        for kind in ("_mask.png", "_label.pkl"):
+    def _missing_file(self, prefix):
+        for kind in ("_mask.png", "_label.pkl") + (("_coord.png",) if self.nocs else ()):
             if not os.path.isfile(prefix + kind):
-                hint = "; " + LABEL_HINT if kind == "_label.pkl" else ""
-                return prefix + kind, "file not found" + hint
+                hint = {"_label.pkl": "; " + LABEL_HINT,
+                        "_coord.png": ": the NOCS head (model.nocs_head) trains on each view's NOCS map"}
+                return prefix + kind, "file not found" + hint.get(kind, "")
         return None
 
     def view_intrinsics(self, prefix):
@@ -122,7 +126,7 @@ class NocsViews(torch.utils.data.Dataset):
 
     def read(self, index, scale=1.0):
         """-> (rgb (H, W, 3) uint8, mask (H, W) uint8, label, Intrinsics), resized (to `size`
-        times `scale`), no crop or augmentation."""
+        times `scale`), no crop or augmentation (the NOCS map: read_coord)."""
         prefix = self.prefixes[index]
         rgb = dataset_io.read_color(prefix + "_color.png")
         mask = dataset_io.read_mask(prefix + "_mask.png", (rgb.shape[1], rgb.shape[0]))
@@ -137,6 +141,13 @@ class NocsViews(torch.utils.data.Dataset):
         rgb, mask, intr = resize_image(rgb, size), resize_nearest(mask, size), intr.at_size(*size)
         return rgb, mask, label, intr
 
+    def read_coord(self, index, size_wh):
+        """(H, W, 3) float32 NOCS map of view `index` at size_wh (nearest, as the mask)."""
+        prefix = self.prefixes[index]
+        stored = self.view_intrinsics(prefix)
+        coord = dataset_io.read_coord(prefix + "_coord.png", (stored.width, stored.height))
+        return resize_nearest(coord, size_wh)
+
     def zoom_scale(self, rng):
         """The enlargement of one sample (1.0 without zoom; draws from rng only with zoom)."""
         if self.zoom is None:
@@ -150,14 +161,15 @@ class NocsViews(torch.utils.data.Dataset):
         scale = self.zoom_scale(rng)
         try:
             rgb, mask, label, intr = self.read(index, scale)
+            maps = (self.read_coord(index, (mask.shape[1], mask.shape[0])),) if self.nocs else ()
         except DataError as err:
             return {"bad": (err.path, err.problem), "path": prefix}
         window = self.crop or (self.size if scale != 1.0 else None)
         if window is not None:
-            rgb, mask, intr = crop_view(rgb, mask, intr, window, rng)
+            rgb, mask, intr, *maps = crop_view(rgb, mask, intr, window, rng, *maps)
         if self.augment is not None:
             rgb = augment.photometric(rgb, rng, self.augment)
-        targets = build_targets(mask, label, intr.K)
+        targets = build_targets(mask, label, intr.K, *maps)
         sample = {k: torch.from_numpy(v) for k, v in targets.items() if k != "instances"}
         sample["instances"] = {k: torch.from_numpy(np.asarray(v)) for k, v in targets["instances"].items()}
         sample["image"] = torch.from_numpy(np.ascontiguousarray(rgb))

@@ -2,7 +2,8 @@
 
 Per pixel of instance i (class k in 1..K): the class, the instance's unit quaternion of
 R_obj2cam (w, x, y, z), the unit vector to its projected centre, log t_z and its metric size
-(the fields of fastposecnn.model.outputs, without the per-class blocks).
+(the fields of fastposecnn.model.outputs, without the per-class blocks); with a NOCS map, the
+pixel's NOCS coordinates (the "nocs" field's target).
 Pixels of distractors, of unlabelled ids and of the background are class 0 with zero targets.
 """
 
@@ -41,13 +42,15 @@ def instance_list(mask, label, K):
     }
 
 
-def build_targets(mask, label, K):
-    """(H, W) uint8 instance ids (255 = background), validated label dict, (3, 3) K -> dict.
+def build_targets(mask, label, K, coord=None):
+    """(H, W) uint8 instance ids (255 = background), validated label dict, (3, 3) K, optional
+    (H, W, 3) NOCS map in [0, 1] (nocs.dataset_io.read_coord) -> dict.
 
     class_map (H, W) int64 0..K; instance_map (H, W) int64 (0 = none, i + 1 = instance i of
     "instances"); quaternion (4, H, W); xy (2, H, W) unit vectors (du, dv) to the projected
     centre (zero at that pixel and off-object); log_z (1, H, W) log t_z [log m]; sizes_m
-    (3, H, W) diagonal * extents [m]; instances: see `instance_list`.
+    (3, H, W) diagonal * extents [m]; nocs (3, H, W) float32, only with `coord`: its values at
+    the instances' pixels, 0 elsewhere; instances: see `instance_list`.
     """
     mask = np.asarray(mask)
     h, w = mask.shape
@@ -69,5 +72,8 @@ def build_targets(mask, label, K):
         xy[:, vs, us] = np.where(norm > 1e-9, d / np.maximum(norm, 1e-9), 0.0)
         log_z[0, vs, us] = np.log(inst["translations_m"][i, 2])
         sizes_m[:, vs, us] = (inst["diagonals_m"][i] * inst["extents"][i])[:, None]
-    return {"class_map": class_map, "instance_map": instance_map, "quaternion": quaternion,
-            "xy": xy, "log_z": log_z, "sizes_m": sizes_m, "instances": inst}
+    out = {"class_map": class_map, "instance_map": instance_map, "quaternion": quaternion,
+           "xy": xy, "log_z": log_z, "sizes_m": sizes_m, "instances": inst}
+    if coord is not None:
+        out["nocs"] = np.where(instance_map[None] > 0, np.moveaxis(coord, -1, 0), 0).astype(np.float32)
+    return out

@@ -29,7 +29,7 @@ import torch
 from torch import nn
 
 from nocs.atomic import atomic_write_bytes
-from nocs.errors import CommandFailed
+from nocs.errors import CommandFailed, DataError
 from fastposecnn.checkpoint import load_checkpoint
 from fastposecnn.config import checkpoint_decode, decode_config
 from fastposecnn.model import outputs as contract
@@ -143,6 +143,9 @@ def export_onnx(checkpoint_path, out_path, opset=OPSET):
     -> its metadata dict. DataError for an unreadable checkpoint."""
     data = read_file_bytes(checkpoint_path, "checkpoint file", missing="checkpoint not found")
     model, ckpt = load_checkpoint(checkpoint_path, "cpu", data=data)
+    if model.config["nocs_head"]:
+        raise DataError(checkpoint_path, "a checkpoint with a NOCS head (model.nocs_head): fpc-export "
+                                         f"writes the {', '.join(OUTPUTS)} outputs only; run it with fpc-infer")
     props = metadata(ckpt, hashlib.sha256(data).hexdigest())
     model = prepare_for_inference(model, channels_last=False, inplace=True)
     atomic_write_bytes(out_path, onnx_bytes(model, props, opset))

@@ -17,6 +17,7 @@ import json
 import os
 import sys
 import time
+import zlib
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -37,6 +38,7 @@ from fastposecnn.data.view_cameras import STATED_BY_FILE
 from fastposecnn.inference.depth_input import MODALITY_RGB, MODALITY_RGBD
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
+from fastposecnn.postprocess.nocs_pose import poses_from_nocs
 from fastposecnn.preprocess import network_input
 
 
@@ -259,15 +261,23 @@ def decode_batch(source, batch, items, geometries, decode_kwargs, device="cpu", 
     """Stage 2: raw outputs of the batch of `items` -> detections (numpy dicts) in input-image
     pixels. Each image votes with its own generator (decode.image_generator of the seed and its
     output name), so its detections depend neither on the batch size nor on the other inputs.
-    depth: a DepthInput (RGB-D mode): translations from batch["depths_m"] (DepthInput.refine)."""
+    depth: a DepthInput (RGB-D mode): translations from batch["depths_m"] (DepthInput.refine).
+    decode_kwargs["pose_from"] "nocs": then poses fitted to the NOCS map where the fit succeeds
+    (postprocess.nocs_pose; its RANSAC seeded per image as the voting)."""
     outputs = source(batch)
-    seed = decode_kwargs.get("seed", 0)
+    kwargs = {k: v for k, v in decode_kwargs.items() if k != "pose_from"}
+    from_nocs = decode_kwargs.get("pose_from") == "nocs"
+    seed = kwargs.get("seed", 0)
     generators = [image_generator(device, seed, item.name) for item in items]
     dets = decode(outputs, torch.as_tensor(batch["K"], dtype=torch.float32),
-                  **{**decode_kwargs, "masks": depth is not None}, generator=generators)
-    dets = [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
-    if depth is not None:
-        dets = [depth.refine(d, z) for d, z in zip(dets, batch["depths_m"])]
+                  **{**kwargs, "masks": depth is not None or from_nocs}, generator=generators)
+    raw = [to_input_frame(d.numpy(), g) for d, g in zip(dets, geometries)]
+    depths = batch["depths_m"] if depth is not None else [None] * len(raw)
+    dets = [depth.refine(d, z) for d, z in zip(raw, depths)] if depth is not None else raw
+    if from_nocs:
+        dets = [poses_from_nocs(d, r["masks"], r["nocs_map"], g.input_intrinsics.K, g.input_wh, z,
+                                np.random.default_rng([int(seed), zlib.crc32(item.name.encode())]))
+                for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     return dets
 
 
@@ -284,7 +294,8 @@ def detection_list(det, table=categories.NOCS):
                      "size_m": np.round(det["sizes_m"][i], 6).tolist(),
                      "bbox_y1x1y2x2": [int(v) for v in det["bboxes"][i]],
                      "centroid_px": np.round(det["centroids"][i], 3).tolist(),
-                     **({"depth_pixels": int(det["depth_pixels"][i])} if "depth_pixels" in det else {})})
+                     **({"depth_pixels": int(det["depth_pixels"][i])} if "depth_pixels" in det else {}),
+                     **({"pose_from": "nocs" if det["nocs_pose"][i] else "heads"} if "nocs_pose" in det else {})})
     return dets
 
 

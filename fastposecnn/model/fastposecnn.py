@@ -1,4 +1,5 @@
-"""The FastPoseCNN network: shared encoder, four decoupled FPN decoders, 1x1 heads.
+"""The FastPoseCNN network: shared encoder, four decoupled FPN decoders, 1x1 heads (and, with
+`nocs_head`, a fifth decoder for the NOCS map, NOCS's coordinates per pixel, sigmoid to [0, 1]).
 
 `FastPoseCNN(**kwargs)(images, K=K)` with images (B, 3, H, W) ImageNet-normalised float, any H, W
 (padded inside to a multiple of `pad_multiple` and cropped back), and K (B, 3, 3) their
@@ -38,22 +39,23 @@ class FastPoseCNN(nn.Module):
                  pyramid_channels=MODEL["pyramid_channels"],
                  segmentation_channels=MODEL["segmentation_channels"], separable=MODEL["separable"],
                  dropout=MODEL["dropout"], pad_multiple=MODEL["pad_multiple"], depth=MODEL["depth"],
-                 canonical_focal_px=MODEL["canonical_focal_px"]):
+                 canonical_focal_px=MODEL["canonical_focal_px"], nocs_head=MODEL["nocs_head"]):
         super().__init__()
         self.config = {"backbone": backbone, "num_classes": int(num_classes),
                        "pyramid_channels": int(pyramid_channels),
                        "segmentation_channels": int(segmentation_channels),
                        "separable": bool(separable), "dropout": float(dropout),
                        "pad_multiple": int(pad_multiple), "depth": str(depth),
-                       "canonical_focal_px": float(canonical_focal_px)}
+                       "canonical_focal_px": float(canonical_focal_px), "nocs_head": bool(nocs_head)}
         if depth not in ("metric", "canonical"):
             raise ValueError(f"depth must be 'metric' or 'canonical', not {depth!r}")
         self.num_classes = int(num_classes)
         self.pad_multiple = int(pad_multiple)
+        self.fields = contract.model_fields(bool(nocs_head))
         self.encoder = build_encoder(backbone)
         self.decoders = nn.ModuleDict()
         self.heads = nn.ModuleDict()
-        for name in contract.DECODERS:
+        for name in contract.decoders_for(self.fields):
             self.decoders[name] = FPNDecoder(self.encoder.out_channels, pyramid_channels,
                                              segmentation_channels, dropout, separable)
             width = sum(contract.channels(f, self.num_classes) for f in contract.decoder_fields(name))
@@ -68,6 +70,10 @@ class FastPoseCNN(nn.Module):
 
     def heads_forward(self, feats, names):
         """Encoder maps -> {field: (B, channels, H', W')} at the heads' stride, for `names`."""
+        missing = [n for n in names if n in contract.BY_NAME and n not in self.fields]
+        if missing:
+            raise KeyError(f"output field(s) {', '.join(map(repr, missing))}: this model has no such head "
+                           f"(it makes {', '.join(self.fields)})")
         out = {}
         for decoder in contract.decoders_for(names):
             low = self.heads[decoder](self.decoders[decoder](feats))
@@ -75,7 +81,8 @@ class FastPoseCNN(nn.Module):
             for field in contract.decoder_fields(decoder):
                 n = contract.channels(field, self.num_classes)
                 if field in names:
-                    out[field] = low[:, start:start + n]
+                    value = low[:, start:start + n]
+                    out[field] = torch.sigmoid(value) if field in contract.SIGMOID_FIELDS else value
                 start += n
         return out
 
@@ -90,9 +97,10 @@ class FastPoseCNN(nn.Module):
         focal = torch.sqrt(K[:, 0, 0] * K[:, 1, 1])
         return torch.log(focal / self.config["canonical_focal_px"]).view(-1, 1, 1, 1)
 
-    def forward(self, images, outputs=contract.NAMES, full_resolution=True, K=None):
+    def forward(self, images, outputs=None, full_resolution=True, K=None):
         """(B, 3, H, W) normalised images (+ K (B, 3, 3) or (3, 3) intrinsics at this size, needed
-        for canonical depth) -> raw outputs dict of the fields `outputs` (only their decoders run).
+        for canonical depth) -> raw outputs dict of the fields `outputs` (None: all of the model's
+        `fields`; only their decoders run).
 
         full_resolution=True: every map at H x W. False: the stride form ("mask" at H x W, the
         pose fields at stride 4 of the padded input, outputs["stride"] = 4) for code that samples
@@ -100,7 +108,7 @@ class FastPoseCNN(nn.Module):
         """
         h, w = images.shape[-2:]
         feats = self.encoder(self.pad(images))
-        low = self.heads_forward(feats, tuple(outputs))
+        low = self.heads_forward(feats, self.fields if outputs is None else tuple(outputs))
         if "log_z" in low:
             offset = self.depth_offset(K, images.shape[0])
             if offset is not None:

@@ -10,6 +10,10 @@ object class k = 1..K (K = C - 1): class k uses channels [width (k - 1), width k
   xy           translation   2       direction (du, dv) to the projected centroid, any norm
   log_z        translation   1       log t_z, log metres
   sizes_m      size          3       metric box size, metres
+  nocs         nocs          3       NOCS coordinates (x, y, z) in [0, 1] (sigmoid), optional:
+                                     only a model built with nocs_head=True makes it
+
+`NAMES` are the four heads every model has (FastPoseCNN's); `OPTIONAL_NAMES` the extra ones.
 
 Maps come at the input's H x W, or in "stride form": the pose fields at stride s of the padded
 input and outputs["stride"] = s (only "mask" at H x W). `sample_pixels` reads either form at
@@ -34,15 +38,23 @@ class Field:
 
 FIELDS = (Field("mask", "mask"), Field("quaternion", "rotation", 4), Field("xy", "translation", 2),
           Field("log_z", "translation", 1), Field("sizes_m", "size", 3))
-BY_NAME = {f.name: f for f in FIELDS}
+OPTIONAL_FIELDS = (Field("nocs", "nocs", 3),)
+BY_NAME = {f.name: f for f in FIELDS + OPTIONAL_FIELDS}
 NAMES = tuple(f.name for f in FIELDS)
+OPTIONAL_NAMES = tuple(f.name for f in OPTIONAL_FIELDS)
 POSE_FIELDS = tuple(f.name for f in FIELDS if f.width is not None)
-DECODERS = tuple(dict.fromkeys(f.decoder for f in FIELDS))
+DECODERS = tuple(dict.fromkeys(f.decoder for f in FIELDS + OPTIONAL_FIELDS))
+SIGMOID_FIELDS = ("nocs",)      # squashed to [0, 1] by the network (at the heads' stride)
+
+
+def model_fields(nocs_head=False):
+    """The fields a model makes: NAMES, plus "nocs" with a NOCS head."""
+    return NAMES + (("nocs",) if nocs_head else ())
 
 
 def decoder_fields(decoder):
     """Field names made by `decoder`, in channel order of its head."""
-    return tuple(f.name for f in FIELDS if f.decoder == decoder)
+    return tuple(f.name for f in FIELDS + OPTIONAL_FIELDS if f.decoder == decoder)
 
 
 def channels(name, num_classes):
@@ -63,7 +75,7 @@ def decoders_for(names):
     """The decoders needed to make the fields `names`, in the model's order."""
     unknown = [n for n in names if n not in BY_NAME]
     if unknown:
-        raise KeyError(f"unknown output field(s) {', '.join(map(repr, unknown))} (known: {', '.join(NAMES)})")
+        raise KeyError(f"unknown output field(s) {', '.join(map(repr, unknown))} (known: {', '.join(BY_NAME)})")
     return tuple(d for d in DECODERS if any(BY_NAME[n].decoder == d for n in names))
 
 

@@ -6,7 +6,7 @@ their values as (N, n) tables; `dense_map` turns a table back into a (B, n, H, W
 
 import torch
 
-from fastposecnn.model.outputs import POSE_FIELDS, sample_pixels
+from fastposecnn.model.outputs import OPTIONAL_NAMES, POSE_FIELDS, sample_pixels
 
 EPS = 1e-8
 
@@ -19,7 +19,8 @@ def class_compression(outputs):
     Returns dict: class_map (B, H, W) int64 0..K (0 = background); pixels (N,) int64 flat indices
     into B*H*W of the foreground pixels in raster order; and per foreground pixel:
     prob (N,) softmax probability of its class; quaternion (N, 4) unit (w, x, y, z);
-    xy (N, 2) unit (du, dv); log_z (N, 1) log metres; sizes_m (N, 3) metres.
+    xy (N, 2) unit (du, dv); log_z (N, 1) log metres; sizes_m (N, 3) metres; and, where the
+    outputs have a NOCS map, nocs (N, 3) in [0, 1].
     """
     logits = outputs["mask"]
     if logits.dtype in (torch.float16, torch.bfloat16):
@@ -36,9 +37,10 @@ def class_compression(outputs):
     out = {"class_map": class_map, "pixels": pixels,
            "prob": 1.0 / torch.exp(lg - top.reshape(-1)[pixels][:, None]).sum(dim=1)}
     fields = {name: outputs[name] if outputs[name].dtype not in (torch.float16, torch.bfloat16)
-              else outputs[name].float() for name in POSE_FIELDS}
+              else outputs[name].float()
+              for name in POSE_FIELDS + tuple(n for n in OPTIONAL_NAMES if n in outputs)}
     fields["stride"] = outputs.get("stride")
-    out.update(sample_pixels(fields, b, y, x, k))
+    out.update(sample_pixels(fields, b, y, x, k, tuple(n for n in fields if n != "stride")))
     out["quaternion"] = out["quaternion"] / out["quaternion"].norm(dim=1, keepdim=True).clamp(min=EPS)
     out["xy"] = out["xy"] / out["xy"].norm(dim=1, keepdim=True).clamp(min=EPS)
     return out

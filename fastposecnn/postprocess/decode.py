@@ -9,7 +9,7 @@ import torch
 from fastposecnn.config import DECODE, DECODE_FALLBACK
 from fastposecnn.postprocess.aggregate import aggregate
 from fastposecnn.postprocess.components import break_masks
-from fastposecnn.postprocess.compress import class_compression
+from fastposecnn.postprocess.compress import class_compression, dense_map
 from fastposecnn.postprocess.pose import instance_bboxes, recover_pose
 from fastposecnn.postprocess.voting import vote_centroids
 
@@ -20,7 +20,9 @@ class Detections:
     class_ids (M,) int64 1..K; scores (M,) mean class probability; RTs (M, 4, 4) [[sR, t], [0, 1]]
     (t metres); extents (M, 3) NOCS units; sizes_m (M, 3) metric size; rotations (M, 3, 3)
     R_obj2cam; translations (M, 3) metres; bboxes (M, 4) int64 [y1, x1, y2, x2] (y2, x2 exclusive);
-    centroids (M, 2) (u, v) px; masks (M, H, W) bool (or None).
+    centroids (M, 2) (u, v) px; masks (M, H, W) bool (or None); nocs_map (3, H, W) the image's
+    NOCS map at its foreground pixels, 0 elsewhere (with masks, from a model with a NOCS head;
+    else None).
     """
 
     class_ids: torch.Tensor
@@ -33,6 +35,7 @@ class Detections:
     bboxes: torch.Tensor
     centroids: torch.Tensor
     masks: torch.Tensor = None
+    nocs_map: torch.Tensor = None
 
     def __len__(self):
         return int(self.class_ids.numel())
@@ -65,8 +68,9 @@ def image_generator(device, seed, key):
     return make_generator(device, int(state[0]))
 
 
-def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score):
-    """Per-instance tensors of the batch -> list of Detections, one per image."""
+def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score, nocs_maps=None):
+    """Per-instance tensors of the batch -> list of Detections, one per image (nocs_maps
+    (B, 3, H, W): each image's NOCS map, kept with the masks)."""
     B = instances.labels.shape[0]
     keep = agg["scores"] >= min_score
     out = []
@@ -79,7 +83,8 @@ def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score)
             class_ids=instances.class_ids[sel], scores=agg["scores"][sel], RTs=pose["RTs"][sel],
             extents=pose["extents"][sel], sizes_m=pose["sizes_m"][sel],
             rotations=pose["rotations"][sel], translations=pose["translations"][sel],
-            bboxes=bboxes[sel], centroids=votes["centroids"][sel], masks=masks))
+            bboxes=bboxes[sel], centroids=votes["centroids"][sel], masks=masks,
+            nocs_map=nocs_maps[b] if with_masks and nocs_maps is not None else None))
     return out
 
 
@@ -121,6 +126,7 @@ def decode(outputs, K, *, min_area=DECODE_FALLBACK["min_area"], num_hypotheses=D
     pose = recover_pose(agg["quaternions"], agg["log_z"], agg["sizes_m"], votes["centroids"], K,
                         inst.batch_index)
     bboxes = instance_bboxes(inst)
-    detections = split_detections(inst, agg, votes, pose, bboxes, masks, min_score)
+    nocs_maps = dense_map(comp, "nocs") if masks and "nocs" in comp else None
+    detections = split_detections(inst, agg, votes, pose, bboxes, masks, min_score, nocs_maps)
     done(STAGES[4])
     return detections

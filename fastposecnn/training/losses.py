@@ -6,7 +6,8 @@ IoU: SymQuaternion on the sign-invariant mean quaternion, L1 on the least-square
 (pixels, postprocess.voting's refinement over all the instance's pixels) and on the raw dense
 vectors against the unit targets (GT pixels), L1 on log z, L1 on the metric sizes. Pose values
 are read in the GT class's channel block (fastposecnn.model.outputs), at full-resolution pixels
-of the outputs in either form (stride form: bilinear samples, no full-size upsampling).
+of the outputs in either form (stride form: bilinear samples, no full-size upsampling). A model
+with a NOCS head adds the symmetric NOCS map loss (fastposecnn.training.nocs_loss) on the GT pixels.
 """
 
 import torch
@@ -18,6 +19,7 @@ from fastposecnn.postprocess.aggregate import average_quaternions
 from fastposecnn.postprocess.components import break_masks
 from fastposecnn.postprocess.voting import least_squares_centroid
 from fastposecnn.training.matching import match_instances
+from fastposecnn.training.nocs_loss import nocs_map_loss
 from fastposecnn.training.rotation_loss import sym_quaternion_loss
 
 MASK_TERMS = ("mask_ce", "mask_focal")
@@ -128,18 +130,21 @@ class FastPoseLoss:
     """The weighted training loss: `loss(outputs, batch, stage) -> (scalar, {term: float})`.
 
     stage "mask": mask terms only; "all": mask + instance terms, GT instances paired with the
-    predicted components (>= min_instance_area pixels) of the mask logits. Defaults:
+    predicted components (>= min_instance_area pixels) of the mask logits, and "nocs" where the
+    outputs have a NOCS map (nocs_symmetry_steps: fastposecnn.training.nocs_loss). Defaults:
     fastposecnn.config.TRAIN["loss"] (weights: LOSS_WEIGHTS, missing terms keep their default).
     """
 
     def __init__(self, *, weights=None, focal_alpha=_LOSS["focal_alpha"], focal_gamma=_LOSS["focal_gamma"],
                  quaternion_eps=_LOSS["quaternion_eps"], match_min_iou=_LOSS["match_min_iou"],
-                 unmatched_use_gt=_LOSS["unmatched_use_gt"], min_instance_area=_LOSS["min_instance_area"]):
+                 unmatched_use_gt=_LOSS["unmatched_use_gt"], min_instance_area=_LOSS["min_instance_area"],
+                 nocs_symmetry_steps=_LOSS["nocs_symmetry_steps"]):
         self.weights = dict(LOSS_WEIGHTS, **(weights or {}))
         self.focal_alpha, self.focal_gamma = focal_alpha, focal_gamma
         self.quaternion_eps = quaternion_eps
         self.match_min_iou, self.unmatched_use_gt = match_min_iou, unmatched_use_gt
         self.min_instance_area = min_instance_area
+        self.nocs_symmetry_steps = nocs_symmetry_steps
 
     def terms(self, outputs, batch, stage="all", pred_labels=None):
         """-> dict of the loss terms (tensors) and counters of one batch; pred_labels (B, H, W)
@@ -150,6 +155,11 @@ class FastPoseLoss:
                 pred_labels = predicted_instances(outputs["mask"], self.min_instance_area)
             terms.update(instance_losses(outputs, batch, pred_labels, self.match_min_iou,
                                          self.unmatched_use_gt, self.quaternion_eps))
+            if "nocs" in outputs:
+                if "nocs" not in batch:
+                    raise ValueError("a NOCS head's outputs with a batch of no NOCS maps "
+                                     "(NocsViews(..., nocs=True) reads them)")
+                terms["nocs"] = nocs_map_loss(outputs, batch, self.nocs_symmetry_steps)
         return terms
 
     def __call__(self, outputs, batch, stage="all", pred_labels=None):

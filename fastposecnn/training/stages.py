@@ -1,7 +1,6 @@
 """The two training stages of FastPoseCNN: "mask" (the encoder and the mask branch only, pose
 decoders frozen and not run) and "all" (everything)."""
 
-from fastposecnn.model import outputs as contract
 from fastposecnn.training.state import ResumableSampler
 
 MASK_STAGE_OUTPUTS = ("mask",)
@@ -34,7 +33,7 @@ def train_mode(model, stage):
     batch-norm statistics and dropout stay untouched)."""
     model.train()
     if stage == "mask":
-        for name in contract.DECODERS:
+        for name in model.decoders:
             if name != "mask":
                 model.decoders[name].eval()
                 model.heads[name].eval()

@@ -35,7 +35,8 @@ def datasets(cfg):
     data = cfg["data"]
     size = tuple(data["size"]) if data["size"] else None
     train = NocsViews(data["train"], size, data["intrinsics"], data["augment"], cfg["seed"],
-                      data["skip_bad"], data["crop"], data["max_train_views"], data["zoom"])
+                      data["skip_bad"], data["crop"], data["max_train_views"], data["zoom"],
+                      nocs=cfg["model"]["nocs_head"])
     if not train.has_instances():
         raise DataError(data["train"], f"no object instance in the labels of its {len(train)} view(s): "
                                        "nothing to learn masks and poses of (views without objects "
@@ -43,7 +44,7 @@ def datasets(cfg):
     val = None
     if data["val"]:
         val = NocsViews(data["val"], size, data["intrinsics"], None, cfg["seed"], data["skip_bad"],
-                        None, data["max_val_views"])
+                        None, data["max_val_views"], nocs=cfg["model"]["nocs_head"])
         if val.table != train.table:
             raise DataError(data["val"], f"validation set of other categories ({', '.join(val.table.names)}) "
                                          f"than the training set's ({', '.join(train.table.names)}): "
