@@ -87,3 +87,38 @@ def test_non_finite_parameters_names_each_bad_tensor_in_every_float_type(dtype, 
         model[0].weight[2, 1, 0, 0] = bad
         model[1].running_var[3] = bad
     assert non_finite_parameters(model) == ["0.weight", "1.running_var"]
+
+
+def test_a_checkpoint_states_the_pose_decoding_of_each_mode(tmp_path):
+    """extra.pose_from {rgb, rgbd}: fpc-infer's default (pose_from: null) per mode; a value the
+    decode rule refuses is refused from the checkpoint too; none stated is the heads."""
+    from fastposecnn.config import DECODE, checkpoint_decode
+
+    model = FastPoseCNN(**TINY, nocs_head=True)
+    path = tmp_path / "nocs.pt"
+    save_checkpoint(path, model, {"pose_from": {"rgb": "heads", "rgbd": "nocs"}})
+    _, ckpt = load_checkpoint(path)
+    assert checkpoint_decode(DECODE, ckpt, modality="rgb")["pose_from"] == "heads"
+    assert checkpoint_decode(DECODE, ckpt, modality="rgbd")["pose_from"] == "nocs"
+    assert checkpoint_decode({**DECODE, "pose_from": "heads"}, ckpt, modality="rgbd")["pose_from"] == "heads"
+    assert checkpoint_decode(DECODE, None, modality="rgbd")["pose_from"] == "heads"
+    save_checkpoint(path, model, {"pose_from": {"rgbd": "umeyama"}})
+    with pytest.raises(DataError, match="extra.pose_from.rgbd = 'umeyama': expected"):
+        load_checkpoint(path)
+
+
+def test_init_weights_may_add_the_nocs_head_only(tmp_path):
+    from fastposecnn.checkpoint import init_from_checkpoint
+
+    torch.manual_seed(0)
+    plain = FastPoseCNN(**TINY)
+    save_checkpoint(tmp_path / "plain.pt", plain)
+    grown = FastPoseCNN(**TINY, nocs_head=True)
+    fresh = {k: v.clone() for k, v in grown.state_dict().items()}
+    assert init_from_checkpoint(grown, tmp_path / "plain.pt")["added_heads"] == ["nocs"]
+    for name, value in grown.state_dict().items():
+        expected = fresh[name] if ".nocs." in f".{name}" else plain.state_dict()[name]
+        assert torch.equal(value, expected), name
+    save_checkpoint(tmp_path / "grown.pt", grown)
+    with pytest.raises(DataError, match="model.nocs_head: True there, False here"):
+        init_from_checkpoint(FastPoseCNN(**TINY), tmp_path / "grown.pt")
