@@ -50,7 +50,7 @@ class Fit:
     inliers: np.ndarray | None = None
 
 
-def _residuals(nocs_c, points_m, s, R, t):
+def _residuals(nocs_c: np.ndarray, points_m: np.ndarray, s: float, R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points_m - (s * nocs_c @ R.T + t), axis=1)
 
 

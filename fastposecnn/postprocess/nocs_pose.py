@@ -49,12 +49,13 @@ def correspondences(mask, nocs_map, input_wh):
 
 def back_project(uv, depth_m, K):
     """Camera points of pixels: uv (N, 2) input pixels, depth_m (H, W) metres (0 = hole), K (3, 3)
-    -> (valid (N,) bool, points (N, 3) metres at the nearest depth pixel)."""
+    -> (valid (N,) bool, points (N, 3) metres: each pixel's ray at the depth of the nearest depth
+    pixel)."""
     H, W = depth_m.shape
     ui = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, W - 1)
     vi = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, H - 1)
     z = depth_m[vi, ui].astype(np.float64)
-    rays = np.stack([ui, vi, np.ones_like(ui)], 1).astype(np.float64) @ np.linalg.inv(K).T
+    rays = np.column_stack([uv, np.ones(len(uv))]) @ np.linalg.inv(K).T
     return z > 0, rays * z[:, None]
 
 
