@@ -46,7 +46,7 @@ def trained_steps(run):
 
 
 def fine_tune(run, pool, steps, nocs_head, threads):
-    """fpc-train of the shipped recipe from the shipped checkpoint -> (last.pt, wall seconds; 0
+    """fpc-train of the shipped recipe from the shipped checkpoint -> (last.pt, wall seconds; None
     when an earlier run of `steps` steps is reused)."""
     if trained_steps(run) != steps:
         t0 = time.perf_counter()
@@ -57,7 +57,7 @@ def fine_tune(run, pool, steps, nocs_head, threads):
                         "seed=0", f"output_dir={run}", "--force"], check=True, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
     else:
-        wall = 0.0
+        wall = None
     return os.path.join(run, "checkpoints", "last.pt"), wall
 
 
@@ -93,14 +93,14 @@ def main(argv=None):
         lr.render(pool, 200, (640, 480), 3300, views=2)
     heldout = os.path.join(args.out, f"heldout_{args.seed}")
     lr.render(heldout, args.scenes, (640, 480), args.seed, views=1)
-    runs = {"shipped": (SHIPPED, 0.0)}
+    runs = {"shipped": (SHIPPED, None)}
     for head in ("off", "on"):
         runs[f"+{args.steps} steps, NOCS head {head}"] = fine_tune(os.path.join(args.out, f"train_{head}"), pool,
                                                                   args.steps, head == "on", args.threads)
     lines = [f"shipped checkpoint fine-tuned {args.steps} steps (batch 8, 160x120, seed 0) on {pool}, "
              f"with and without the NOCS head; held-out: {args.scenes} scenes x 1 view at 640x480, render "
              f"seed {args.seed}; {args.threads} torch thread(s)",
-             "| checkpoint | mode | poses from | " + " | ".join(METRICS) + " | by nocs | train wall s |",
+             "| checkpoint | mode | poses from | " + " | ".join(METRICS) + " | by nocs | train wall s (this call) |",
              "|---" * (len(METRICS) + 5) + "|"]
     for name, (checkpoint, wall) in runs.items():
         decodings = ("heads", "nocs") if name.endswith("head on") else ("heads",)
@@ -111,7 +111,7 @@ def main(argv=None):
                 mean, share = infer_and_score(checkpoint, heldout, out, flags + ["--set", f"pose_from={pose_from}"],
                                               args.threads)
                 lines.append(f"| {name} | {mode} | {pose_from} | " + " | ".join(f"{mean[m]:.1f}" for m in METRICS)
-                             + f" | {'' if share is None else f'{share:.0f} %'} | {wall:.0f} |")
+                             + f" | {'' if share is None else f'{share:.0f} %'} | {'' if wall is None else f'{wall:.0f}'} |")
                 print(lines[-1], flush=True)
     print("\n".join(lines))
     if args.write:
