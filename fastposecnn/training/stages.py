@@ -9,7 +9,6 @@ from typing import Any
 import torch
 from torch import nn
 
-from fastposecnn.model import outputs as contract
 from fastposecnn.training.state import ResumableSampler
 
 MASK_STAGE_OUTPUTS = ("mask",)
@@ -42,7 +41,7 @@ def train_mode(model: nn.Module, stage: str) -> None:
     batch-norm statistics and dropout stay untouched)."""
     model.train()
     if stage == "mask":
-        for name in contract.DECODERS:
+        for name in model.decoders:
             if name != "mask":
                 model.decoders[name].eval()
                 model.heads[name].eval()
