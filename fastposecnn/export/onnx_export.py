@@ -6,6 +6,8 @@ torch.onnx's dynamo exporter: inputs `images` (B, 3, H, W) float32, ImageNet-nor
 adds log(f / f_c) of each image); B, H and W are dynamic (the network pads to its pad_multiple
 inside). Outputs are the raw-output contract's fields (fastposecnn.model.outputs) in its stride
 form: `mask` (B, C, H, W) logits, the pose fields at stride STRIDE of the padded input.
+Its Resize ops upsample by constant factors and only the input's shape is read (the network's
+exact halves, fastposecnn.model.fpn), so ONNX Runtime keeps the maps in its NCHWc layout.
 
 metadata_props (strings; the JSON ones parse with any JSON reader):
   fastposecnn.format / .version    FORMAT / VERSION: what fpc-infer recognises
@@ -129,7 +131,7 @@ def onnx_bytes(model, props, opset=OPSET):
                                 "K": {0: dims["batch"]}})
     except Exception as err:  # the exporter raises many types
         line = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
-        raise CommandFailed(f"the ONNX export failed ({type(err).__name__}: {line})") from None
+        raise CommandFailed(f"the ONNX export failed ({type(err).__name__}: {line})", code=1) from None
     proto = program.model_proto
     del proto.metadata_props[:]
     for key, value in props.items():

@@ -18,7 +18,7 @@ from torch import nn
 
 from fastposecnn.config import MODEL
 from fastposecnn.model import outputs as contract
-from fastposecnn.model.fpn import FPNDecoder
+from fastposecnn.model.fpn import COARSEST_STRIDE, FPNDecoder
 from fastposecnn.model.backbones import build_encoder, load_backbone_file
 
 HEAD_STRIDE = 4
@@ -55,7 +55,8 @@ class FastPoseCNN(nn.Module):
         self.heads = nn.ModuleDict()
         for name in contract.DECODERS:
             self.decoders[name] = FPNDecoder(self.encoder.out_channels, pyramid_channels,
-                                             segmentation_channels, dropout, separable)
+                                             segmentation_channels, dropout, separable,
+                                             exact_halves=self.pad_multiple % COARSEST_STRIDE == 0)
             width = sum(contract.channels(f, self.num_classes) for f in contract.decoder_fields(name))
             self.heads[name] = nn.Conv2d(segmentation_channels, width, 1)
 
@@ -63,7 +64,9 @@ class FastPoseCNN(nn.Module):
         """(B, 3, H, W) -> zero-padded (right, bottom) to multiples of pad_multiple."""
         m = self.pad_multiple
         h, w = images.shape[-2:]
-        ph, pw = (-h) % m, (-w) % m
+        # ceil(h / m) * m - h (= (-h) % m), a form in which torch.export proves each encoder map
+        # exactly half the next finer one, for a dynamic-size export with constant-scale Resizes
+        ph, pw = (h + m - 1) // m * m - h, (w + m - 1) // m * m - w
         return F.pad(images, (0, pw, 0, ph)) if ph or pw else images
 
     def heads_forward(self, feats, names):
@@ -105,11 +108,11 @@ class FastPoseCNN(nn.Module):
             offset = self.depth_offset(K, images.shape[0])
             if offset is not None:
                 low["log_z"] = low["log_z"] + offset.to(low["log_z"])
-        size = (feats[0].shape[-2] * HEAD_STRIDE, feats[0].shape[-1] * HEAD_STRIDE)
         out = {}
         for name, value in low.items():
-            if full_resolution or name == "mask":
-                value = F.interpolate(value, size=size, mode="bilinear", align_corners=False)[:, :, :h, :w]
+            if full_resolution or name == "mask":    # a constant factor: a constant-scale ONNX Resize
+                value = F.interpolate(value, scale_factor=HEAD_STRIDE, mode="bilinear",
+                                      align_corners=False)[:, :, :h, :w]
             out[name] = value
         if not full_resolution:
             out["stride"] = HEAD_STRIDE

@@ -7,6 +7,7 @@ import json
 import os
 
 import numpy as np
+import onnx
 import pytest
 import torch
 
@@ -55,6 +56,18 @@ def test_the_file_carries_the_checkpoints_table_and_decode_settings(shipped_onnx
     decode = json.loads(props[KEY + "decode"])
     assert decode["min_score"] == ckpt["extra"]["min_score"] and decode["min_area"] is not None
     assert json.loads(props[KEY + "checkpoint"])["model_config"] == ckpt["model_config"]
+
+
+def test_the_graph_upsamples_by_constant_factors_and_computes_shapes_of_the_input_only(shipped_onnx):
+    # constant-scale Resizes stay in ONNX Runtime's NCHWc layout; a feature map's Shape would
+    # take it out of that layout (a reorder copy) on every call
+    graph = onnx.load(shipped_onnx).graph
+    constants = {t.name for t in graph.initializer} | {
+        name for node in graph.node if node.op_type == "Constant" for name in node.output}
+    resizes = [node for node in graph.node if node.op_type == "Resize"]
+    assert len(resizes) == 25           # 4 decoders x 6 levels, and the mask's
+    assert all(len(node.input) == 3 and node.input[2] in constants for node in resizes)
+    assert {node.input[0] for node in graph.node if node.op_type == "Shape"} == {"images"}
 
 
 @pytest.mark.parametrize("batch, h, w", [(1, 120, 160), (3, 100, 140), (2, 240, 320)])

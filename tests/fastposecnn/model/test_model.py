@@ -117,6 +117,21 @@ def test_padding_does_not_change_the_visible_outputs_shape_and_stride_form_agree
         assert torch.allclose(a[k], b[k], atol=1e-5), k
 
 
+@pytest.mark.parametrize("pad_multiple, halves", [(32, True), (64, True), (8, False)])
+def test_decoders_upsample_by_factor_two_only_where_exact_and_to_the_same_numbers(pad_multiple, halves):
+    torch.manual_seed(2)
+    model = FastPoseCNN(**{**TINY, "pad_multiple": pad_multiple}).eval()
+    assert all(d.exact_halves is halves for d in model.decoders.values())
+    x = torch.randn(2, 3, 37, 75)                # padded: each encoder map half the finer (or not)
+    with torch.no_grad():
+        out = model(x)
+        for d in model.decoders.values():        # the size-matching upsampling, every padding
+            d.exact_halves = False
+        ref = model(x)
+    for k in ref:
+        assert torch.equal(out[k], ref[k]), k
+
+
 def test_fused_batchnorm_and_channels_last_give_the_same_outputs():
     torch.manual_seed(1)
     model = FastPoseCNN(**TINY)
