@@ -4,13 +4,16 @@ section "ONNX Runtime against PyTorch (bench_onnx.py)" of benchmarks/RESULTS.md 
     python benchmarks/bench_onnx.py [--onnx FILE] [--threads 2] [--batches 1 8] [--runs 30]
         [--images 40] [--repeats 3] [--write]
 
-Network only: the BatchNorm-folded network (channels_last) in stride form (what fpc-infer runs)
-under torch.inference_mode with --threads torch threads, against the fpc-export file in ONNX
-Runtime's CPU provider with --threads intra-op threads; median ms per image over --runs calls
-on random inputs. Whole command: `fpc-infer --images DIR --threads N --batch B` on --images
-160x120 renders (overlays on), the torch checkpoint against --checkpoint FILE.onnx, median wall
-seconds of --repeats runs; "rest" is the wall time less the network's share (start-up: imports
-and loading the model; reading, decoding, writing).
+Network only: the two sources fpc-infer builds (fastposecnn.cli.make_source): the torch
+backend's network_source over the BatchNorm-folded channels_last network, against the
+onnxruntime backend's onnx_source over the fpc-export file (CPU provider), each fed the batch
+dict fpc-infer's first stage makes (network_input of uint8 RGB, K), --threads threads each
+(torch threads; ONNX Runtime intra-op threads). The two alternate call by call, each timed call
+after an untimed one of the same backend (so neither is timed while the other's thread pool
+settles); median ms per image over --runs timed calls each. Whole command: `fpc-infer --images
+DIR --threads N --batch B` on --images 160x120 renders (overlays on), the torch checkpoint
+against --checkpoint FILE.onnx, median wall seconds of --repeats runs; "rest" is the wall time
+less the network's share (start-up: imports and loading the model; reading, decoding, writing).
 """
 
 import argparse
@@ -29,15 +32,21 @@ from benchmarks.results_md import update_section  # noqa: E402
 SECTION = "ONNX Runtime against PyTorch (bench_onnx.py)"
 
 
-def median_ms_per_image(call, batch, runs):
-    call()                                   # warm-up (allocations, ORT's first run)
-    call()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
+def interleaved_ms_per_image(calls, batch, runs):
+    """{name: median ms per image} of the zero-argument `calls`, alternated: two warm-up calls
+    each, then `runs` rounds (the order reversed every other round) in which each call is timed
+    once, right after an untimed call of its own."""
+    for call in calls.values():
+        call()                               # warm-up (allocations, ORT's first run)
         call()
-        times.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(times)) / batch
+    times = {name: [] for name in calls}
+    for r in range(runs):
+        for name in (list(calls) if r % 2 == 0 else list(calls)[::-1]):
+            calls[name]()
+            t0 = time.perf_counter()
+            calls[name]()
+            times[name].append(time.perf_counter() - t0)
+    return {name: 1000 * float(np.median(t)) / batch for name, t in times.items()}
 
 
 PROVIDERS = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvider",
@@ -47,39 +56,43 @@ PROVIDERS = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvider",
 def network_times(onnx_path, threads, batches, runs, provider="cpu", size_wh=None):
     """{(backend, batch): ms per image}, the largest |ONNX - PyTorch| output difference and the
     size (W, H) timed (default: the checkpoint's). provider cpu | cuda | tensorrt: ONNX Runtime's
-    execution provider (numpy in and out, so its host-device copies are timed); torch runs on
-    the GPU (inputs there already) for cuda and tensorrt."""
+    execution provider; torch runs on the GPU for cuda and tensorrt (the batch made there, as
+    fpc-infer makes it; ONNX Runtime's host-device copies are timed)."""
     import torch
     from fastposecnn.checkpoint import load_checkpoint
     from fastposecnn.cli import SHIPPED_CHECKPOINT
-    from fastposecnn.inference.onnx_source import OnnxModel
+    from fastposecnn.inference import network_source
+    from fastposecnn.inference.onnx_source import OnnxModel, onnx_source
     from fastposecnn.model.fuse import prepare_for_inference
+    from fastposecnn.preprocess import network_input
 
     torch.set_num_threads(threads)
     device = torch.device("cpu" if provider == "cpu" else "cuda")
     model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT, device)
-    model = prepare_for_inference(model)
-    onnx_model = OnnxModel(onnx_path, threads=threads, providers=list(dict.fromkeys(
-        [PROVIDERS[provider], PROVIDERS["cuda"] if provider == "tensorrt" else PROVIDERS["cpu"], PROVIDERS["cpu"]])))
+    sources = {"torch": network_source(prepare_for_inference(model, inplace=True), device),
+               "onnxruntime": onnx_source(OnnxModel(onnx_path, threads=threads, providers=list(dict.fromkeys(
+                   [PROVIDERS[provider], PROVIDERS["cuda"] if provider == "tensorrt" else PROVIDERS["cpu"],
+                    PROVIDERS["cpu"]]))), device)}
     w, h = size_wh or ckpt["extra"]["train_config"]["data"]["size"]
     out, diff = {}, 0.0
     for batch in batches:
-        images = torch.randn(batch, 3, h, w, generator=torch.Generator().manual_seed(batch))
-        K = torch.tensor([[144.375, 0.0, w / 2 - 0.5], [0.0, 144.375, h / 2 - 0.5], [0.0, 0.0, 1.0]]).expand(batch, 3, 3)
-        x_dev = images.to(device).contiguous(memory_format=torch.channels_last)
-        x_np, K_np = images.numpy(), K.contiguous().numpy()
+        rgb = np.random.default_rng(batch).integers(0, 256, (batch, h, w, 3), dtype=np.uint8)
+        K = np.array([[144.375, 0.0, w / 2 - 0.5], [0.0, 144.375, h / 2 - 0.5], [0.0, 0.0, 1.0]])
+        feed = {"images": network_input(rgb, device), "K": np.stack([K] * batch)}
 
-        def run_torch():
-            with torch.inference_mode():
-                result = model(x_dev, full_resolution=False, K=K.to(device))
-            if device.type == "cuda":
-                torch.cuda.synchronize()
-            return result
+        def call(source):
+            def run():
+                result = source(feed)
+                if device.type == "cuda":
+                    torch.cuda.synchronize()
+                return result
+            return run
 
-        out[("torch", batch)] = median_ms_per_image(run_torch, batch, runs)
-        out[("onnxruntime", batch)] = median_ms_per_image(lambda: onnx_model.run(x_np, K_np), batch, runs)
-        ref, got = run_torch(), onnx_model.run(x_np, K_np)
-        diff = max([diff] + [float(np.abs(got[k] - ref[k].cpu().numpy()).max()) for k in got])
+        calls = {name: call(source) for name, source in sources.items()}
+        times = interleaved_ms_per_image(calls, batch, runs)
+        out.update({(name, batch): ms for name, ms in times.items()})
+        ref, got = calls["torch"](), calls["onnxruntime"]()
+        diff = max([diff] + [float((got[k] - ref[k]).abs().max()) for k in got if torch.is_tensor(got[k])])
     return out, diff, (w, h)
 
 
@@ -107,7 +120,7 @@ def command_seconds(folder, out, checkpoint, threads, batch, repeats):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--onnx", default=None, help="an fpc-export file of the shipped checkpoint "
-                                                "(default: exported into --out)")
+                                                "(default: exported afresh into --out)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--batches", nargs="+", type=int, default=[1, 8])
     p.add_argument("--runs", type=int, default=30, help="network calls timed per case (median)")
@@ -122,7 +135,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     onnx_path = args.onnx or os.path.join(args.out, "fastposecnn_cpu.onnx")
-    if not args.onnx and not os.path.isfile(onnx_path):
+    if not args.onnx:                # exported afresh: a file left by an older build is another graph
         from fastposecnn.cli import SHIPPED_CHECKPOINT
         from fastposecnn.export.onnx_export import export_onnx
         t0 = time.perf_counter()
@@ -159,8 +172,9 @@ def main(argv=None):
                         f"{n / wall:.1f} | {share:.2f} | {wall - share:.2f} |")
     body = "\n".join(
         [f"The shipped checkpoint at its {size[0]}x{size[1]}, {args.threads} threads each (torch "
-         f"threads; ONNX Runtime intra-op threads, CPU provider); network: median of {args.runs} calls "
-         f"on random inputs, stride outputs, BatchNorm folded; command: `fpc-infer --images` of {n} "
+         f"threads; ONNX Runtime intra-op threads, CPU provider); network: fpc-infer's two sources, "
+         f"alternated, median of {args.runs} calls each on random images, stride outputs, BatchNorm "
+         f"folded; command: `fpc-infer --images` of {n} "
          f"renders at {size[0]}x{size[1]} (overlays on), median of {args.repeats} runs. Largest raw-"
          f"output difference ONNX Runtime - PyTorch: {diff:.1e}. \"rest\": the command's wall time "
          "less the network's (start-up, reading, decoding, writing).", ""] + rows)
