@@ -35,7 +35,7 @@ MODEL = {
 # what a checkpoint made before a model key existed was built with
 MODEL_BEFORE = {"depth": "metric", "canonical_focal_px": MODEL["canonical_focal_px"], "nocs_head": False}
 
-DECODE = {
+DECODE: dict[str, Any] = {
     "min_area": None,                  # pixels at the processed size; smaller components are
                                        # dropped; null = the checkpoint's val.min_instance_area
                                        # (what it was validated with), else 64
@@ -56,7 +56,7 @@ DECODE = {
 }
 POSE_FROM = ("heads", "nocs")
 
-DECODE_FALLBACK = {"min_area": 64, "min_score": 0.0, "pose_from": "heads"}   # where neither the user nor the checkpoint says
+DECODE_FALLBACK: dict[str, Any] = {"min_area": 64, "min_score": 0.0, "pose_from": "heads"}   # where neither the user nor the checkpoint says
 
 LOSS_WEIGHTS = {"mask_ce": 1.0, "mask_focal": 1.0, "quaternion": 0.1, "xy_voted": 0.01,
                 "xy_dense": 0.1, "log_z": 0.1, "sizes_m": 0.1,

@@ -1,11 +1,15 @@
 """Aggregation: per-instance means of the compressed maps (quaternion, log depth, size, score)."""
 
+from __future__ import annotations
+
 import torch
+
+from fastposecnn.postprocess.instances import Instances
 
 POWER_STEPS = 12
 
 
-def average_quaternions(q, instance, count):
+def average_quaternions(q: torch.Tensor, instance: torch.Tensor, count: int) -> torch.Tensor:
     """Sign-invariant mean rotation per group (Markley et al. 2007: the principal eigenvector of
     sum q q^T), found by power iteration (differentiable, same code on every device).
 
@@ -22,7 +26,7 @@ def average_quaternions(q, instance, count):
     return torch.where(v[:, :1] < 0, -v, v)
 
 
-def aggregate(compressed, instances):
+def aggregate(compressed: dict[str, torch.Tensor], instances: Instances) -> dict[str, torch.Tensor]:
     """Per-instance values from class compression's maps.
 
     compressed: dict of class_compression (per-pixel tables at compressed["pixels"]);

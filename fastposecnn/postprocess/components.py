@@ -9,12 +9,14 @@ edges whose endpoints share a root are dropped for good. Labels only decrease an
 their component, so the loop ends with one root per component.
 """
 
+from __future__ import annotations
+
 import torch
 
-from fastposecnn.postprocess.instances import instances_from_pixels
+from fastposecnn.postprocess.instances import Instances, instances_from_pixels
 
 
-def connected_components(class_map):
+def connected_components(class_map: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, int]:
     """(B, H, W) int64 classes (0 = background) -> (pixels (N,) flat indices of the foreground in
     raster order, component (N,) int64 0..n-1 numbered in raster order of first pixels, n).
 
@@ -61,7 +63,7 @@ def connected_components(class_map):
     return pixels, rank.index_select(0, L), int(is_root.sum())
 
 
-def break_masks(class_map, min_area=64):
+def break_masks(class_map: torch.Tensor, min_area: int = 64) -> Instances:
     """Class map -> Instances (fastposecnn.postprocess.instances): one instance per 4-connected
     component of one class with at least `min_area` pixels, numbered over the batch in raster order.
 

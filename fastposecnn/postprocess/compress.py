@@ -4,6 +4,10 @@ The result is sparse: the dense class map plus, for the N foreground pixels in r
 their values as (N, n) tables; `dense_map` turns a table back into a (B, n, H, W) map.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
+
 import torch
 
 from fastposecnn.model.outputs import OPTIONAL_NAMES, POSE_FIELDS, sample_pixels
@@ -11,7 +15,7 @@ from fastposecnn.model.outputs import OPTIONAL_NAMES, POSE_FIELDS, sample_pixels
 EPS = 1e-8
 
 
-def class_compression(outputs):
+def class_compression(outputs: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """Raw outputs -> the argmax class of every pixel and, at the foreground pixels, its values.
 
     outputs: the model's dict (fastposecnn.model.outputs: "mask" (B, C, H, W) logits and the
@@ -46,7 +50,7 @@ def class_compression(outputs):
     return out
 
 
-def dense_map(compressed, key):
+def dense_map(compressed: dict[str, torch.Tensor], key: str) -> torch.Tensor:
     """A per-pixel table of class_compression's result -> (B, n, H, W) map, zero on background."""
     B, H, W = compressed["class_map"].shape
     vals = compressed[key]

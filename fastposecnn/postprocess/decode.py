@@ -1,7 +1,11 @@
 """The whole post-processing chain: raw network outputs -> per-image detections."""
 
+from __future__ import annotations
+
 import zlib
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 import torch
@@ -10,8 +14,10 @@ from fastposecnn.config import DECODE, DECODE_FALLBACK
 from fastposecnn.postprocess.aggregate import aggregate
 from fastposecnn.postprocess.components import break_masks
 from fastposecnn.postprocess.compress import class_compression, dense_map
+from fastposecnn.postprocess.instances import Instances
 from fastposecnn.postprocess.pose import instance_bboxes, recover_pose
 from fastposecnn.postprocess.voting import vote_centroids
+from nocs.type_aliases import ArrayLike
 
 @dataclass
 class Detections:
@@ -34,15 +40,15 @@ class Detections:
     translations: torch.Tensor
     bboxes: torch.Tensor
     centroids: torch.Tensor
-    masks: torch.Tensor = None
-    nocs_map: torch.Tensor = None
+    masks: torch.Tensor | None = None
+    nocs_map: torch.Tensor | None = None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return int(self.class_ids.numel())
 
-    def numpy(self):
+    def numpy(self) -> dict[str, Any]:
         """dict of numpy arrays (float64 for the float fields)."""
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
             if v is None:
@@ -53,14 +59,14 @@ class Detections:
         return out
 
 
-def make_generator(device, seed):
+def make_generator(device: torch.device | str, seed: int) -> torch.Generator:
     """torch.Generator on `device` seeded with `seed`."""
     g = torch.Generator(device=torch.device(device))
     g.manual_seed(int(seed))
     return g
 
 
-def image_generator(device, seed, key):
+def image_generator(device: torch.device | str, seed: int, key: str) -> torch.Generator:
     """torch.Generator on `device` for one image, seeded from (seed, key), key a str naming the
     image: its voting draws then depend neither on the batch it is decoded in nor on the other
     images of the run."""
@@ -68,7 +74,9 @@ def image_generator(device, seed, key):
     return make_generator(device, int(state[0]))
 
 
-def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score, nocs_maps=None):
+def split_detections(instances: Instances, agg: dict[str, torch.Tensor], votes: dict[str, torch.Tensor],
+                     pose: dict[str, torch.Tensor], bboxes: torch.Tensor, with_masks: bool, min_score: float,
+                     nocs_maps: torch.Tensor | None = None) -> list[Detections]:
     """Per-instance tensors of the batch -> list of Detections, one per image (nocs_maps
     (B, 3, H, W): each image's NOCS map, kept with the masks)."""
     B = instances.labels.shape[0]
@@ -91,10 +99,12 @@ def split_detections(instances, agg, votes, pose, bboxes, with_masks, min_score,
 STAGES = ("class compression", "mask breaking", "hough voting", "aggregation", "RT calculation")
 
 
-def decode(outputs, K, *, min_area=DECODE_FALLBACK["min_area"], num_hypotheses=DECODE["num_hypotheses"],
-           num_voters=DECODE["num_voters"], cos_threshold=DECODE["cos_threshold"],
-           min_score=DECODE_FALLBACK["min_score"], seed=DECODE["seed"], masks=DECODE["masks"], generator=None,
-           on_stage=None):
+def decode(outputs: Mapping[str, torch.Tensor], K: torch.Tensor | ArrayLike, *,
+           min_area: int | None = DECODE_FALLBACK["min_area"], num_hypotheses: int = DECODE["num_hypotheses"],
+           num_voters: int = DECODE["num_voters"], cos_threshold: float = DECODE["cos_threshold"],
+           min_score: float | None = DECODE_FALLBACK["min_score"], seed: int = DECODE["seed"],
+           masks: bool = DECODE["masks"], generator: torch.Generator | Sequence[torch.Generator] | None = None,
+           on_stage: Callable[[str], object] | None = None) -> list[Detections]:
     """Raw network outputs -> list[Detections], one per image.
 
     outputs: the model's dict (full resolution, or stride form, see fastposecnn.model.outputs);

@@ -20,10 +20,16 @@ and sizes, on 40 default renders of seed 4242, not a held-out seed): with them t
 median |centre depth error| per category is 2-19 mm, against 10-53 mm with no offset.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
+
+from nocs.type_aliases import Array, ArrayLike
 
 DEPTH_OFFSETS = ("category", "visible-box", "half-extent", "none")
 SURFACE_FACTORS = {"bottle": 0.56, "bowl": -0.87, "camera": 0.84, "can": 1.08, "laptop": -0.58,
@@ -54,24 +60,24 @@ class DepthSettings:
     reject_sigmas: float = 3.0
     min_window_m: float = 0.01
     window_frac: float = 0.02
-    factors: tuple = ()
+    factors: tuple[float, ...] = ()
 
     @staticmethod
-    def factors_of(class_names):
+    def factors_of(class_names: Sequence[str]) -> tuple[float, ...]:
         """The factors tuple of a category table's class_names (background first)."""
         return tuple(float(SURFACE_FACTORS.get(name, 1.0)) for name in class_names)
 
-    def factor(self, class_id):
+    def factor(self, class_id: int) -> float:
         """The offset's factor for class_id: its category's for "category", else 1."""
         if self.offset != "category":
             return 1.0
         return self.factors[class_id] if class_id < len(self.factors) else 1.0
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
 
-def mask_depths(depth_m, mask, erode_px, min_pixels):
+def mask_depths(depth_m: Array, mask: Array, erode_px: float, min_pixels: int) -> Array:
     """Valid (> 0) depths under `mask`, eroded by a disc of radius erode_px input pixels (the
     uneroded mask when erosion leaves fewer than min_pixels valid pixels).
 
@@ -88,8 +94,8 @@ def mask_depths(depth_m, mask, erode_px, min_pixels):
     return values[values > 0].astype(np.float64)
 
 
-def robust_surface_depth(depths, reject_sigmas=3.0, min_window_m=0.01, window_frac=0.02,
-                         max_samples=MAX_SAMPLES):
+def robust_surface_depth(depths: Array, reject_sigmas: float = 3.0, min_window_m: float = 0.01,
+                         window_frac: float = 0.02, max_samples: int = MAX_SAMPLES) -> tuple[float, int]:
     """(N,) depths (metres) of one instance's pixels -> (median of the inliers, inlier count).
 
     Inliers lie within max(reject_sigmas x 1.4826 MAD, min_window_m + window_frac x median) of
@@ -107,7 +113,7 @@ def robust_surface_depth(depths, reject_sigmas=3.0, min_window_m=0.01, window_fr
     return float(np.median(inliers)), int(inliers.size)
 
 
-def _box_face_samples():
+def _box_face_samples() -> tuple[Array, Array]:
     """Unit-box face samples: points (6 G^2, 3) in [-0.5, 0.5]^3 and their outward normals."""
     g = (np.arange(_FACE_GRID) + 0.5) / _FACE_GRID - 0.5
     a, b = (x.ravel() for x in np.meshgrid(g, g))
@@ -127,13 +133,13 @@ def _box_face_samples():
 _BOX_POINTS, _BOX_NORMALS = _box_face_samples()
 
 
-def _weighted_median(values, weights):
+def _weighted_median(values: Array, weights: Array) -> float:
     order = np.argsort(values)
     cum = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
-def surface_to_centre(rotation, size_m, ray, method):
+def surface_to_centre(rotation: ArrayLike, size_m: ArrayLike, ray: Array, method: str) -> float:
     """Camera-z distance (metres, >= 0) from the visible surface's median depth to the box centre.
 
     rotation (3, 3) R_obj2cam; size_m (3,) metric box size; ray (3,) unit direction from the
@@ -156,7 +162,8 @@ def surface_to_centre(rotation, size_m, ray, method):
     return max(0.0, -_weighted_median(points[:, 2], weights))
 
 
-def depth_pose(translation, rotation, size_m, surface_depth_m, settings, factor=1.0):
+def depth_pose(translation: ArrayLike, rotation: ArrayLike, size_m: ArrayLike, surface_depth_m: float,
+               settings: DepthSettings, factor: float = 1.0) -> tuple[Array, Array]:
     """One instance's translation (and size) from its surface depth.
 
     translation (3,) the RGB prediction (its direction is the ray to the centre, kept); rotation
@@ -175,7 +182,8 @@ def depth_pose(translation, rotation, size_m, surface_depth_m, settings, factor=
     return t * (z / z_pred), np.asarray(size_m, np.float64)
 
 
-def upsampled_mask(mask, input_wh, pad_px):
+def upsampled_mask(mask: Array, input_wh: Sequence[int],
+                   pad_px: int) -> tuple[tuple[int, int, int, int], Array] | None:
     """A processed-size mask at the input size, cropped to its box: (h, w) bool -> (window
     (y1, x1, y2, x2) input pixels, (y2 - y1, x2 - x1) bool). Each input pixel takes the processed
     pixel whose area holds its centre (pixel centres aligned, as Intrinsics.at_size); the window
@@ -193,7 +201,8 @@ def upsampled_mask(mask, input_wh, pad_px):
     return (y1, x1, y2, x2), mask[src_y[:, None], src_x[None, :]]
 
 
-def refine_with_depth(det, masks, depth_m, settings):
+def refine_with_depth(det: Mapping[str, Array], masks: Array, depth_m: Array,
+                      settings: DepthSettings) -> dict[str, Array]:
     """Detections of one image with translations (and sizes) from its depth.
 
     det: numpy detections (fastposecnn.postprocess.decode.Detections.numpy, input pixels; RTs,

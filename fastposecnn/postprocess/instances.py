@@ -1,5 +1,8 @@
 """Instances of a batch as flat pixel lists: the common input of voting and aggregation."""
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -25,19 +28,19 @@ class Instances:
     pixel_index: torch.Tensor
     pixel_instance: torch.Tensor
     offsets: torch.Tensor
-    pixel_rows: torch.Tensor = None
+    pixel_rows: torch.Tensor | None = None
 
     @property
-    def count(self):
+    def count(self) -> int:
         return int(self.class_ids.numel())
 
-    def pixel_uv(self):
+    def pixel_uv(self) -> torch.Tensor:
         """(P, 2) float (u, v) pixel coordinates of pixel_index."""
         W = self.labels.shape[-1]
         rem = self.pixel_index % (self.labels.shape[-2] * W)
         return torch.stack([rem % W, rem // W], dim=1).float()
 
-    def gather(self, values, pixels=None):
+    def gather(self, values: torch.Tensor, pixels: torch.Tensor | None = None) -> torch.Tensor:
         """Values at the instance pixels -> (P, n).
 
         values: a (B, n, H, W) map, or an (N, n) / (N,) per-pixel table at the sorted flat
@@ -54,7 +57,9 @@ class Instances:
         return vals[:, None] if vals.ndim == 1 else vals
 
 
-def instances_from_pixels(shape, pixel_index, pixel_instance, class_ids, device, pixel_rows=None):
+def instances_from_pixels(shape: Sequence[int], pixel_index: torch.Tensor, pixel_instance: torch.Tensor,
+                          class_ids: torch.Tensor, device: torch.device | str,
+                          pixel_rows: torch.Tensor | None = None) -> Instances:
     """Build Instances from pixels with instance numbers 0..M-1 (any order) and their classes.
 
     shape (B, H, W); pixel_index (P,) flat indices; pixel_instance (P,) int64; class_ids (M,);
@@ -76,7 +81,7 @@ def instances_from_pixels(shape, pixel_index, pixel_instance, class_ids, device,
                      pixel_index, pixel_instance, offsets, pixel_rows)
 
 
-def instances_from_map(instance_map, class_map):
+def instances_from_map(instance_map: torch.Tensor, class_map: torch.Tensor) -> Instances:
     """Instances from given per-image instance maps (e.g. ground truth, for training).
 
     instance_map (B, H, W) int64: 0 = none, j > 0 = instance j of that image (ids need not be

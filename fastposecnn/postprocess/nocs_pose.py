@@ -11,12 +11,16 @@ A detection whose fit fails (too few points, no consensus, a scale or depth no o
 keeps the pose it came with (the heads', with --depth the depth-refined one). Pure numpy.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from nocs.align import pnp_known_scale, similarity_ransac
 from nocs.pose import extents_from_nocs
+from nocs.type_aliases import Array, ArrayLike
 
 MIN_POINTS = 12                # NOCS points (with depth, in RGB-D) an instance needs for a fit
 MIN_INLIER_FRACTION = 0.25     # a fit explaining fewer of them is not taken
@@ -35,7 +39,7 @@ class NocsFit:
     extents: np.ndarray
 
 
-def correspondences(mask, nocs_map, input_wh):
+def correspondences(mask: Array, nocs_map: Array, input_wh: Sequence[int]) -> tuple[Array, Array]:
     """One instance's NOCS points and where they are seen.
 
     mask (h, w) bool and nocs_map (3, h, w) at the processed size; input_wh (W, H) -> (nocs
@@ -47,7 +51,7 @@ def correspondences(mask, nocs_map, input_wh):
     return nocs_map[:, v, u].T.astype(np.float64), uv
 
 
-def back_project(uv, depth_m, K):
+def back_project(uv: Array, depth_m: Array, K: Array) -> tuple[Array, Array]:
     """Camera points of pixels: uv (N, 2) input pixels, depth_m (H, W) metres (0 = hole), K (3, 3)
     -> (valid (N,) bool, points (N, 3) metres: each pixel's ray at the depth of the nearest depth
     pixel)."""
@@ -59,7 +63,7 @@ def back_project(uv, depth_m, K):
     return z > 0, rays * z[:, None]
 
 
-def fit_rgbd(nocs, points_m, size_head_m, rng):
+def fit_rgbd(nocs: Array, points_m: Array, size_head_m: ArrayLike, rng: np.random.Generator) -> NocsFit | None:
     """NocsFit of NOCS points (N, 3) against camera points (N, 3) (Umeyama + RANSAC), or None;
     size_head_m (3,): the size head's metric size (a bound on the scale)."""
     if len(nocs) < MIN_POINTS:
@@ -74,7 +78,8 @@ def fit_rgbd(nocs, points_m, size_head_m, rng):
     return NocsFit(fit.R, fit.t_m, fit.scale_m * extents, extents)
 
 
-def fit_rgb(nocs, uv, K, size_head_m, extents, inlier_px):
+def fit_rgb(nocs: Array, uv: Array, K: Array, size_head_m: ArrayLike, extents: ArrayLike,
+            inlier_px: float) -> NocsFit | None:
     """NocsFit of NOCS points (N, 3) seen at pixels uv (N, 2) with K (3, 3), the object's size the
     size head's size_head_m (3,) (extents (3,) its NOCS-unit shape), PnP + RANSAC; or None."""
     if len(nocs) < MIN_POINTS:
@@ -85,7 +90,8 @@ def fit_rgb(nocs, uv, K, size_head_m, extents, inlier_px):
     return NocsFit(fit.R, fit.t_m, np.asarray(size_head_m, np.float64), np.asarray(extents, np.float64))
 
 
-def poses_from_nocs(det, masks, nocs_map, K, input_wh, depth_m=None, rng=None):
+def poses_from_nocs(det: Mapping[str, Array], masks: Array, nocs_map: Array, K: Array, input_wh: Sequence[int],
+                    depth_m: Array | None = None, rng: np.random.Generator | None = None) -> dict[str, Array]:
     """Detections of one image with their poses fitted to the NOCS map where a fit succeeds.
 
     det: numpy detections in input pixels (rotations, translations, sizes_m, extents, RTs (M, ...);

@@ -1,11 +1,15 @@
 """Pose recovery: rotation from the quaternion, translation from depth, centroid and intrinsics."""
 
+from __future__ import annotations
+
 import torch
+
+from fastposecnn.postprocess.instances import Instances
 
 MIN_SIZE_M = 1e-3
 
 
-def matrix_from_quaternion(q):
+def matrix_from_quaternion(q: torch.Tensor) -> torch.Tensor:
     """(..., 4) quaternions (w, x, y, z), any norm > 0 -> (..., 3, 3) rotations (torch)."""
     q = q / q.norm(dim=-1, keepdim=True).clamp(min=1e-12)
     w, x, y, z = q.unbind(-1)
@@ -16,7 +20,8 @@ def matrix_from_quaternion(q):
     ], -2)
 
 
-def recover_pose(quaternions, log_z, sizes_m, centroids, K, batch_index):
+def recover_pose(quaternions: torch.Tensor, log_z: torch.Tensor, sizes_m: torch.Tensor, centroids: torch.Tensor,
+                 K: torch.Tensor, batch_index: torch.Tensor) -> dict[str, torch.Tensor]:
     """Per-instance NOCS-convention pose.
 
     quaternions (M, 4) R_obj2cam; log_z (M,) log metres; sizes_m (M, 3) metric box size
@@ -43,7 +48,7 @@ def recover_pose(quaternions, log_z, sizes_m, centroids, K, batch_index):
             "extents": size / s[:, None], "RTs": RT}
 
 
-def instance_bboxes(instances):
+def instance_bboxes(instances: Instances) -> torch.Tensor:
     """(M, 4) int64 [y1, x1, y2, x2] pixel bounds of each instance's pixels, y2 and x2 exclusive
     (one past the last row / column), as nocs.pose.bbox_from_mask."""
     M = instances.count

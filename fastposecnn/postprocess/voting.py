@@ -7,16 +7,23 @@ least squares over all its inlier pixels: c = argmin sum_p |n_p . (c - p)|^2 wit
 d_p, i.e. (sum (I - d d^T)) c = sum (I - d d^T) p. The refinement is differentiable in the vectors.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import torch
+
+from fastposecnn.postprocess.instances import Instances
 
 _TINY = 1e-6
 
 
-def _cross(a, b):
+def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _uniforms(instances, widths, generator):
+def _uniforms(instances: Instances, widths: Sequence[int],
+              generator: torch.Generator | Sequence[torch.Generator] | None) -> list[torch.Tensor]:
     """Uniform [0, 1) draws, one (M, n) tensor per n in `widths`, drawn in that order: from one
     generator for the whole batch, or, with a list of B generators, the rows of image b's
     instances from generator[b] (so an image's draws do not depend on the batch it is in)."""
@@ -29,13 +36,14 @@ def _uniforms(instances, widths, generator):
     return [torch.cat([draws[k] for draws in per_image]) for k in range(len(widths))]
 
 
-def _sample(offsets, areas, r):
+def _sample(offsets: torch.Tensor, areas: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
     """(M,) group starts and sizes, (M, n) uniforms -> (M, n) random indices into the grouped
     pixel list."""
     return offsets[:, None] + torch.minimum((r * areas[:, None]).long(), areas[:, None] - 1)
 
 
-def intersect(p_a, d_a, p_b, d_b):
+def intersect(p_a: torch.Tensor, d_a: torch.Tensor, p_b: torch.Tensor,
+              d_b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Intersections of lines p_a + s d_a and p_b + t d_b, (..., 2) each -> ((..., 2), valid (...))."""
     den = _cross(d_a, d_b)
     valid = den.abs() > _TINY
@@ -43,7 +51,7 @@ def intersect(p_a, d_a, p_b, d_b):
     return p_a + s[..., None] * d_a, valid
 
 
-def count_inliers(hyp, p, d, cos_threshold):
+def count_inliers(hyp: torch.Tensor, p: torch.Tensor, d: torch.Tensor, cos_threshold: float) -> torch.Tensor:
     """Inlier counts: hyp (M, Hn, 2), voters p, d (M, V, 2) -> (M, Hn) int64.
 
     Voter v supports h when d.(h - p) >= cos_threshold |h - p|, evaluated without the
@@ -57,14 +65,15 @@ def count_inliers(hyp, p, d, cos_threshold):
     return ok.sum(-1)
 
 
-def _supports(h, p, d, cos_threshold):
+def _supports(h: torch.Tensor, p: torch.Tensor, d: torch.Tensor, cos_threshold: float) -> torch.Tensor:
     """(P,) bool: pixel direction d (P, 2) points within the cosine threshold at h (P, 2) from p."""
     tx, ty = h[:, 0] - p[:, 0], h[:, 1] - p[:, 1]
     dot = tx * d[:, 0] + ty * d[:, 1]
     return (dot > 0) & (dot * dot >= (cos_threshold * cos_threshold) * (tx * tx + ty * ty))
 
 
-def least_squares_centroid(p, d, weight, instance, count):
+def least_squares_centroid(p: torch.Tensor, d: torch.Tensor, weight: torch.Tensor, instance: torch.Tensor,
+                           count: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Point closest to the weighted lines of each group.
 
     p, d (P, 2) points and unit directions; weight (P,) >= 0; instance (P,) group 0..count-1 ->
@@ -86,8 +95,10 @@ def least_squares_centroid(p, d, weight, instance, count):
     return torch.stack([cu, cv], dim=1), ok
 
 
-def vote_centroids(xy, instances, num_hypotheses=128, num_voters=256, cos_threshold=0.99,
-                   generator=None, pixels=None):
+def vote_centroids(xy: torch.Tensor, instances: Instances, num_hypotheses: int = 128, num_voters: int = 256,
+                   cos_threshold: float = 0.99,
+                   generator: torch.Generator | Sequence[torch.Generator] | None = None,
+                   pixels: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """Projected centroid of every instance by RANSAC voting + least-squares refinement.
 
     xy: unit vectors (du, dv) towards the centroid, a (B, 2, H, W) map, or an (N, 2) table at
