@@ -10,9 +10,13 @@ disagree, with non-finite weights, or with a stored setting its config rule refu
 (fastposecnn.config.CHECKPOINT_RULES: the score threshold, training size, model config).
 """
 
+from __future__ import annotations
+
 import hashlib
 import io
 import os
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,6 +27,7 @@ from nocs.errors import ConfigError, DataError
 from fastposecnn.config import check_checkpoint_settings, model_kwargs
 from fastposecnn.model.fastposecnn import FastPoseCNN
 from fastposecnn.torch_files import load_torch_bytes, read_file_bytes
+from nocs.type_aliases import StrPath
 
 FORMAT = "fastposecnn-checkpoint"
 VERSION = 1
@@ -31,7 +36,7 @@ VERSION = 1
 NUMPY_FLOATS = (torch.float16, torch.float32, torch.float64)
 
 
-def all_finite(t):
+def all_finite(t: torch.Tensor) -> bool:
     """True when the floating tensor `t` holds no NaN or infinity. CPU tensors are checked in
     numpy: over the shipped checkpoint's 464 tensors on 2 cores, 10 ms against torch's 18 ms,
     and 6 ms against 0.7 s beside a busy process (torch hands each small call to its threads)."""
@@ -41,16 +46,17 @@ def all_finite(t):
     return bool(torch.isfinite(t).all())
 
 
-def non_finite_parameters(model):
+def non_finite_parameters(model: torch.nn.Module) -> list[str]:
     """Names of the parameters and buffers of `model` holding NaN or infinity."""
     return [name for name, t in model.state_dict().items()
             if t.is_floating_point() and not all_finite(t)]
 
 
-def checkpoint_dict(model, extra=None, half=False, table=categories.NOCS):
+def checkpoint_dict(model: FastPoseCNN, extra: dict[str, Any] | None = None, half: bool = False,
+                    table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """Model (+ extra) of category table `table` -> the checkpoint dict (tensors moved to the
     CPU; float weights as float16 when half)."""
-    def stored(t):
+    def stored(t: torch.Tensor) -> torch.Tensor:
         t = t.detach().cpu()
         return t.half() if half and t.is_floating_point() else t
 
@@ -62,7 +68,8 @@ def checkpoint_dict(model, extra=None, half=False, table=categories.NOCS):
             "extra": extra or {}}
 
 
-def checkpoint_bytes(path, model, extra=None, half=False, table=categories.NOCS):
+def checkpoint_bytes(path: StrPath, model: FastPoseCNN, extra: dict[str, Any] | None = None, half: bool = False,
+                     table: categories.CategoryTable = categories.NOCS) -> bytes:
     """The bytes of the checkpoint file `path` of `model` (a FastPoseCNN) and `extra` (picklable
     by torch's weights-only loader: dicts, lists, numbers, strings, tensors), with its category
     table. Refuses (ValueError) a model with non-finite weights or of another class count."""
@@ -77,12 +84,13 @@ def checkpoint_bytes(path, model, extra=None, half=False, table=categories.NOCS)
     return buf.getvalue()
 
 
-def save_checkpoint(path, model, extra=None, half=False, table=categories.NOCS):
+def save_checkpoint(path: StrPath, model: FastPoseCNN, extra: dict[str, Any] | None = None, half: bool = False,
+                    table: categories.CategoryTable = categories.NOCS) -> None:
     """Write the checkpoint of checkpoint_bytes atomically to `path`."""
     atomic_write_bytes(path, checkpoint_bytes(path, model, extra, half, table))
 
 
-def read_checkpoint(path, data=None):
+def read_checkpoint(path: StrPath, data: bytes | None = None) -> dict[str, Any]:
     """Read and check a checkpoint file -> its dict (DataError on anything wrong). data: the
     file's bytes when the caller has read them already."""
     if data is None:
@@ -101,7 +109,7 @@ def read_checkpoint(path, data=None):
     return ckpt
 
 
-def checkpoint_table(ckpt, path="<checkpoint>"):
+def checkpoint_table(ckpt: Mapping[str, Any], path: StrPath = "<checkpoint>") -> categories.CategoryTable:
     """The category table of a checkpoint dict (its `categories`; absent: the NOCS six)."""
     try:
         return categories.carried_table(ckpt.get("categories"), path)
@@ -109,7 +117,7 @@ def checkpoint_table(ckpt, path="<checkpoint>"):
         raise DataError(path, f"bad category table ({err})") from None
 
 
-def checkpoint_provenance(ckpt, path, data):
+def checkpoint_provenance(ckpt: Mapping[str, Any], path: StrPath, data: bytes) -> dict[str, Any]:
     """What a run made with the checkpoint `ckpt` (file `path`, bytes `data`) records of it ->
     {"path", "sha256", "training_data": [{"path", "kind"}] as fpc-train recorded them (None for a
     checkpoint made before it did), "train_paths": its recipe's data.train (None if absent)}."""
@@ -119,7 +127,8 @@ def checkpoint_provenance(ckpt, path, data):
             "training_data": extra.get("training_data"), "train_paths": train}
 
 
-def load_checkpoint(path, device="cpu", data=None):
+def load_checkpoint(path: StrPath, device: torch.device | str = "cpu",
+                    data: bytes | None = None) -> tuple[FastPoseCNN, dict[str, Any]]:
     """Rebuild the model of a checkpoint -> (FastPoseCNN in eval mode on `device`, checkpoint dict).
     data: the file's bytes when the caller has read them already."""
     ckpt = read_checkpoint(path, data)
@@ -137,7 +146,7 @@ def load_checkpoint(path, device="cpu", data=None):
     return model.to(device).eval(), ckpt
 
 
-def init_from_checkpoint(model, path):
+def init_from_checkpoint(model: FastPoseCNN, path: StrPath) -> dict[str, Any]:
     """Start `model` from the weights of the checkpoint at `path`, which must have been made with
     the same model config, except that `model` may add the NOCS head (model.nocs_head) to a
     checkpoint without one (that decoder and head keep their fresh start) -> {"file": base name,

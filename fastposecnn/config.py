@@ -8,6 +8,9 @@ Imports nothing heavy (no torch): the network, the post-processing and the losse
 keyword defaults from here.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from nocs import categories
@@ -17,6 +20,7 @@ from nocs.errors import DataError
 from nocs.metric_names import HEADLINES
 from nocs.config import (NULLABLE_SECTION, Rule, boolean, list_of, number, one_of, optional, positive,
                          resolve_config, text)
+from nocs.type_aliases import StrPath
 
 MODEL = {
     "backbone": "resnet18",            # resnet18 | resnet34 | mobilenet_v2 (torchvision names)
@@ -146,7 +150,7 @@ TRAIN: dict[str, Any] = {
 DEVICE_CHOICES = "auto, cpu, cuda or cuda:N"
 
 
-def device_name(value):
+def device_name(value: Any) -> str:
     """'auto' | 'cpu' | 'cuda' | 'cuda:N' (N >= 0) as given, else ValueError: the grammar of
     --device and the `device` key (whether it is served here: fastposecnn.device)."""
     if value in ("auto", "cpu", "cuda"):
@@ -221,20 +225,20 @@ TRAIN_BYTES_PER_PX = 1300
 VOTING_BYTES_PER_PAIR = 20   # (hypothesis, voter) cell of voting: five float32 temporaries
 
 
-def check_voting_memory(num_hypotheses, num_voters, what="num_hypotheses x num_voters"):
+def check_voting_memory(num_hypotheses: int, num_voters: int, what: str = "num_hypotheses x num_voters") -> None:
     """DataError before any work when voting one instance would exhaust memory."""
     check_memory_estimate(f"{what} = {num_hypotheses} x {num_voters}",
                           VOTING_BYTES_PER_PAIR * num_hypotheses * num_voters)
 
 
-def check_network_memory(what, width, height, images, bytes_per_px):
+def check_network_memory(what: str, width: int, height: int, images: int, bytes_per_px: int) -> None:
     """DataError before any work when `images` images of width x height would not fit: the size
     bound of nocs.limits, then the memory estimate; `what` names the values in the message."""
     check_image_size(what, width, height)
     check_memory_estimate(what, bytes_per_px * width * height * images)
 
 
-def check_train_memory(cfg, stored_wh):
+def check_train_memory(cfg: Mapping[str, Any], stored_wh: Sequence[int]) -> None:
     """The training step's bound: optim.batch_size views at data.crop, data.size or (null) the
     stored size `stored_wh`; and voting during validation."""
     w, h = cfg["data"]["crop"] or cfg["data"]["size"] or stored_wh
@@ -244,7 +248,7 @@ def check_train_memory(cfg, stored_wh):
     check_voting_memory(cfg["val"]["num_hypotheses"], DECODE["num_voters"], "val.num_hypotheses x num_voters")
 
 
-def train_config(path=None, overrides=()):
+def train_config(path: StrPath | None = None, overrides: Iterable[str] = ()) -> dict[str, Any]:
     """The resolved, checked training config: TRAIN <- YAML file <- key=value overrides."""
     cfg = resolve_config(TRAIN, path, overrides, TRAIN_RULES)
     for key in ("size", "crop"):
@@ -267,7 +271,7 @@ CHECKPOINT_RULES = {
 }
 
 
-def check_checkpoint_settings(ckpt, path):
+def check_checkpoint_settings(ckpt: Mapping[str, Any], path: StrPath) -> None:
     """DataError(path, '<key> = <value>: expected ...') naming the first stored setting of the
     checkpoint dict `ckpt` that its rule (CHECKPOINT_RULES) refuses; an absent (null) one is
     left to its fallback."""
@@ -289,7 +293,8 @@ def check_checkpoint_settings(ckpt, path):
                                   f"{rule.expected}") from None
 
 
-def checkpoint_decode(decode_kwargs, checkpoint, scoring=False, modality="rgb"):
+def checkpoint_decode(decode_kwargs: Mapping[str, Any], checkpoint: Mapping[str, Any] | None, scoring: bool = False,
+                      modality: str = "rgb") -> dict[str, Any]:
     """decode_kwargs with its null settings resolved for a checkpoint dict (None: the oracle):
     min_area from its training config's val.min_instance_area (what it was validated and
     selected with); min_score from extra.min_score (the threshold it carries: fpc-train's choice
@@ -308,26 +313,26 @@ def checkpoint_decode(decode_kwargs, checkpoint, scoring=False, modality="rgb"):
     return out
 
 
-def decode_config(path=None, overrides=()):
+def decode_config(path: StrPath | None = None, overrides: Iterable[str] = ()) -> dict[str, Any]:
     """The resolved, checked decoding settings: DECODE <- YAML file <- key=value overrides."""
     cfg = resolve_config(DECODE, path, overrides, DECODE_RULES)
     check_voting_memory(cfg["num_hypotheses"], cfg["num_voters"])
     return cfg
 
 
-def model_kwargs(cfg):
+def model_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """FastPoseCNN keyword arguments of a training config (or of a checkpoint's model dict)."""
     model = cfg.get("model", cfg)
     return {k: model[k] if k in model else MODEL_BEFORE[k] for k in MODEL}
 
 
-def validation_decode_kwargs(cfg):
+def validation_decode_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """decode() keyword arguments used by in-process validation of a training config."""
     return {"min_area": cfg["val"]["min_instance_area"], "num_hypotheses": cfg["val"]["num_hypotheses"],
             "seed": cfg["seed"], "masks": False}
 
 
-def loss_kwargs(cfg):
+def loss_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """training.losses.FastPoseLoss keyword arguments of a training config."""
     lc = cfg["loss"]
     return {"weights": dict(lc["weights"]), "focal_alpha": lc["focal_alpha"],

@@ -2,12 +2,14 @@
 cuda | cuda:N, from --device or the `device` key) -> the torch.device, refused when it is not
 served here, and the one line that says what `auto` chose."""
 
+from __future__ import annotations
+
 import torch
 
 from fastposecnn.config import device_name
 
 
-def resolve_device(name, local_rank=0, world=1):
+def resolve_device(name: str, local_rank: int = 0, world: int = 1) -> torch.device:
     """-> torch.device of a device name; ValueError (its problem, one line) when the name is bad
     or its device absent. auto: cuda where torch sees one, else cpu; cuda: cuda:local_rank (each
     torchrun rank its own GPU; made current); cuda:N: that GPU (one process only)."""
@@ -28,7 +30,7 @@ def resolve_device(name, local_rank=0, world=1):
     return dev
 
 
-def device_line(name, device):
+def device_line(name: str, device: torch.device | str) -> str:
     """The line stating the device a run uses, e.g. 'device cpu (auto; CUDA available: no)'."""
     how = "auto; " if name == "auto" else ""
     return f"device {device} ({how}CUDA available: {'yes' if torch.cuda.is_available() else 'no'})"

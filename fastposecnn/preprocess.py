@@ -5,14 +5,20 @@ Views are resized with nocs.resize (the project's one resize rule: `resize_image
 network's ImageNet-normalised float input, on whatever device it runs.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import numpy as np
 import torch
+
+from nocs.type_aliases import Array
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
-def network_input(images, device="cpu"):
+def network_input(images: torch.Tensor | Array | Sequence[Array], device: torch.device | str = "cpu") -> torch.Tensor:
     """(B, H, W, 3) uint8 RGB (tensor, array, or list of same-size arrays) -> (B, 3, H, W)
     float32 on `device`: (x / 255 - mean) / std per channel (ImageNet statistics)."""
     if isinstance(images, (list, tuple)):

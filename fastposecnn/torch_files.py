@@ -1,14 +1,19 @@
 """The one reader of torch-saved files (checkpoints, training states, weights files): torch's
 weights-only loader (a foreign file cannot run code), every failure a DataError naming the file."""
 
+from __future__ import annotations
+
 import io
+from collections.abc import Iterable
+from typing import Any
 
 import torch
 
 from nocs.errors import DataError
+from nocs.type_aliases import StrPath
 
 
-def read_file_bytes(path, what, missing="file not found"):
+def read_file_bytes(path: StrPath, what: str, missing: str = "file not found") -> bytes:
     """The bytes of the file at `path` (DataError naming it when missing or a directory)."""
     try:
         with open(path, "rb") as f:
@@ -21,7 +26,7 @@ def read_file_bytes(path, what, missing="file not found"):
         raise DataError(path, f"unreadable {what} ({err.strerror or type(err).__name__})") from None
 
 
-def load_torch_bytes(data, path, what, safe_globals=()):
+def load_torch_bytes(data: bytes, path: StrPath, what: str, safe_globals: Iterable[Any] = ()) -> Any:
     """torch.load of a file's bytes `data` (read from `path`, named in the errors) on the CPU,
     weights only, admitting `safe_globals` besides torch's own."""
     try:
@@ -32,7 +37,8 @@ def load_torch_bytes(data, path, what, safe_globals=()):
         raise DataError(path, f"unreadable {what} ({type(err).__name__}: {msg})") from None
 
 
-def load_torch_file(path, what, missing="file not found", safe_globals=()):
+def load_torch_file(path: StrPath, what: str, missing: str = "file not found",
+                    safe_globals: Iterable[Any] = ()) -> Any:
     """torch.load(path) on the CPU, weights only, admitting `safe_globals` besides torch's own.
 
     what: the kind of file, for the messages ("checkpoint" -> "unreadable checkpoint (...)",
