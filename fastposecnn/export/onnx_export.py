@@ -19,11 +19,15 @@ metadata_props (strings; the JSON ones parse with any JSON reader):
   fastposecnn.stride, .inputs, .outputs, .normalisation, .source_sha256
 """
 
+from __future__ import annotations
+
 import contextlib
 import hashlib
 import json
 import logging
 import warnings
+from collections.abc import Iterator, Mapping
+from typing import Any
 
 import torch
 from torch import nn
@@ -33,10 +37,11 @@ from nocs.errors import CommandFailed, DataError
 from fastposecnn.checkpoint import load_checkpoint
 from fastposecnn.config import checkpoint_decode, decode_config
 from fastposecnn.model import outputs as contract
-from fastposecnn.model.fastposecnn import HEAD_STRIDE
+from fastposecnn.model.fastposecnn import HEAD_STRIDE, FastPoseCNN
 from fastposecnn.model.fuse import prepare_for_inference
 from fastposecnn.preprocess import IMAGENET_MEAN, IMAGENET_STD
 from fastposecnn.torch_files import read_file_bytes
+from nocs.type_aliases import StrPath
 
 FORMAT = "fastposecnn-onnx"
 VERSION = 1
@@ -52,16 +57,16 @@ class StrideOutputs(nn.Module):
     """(images (B, 3, H, W), K (B, 3, 3)) -> the contract's fields in the stride form, as a tuple
     in OUTPUTS order (ONNX outputs are positional; the constant `stride` goes to the metadata)."""
 
-    def __init__(self, model):
+    def __init__(self, model: FastPoseCNN) -> None:
         super().__init__()
         self.model = model
 
-    def forward(self, images, K):
+    def forward(self, images: torch.Tensor, K: torch.Tensor) -> tuple[torch.Tensor, ...]:
         out = self.model(images, full_resolution=False, K=K)
         return tuple(out[name] for name in OUTPUTS)
 
 
-def checkpoint_summary(ckpt):
+def checkpoint_summary(ckpt: Mapping[str, Any]) -> dict[str, Any]:
     """The part of a checkpoint dict that fpc-infer reads besides the weights, in the
     checkpoint's own layout (so fastposecnn.checkpoint / config read it unchanged)."""
     extra = ckpt.get("extra") or {}
@@ -76,7 +81,7 @@ def checkpoint_summary(ckpt):
     return summary
 
 
-def metadata(ckpt, source_sha256):
+def metadata(ckpt: Mapping[str, Any], source_sha256: str) -> dict[str, str]:
     """{key: string} metadata_props of the export of checkpoint dict `ckpt` (file sha256 given)."""
     summary = checkpoint_summary(ckpt)
     min_score = summary["extra"]["min_score"]
@@ -98,7 +103,7 @@ def metadata(ckpt, source_sha256):
 
 
 @contextlib.contextmanager
-def _quiet_exporter():
+def _quiet_exporter() -> Iterator[None]:
     """The exporter's progress prints, warnings and torchvision notices held back."""
     logger = logging.getLogger("torch.onnx")
     level = logger.level
@@ -111,7 +116,7 @@ def _quiet_exporter():
         logger.setLevel(level)
 
 
-def onnx_bytes(model, props, opset=OPSET):
+def onnx_bytes(model: FastPoseCNN, props: Mapping[str, str], opset: int = OPSET) -> bytes:
     """The serialized ONNX model of FastPoseCNN `model` (BatchNorm folded, eval) with metadata
     `props`; B, H and W dynamic. CommandFailed when the exporter fails."""
     h, w = EXAMPLE_SIZE_HW
@@ -129,7 +134,7 @@ def onnx_bytes(model, props, opset=OPSET):
                                 "K": {0: dims["batch"]}})
     except Exception as err:  # the exporter raises many types
         line = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
-        raise CommandFailed(f"the ONNX export failed ({type(err).__name__}: {line})") from None
+        raise CommandFailed(f"the ONNX export failed ({type(err).__name__}: {line})", code=1) from None
     proto = program.model_proto
     del proto.metadata_props[:]
     for key, value in props.items():
@@ -138,7 +143,7 @@ def onnx_bytes(model, props, opset=OPSET):
     return proto.SerializeToString()
 
 
-def export_onnx(checkpoint_path, out_path, opset=OPSET):
+def export_onnx(checkpoint_path: StrPath, out_path: StrPath, opset: int = OPSET) -> dict[str, str]:
     """Write the ONNX export of the checkpoint at `checkpoint_path` to `out_path` (atomically)
     -> its metadata dict. DataError for an unreadable checkpoint."""
     data = read_file_bytes(checkpoint_path, "checkpoint file", missing="checkpoint not found")

@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from nocs.dataset_io import read_color
+from nocs.errors import CommandFailed
 from fastposecnn.checkpoint import checkpoint_table, load_checkpoint
-from fastposecnn.export.onnx_export import FORMAT, KEY, OUTPUTS
+from fastposecnn.export.onnx_export import FORMAT, KEY, OUTPUTS, onnx_bytes
 from fastposecnn.inference.onnx_source import OnnxModel
 from fastposecnn.model.fuse import prepare_for_inference
 from fastposecnn.preprocess import network_input
@@ -91,3 +92,13 @@ def test_ctrl_c_during_the_export_is_one_line_and_leaves_no_file(tmp_path):
     proc = signal_at(declared_entry_argv("fpc-export") + [SHIPPED, "--out", out], 8)
     assert_interrupted(proc)
     assert os.listdir(tmp_path) == []
+
+
+def test_an_exporter_failure_is_command_failed_with_exit_1(torch_model, tmp_path, monkeypatch):
+    def fail(*args, **kwargs):
+        raise RuntimeError("unsupported operator\nsecond line")
+    monkeypatch.setattr(torch.onnx, "export", fail)
+    with pytest.raises(CommandFailed) as err:
+        onnx_bytes(torch_model[0], {})
+    assert err.value.code == 1
+    assert str(err.value) == "the ONNX export failed (RuntimeError: unsupported operator)"
