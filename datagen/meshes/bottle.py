@@ -1,13 +1,16 @@
 """Procedural bottles: a revolved body (bevelled foot, bulge, shoulder, neck, lip) and an optional cap."""
 
+from __future__ import annotations
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import revolve_profile, smoothstep
 
 ROWS = 48  # profile rows along y of the body
 
 
-def bottle_parts(rng):
+def bottle_parts(rng: np.random.Generator) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("body", mesh), ("cap", mesh)?] of a random bottle, height 1, upright at y >= 0.
 
     Varies body radius, body and shoulder heights, bulge, neck radius and length, lip and cap.

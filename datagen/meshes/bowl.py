@@ -1,13 +1,16 @@
 """Procedural bowls: hollow revolved vessels with a foot, a curved wall of random thickness, a rounded rim."""
 
+from __future__ import annotations
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import hollow_profile, revolve_profile
 
 ROWS = 40  # rows of the outer wall along y
 
 
-def bowl_parts(rng):
+def bowl_parts(rng: np.random.Generator) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("bowl", mesh)] of a random bowl, rim radius 1, upright at y >= 0.
 
     Varies height, foot radius and height, wall curvature (from conical to round) and thickness.

@@ -1,13 +1,16 @@
 """Procedural cameras: rounded body, stepped revolved lens along +z, viewfinder bump, shutter button, grip."""
 
+from __future__ import annotations
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import revolve_profile, rounded_box
 
 Y_TO_Z = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)  # +y -> +z
 
 
-def _lens(rng, radius, length):
+def _lens(rng: np.random.Generator, radius: float, length: float) -> trimesh.Trimesh:
     """Revolved lens about +y from y = 0 to `length`: barrel, focus ring, front ring, recessed glass."""
     rows = np.linspace(0.0, 1.0, 24)
     ring_at = rng.uniform(0.3, 0.6)
@@ -20,7 +23,7 @@ def _lens(rng, radius, length):
     return revolve_profile(np.concatenate([[[0.0, 0.0]], np.stack([r, y], 1), glass]))
 
 
-def camera_parts(rng):
+def camera_parts(rng: np.random.Generator) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("body", ...), ("lens", ...), ("viewfinder", ...)?, ("button", ...), ("grip", ...)?].
 
     Body width 1 along x, top at +y, the lens looking along +z from the body's front face.

@@ -1,13 +1,16 @@
 """Procedural cans: a revolved cylinder with a bottom chime, a necked top, a lid rim and a recessed lid."""
 
+from __future__ import annotations
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import revolve_profile, smoothstep
 
 ROWS = 40  # rows of the straight wall along y
 
 
-def can_parts(rng):
+def can_parts(rng: np.random.Generator) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("can", mesh)] of a random can, radius 1, upright at y >= 0.
 
     Varies height (stubby to slim), neck height and taper, bottom dome, rim height and lid depth.

@@ -1,5 +1,8 @@
 """The mesh record every source returns, the source protocol, and normalisation into the NOCS frame."""
 
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
@@ -8,6 +11,7 @@ import numpy as np
 import trimesh
 
 from nocs.categories import CategoryTable
+from nocs.type_aliases import Array, ArrayLike
 
 
 
@@ -34,16 +38,16 @@ class CategoryMesh:
     model_id: str | None = None
 
     @cached_property
-    def mesh(self):
+    def mesh(self) -> trimesh.Trimesh:
         """All parts concatenated into one Trimesh."""
         return trimesh.util.concatenate([m for _, m in self.parts])
 
     @property
-    def part_names(self):
+    def part_names(self) -> tuple[str, ...]:
         """Names of the parts, in order."""
         return tuple(name for name, _ in self.parts)
 
-    def part(self, name):
+    def part(self, name: str) -> trimesh.Trimesh:
         """The Trimesh of the part called `name`; KeyError if there is none."""
         for part_name, mesh in self.parts:
             if part_name == name:
@@ -51,13 +55,13 @@ class CategoryMesh:
         raise KeyError(f"{self.model_name} has no part {name!r} (parts: {', '.join(self.part_names)})")
 
 
-def derived_model_id(model_name, synset):
+def derived_model_id(model_name: str, synset: str) -> str:
     """A model_name's id in `_meta.txt` and obj_models/<synset>/: without the leading
     '<synset>/' folder, '/' and spaces as '_' ('box/s1/m' -> 's1/m' -> 's1_m')."""
     return model_name.removeprefix(synset + "/").replace("/", "_").replace(" ", "_")
 
 
-def model_id_of(mesh, synset):
+def model_id_of(mesh: CategoryMesh, synset: str) -> str:
     """The id of a CategoryMesh of category `synset`: its own model_id, else derived_model_id."""
     return mesh.model_id if mesh.model_id is not None else derived_model_id(mesh.model_name, synset)
 
@@ -75,7 +79,7 @@ class MeshSource(Protocol):
         """Class ids of the table this source can sample, ascending."""
 
 
-def tight_bounds(meshes):
+def tight_bounds(meshes: Iterable[trimesh.Trimesh]) -> Array:
     """(2, 3) min and max corner of the vertices of all meshes together."""
     vertices = np.concatenate([np.asarray(m.vertices) for m in meshes])
     return np.stack([vertices.min(0), vertices.max(0)])
@@ -86,7 +90,7 @@ def tight_bounds(meshes):
 DIAGONAL_RANGE = (1e-9, 1e9)
 
 
-def box_problem(extents):
+def box_problem(extents: ArrayLike) -> str | None:
     """None if a tight box of these (3,) extents (any units) can be normalised, else a phrase.
 
     The diagonal is computed without squaring the extents, so a box at 1e-200 or 1e200 gets its
@@ -109,7 +113,7 @@ def box_problem(extents):
     return None
 
 
-def normalise_parts(parts):
+def normalise_parts(parts: Sequence[tuple[str, trimesh.Trimesh]]) -> tuple[tuple[tuple[str, trimesh.Trimesh], ...], Array]:
     """Parts moved and scaled together so their tight box is centred with diagonal 1.
 
     parts: sequence of (name, Trimesh) in any frame with the NOCS orientation. Returns

@@ -20,10 +20,13 @@ mugs). `describe()` gives one line per mesh folder saying what was assumed. The 
 their folder names (name and synset) are those of the source's category table (default: NOCS).
 """
 
+from __future__ import annotations
+
 import collections
 import hashlib
 import os
 import warnings
+from collections.abc import Sequence
 
 import numpy as np
 import trimesh
@@ -33,10 +36,14 @@ from datagen.meshes.category_mesh import CategoryMesh, box_problem, derived_mode
 from datagen.meshes.looks import attach_look, unused_obj_assets
 from datagen.meshes.orientation import (UNITS, UP_AXES, Decision, decide_units, decide_up_axis,
                                         turn_y_up)
-from nocs.categories import NOCS
+from nocs.categories import NOCS, Category, CategoryTable
 from nocs.dataset_io import walk_folders
 from nocs.errors import DataError, SkippedInput
 from nocs.load_cache import LoadCache
+from nocs.type_aliases import StrPath
+
+IndexEntry = tuple[str, str, str, str | None]
+"""One indexed mesh file: (path, model_name, mesh folder relative to the root, model_id or None)."""
 
 MESH_EXTENSIONS = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 SETTINGS_FILE = "meshes.yaml"          # per-folder up_axis / units
@@ -45,7 +52,7 @@ HANDLE_FORMATS = (".glb", ".gltf")   # formats whose named meshes mark a handle 
 LOOKED_AT_PER_FOLDER = 8               # meshes describe() loads per folder to report on
 
 
-def _category_of(rel_path, table=NOCS):
+def _category_of(rel_path: str, table: CategoryTable = NOCS) -> tuple[Category, str, str] | None:
     """(category, model_name, mesh folder) of a path relative to the root, or None when no
     category of `table` applies; the mesh folder is the one naming the category (or the file's
     folder)."""
@@ -63,7 +70,8 @@ def _category_of(rel_path, table=NOCS):
     return None
 
 
-def index_mesh_folder(root, table=NOCS, left_out=None):
+def index_mesh_folder(root: StrPath, table: CategoryTable = NOCS,
+                      left_out: list[str] | None = None) -> dict[int, list[IndexEntry]]:
     """{class_id: [(path, model_name, mesh folder, model_id or None), ...]} of the mesh files under
     root, sorted by path (mesh folder relative to root, see _category_of).
 
@@ -89,7 +97,7 @@ def index_mesh_folder(root, table=NOCS, left_out=None):
             elif left_out is not None:
                 left_out.append(rel)
     names = collections.Counter(e[2] for e in entries)
-    index = {}
+    index: dict[int, list[tuple[str, str, str]]] = {}
     for class_id, path, model_name, rel, group in entries:
         if names[model_name] > 1:
             model_name = rel.replace(os.sep, "/")
@@ -98,13 +106,14 @@ def index_mesh_folder(root, table=NOCS, left_out=None):
             for class_id, files in index.items()}
 
 
-def _with_unique_ids(root, files, synset):
+def _with_unique_ids(root: str, files: Sequence[tuple[str, str, str]], synset: str) -> list[IndexEntry]:
     """[(path, model_name, group, model_id)] of one class's [(path, model_name, group)]: model_id
     None (the derived id) but for ids two files share, made unique by their relative path's
     digest; DataError naming both files if two still share one."""
     derived = [derived_model_id(name, synset) for _, name, _ in files]
     shared = collections.Counter(derived)
-    out, owner = [], {}
+    out: list[IndexEntry] = []
+    owner: dict[str, str] = {}
     for (path, name, group), model_id in zip(files, derived):
         chosen = None
         if shared[model_id] > 1:
@@ -117,7 +126,7 @@ def _with_unique_ids(root, files, synset):
     return out
 
 
-def read_folder_settings(path):
+def read_folder_settings(path: str) -> dict[str, str]:
     """{key: value} of one meshes.yaml (keys up_axis, units); DataError(path, problem) if bad."""
     try:
         with open(path) as f:
@@ -134,13 +143,13 @@ def read_folder_settings(path):
     return settings
 
 
-def in_release_frame(model_name, class_id, table=NOCS):
+def in_release_frame(model_name: str, class_id: int, table: CategoryTable = NOCS) -> bool:
     """True for a model of the NOCS / ShapeNet synset layout (its file stores z negated)."""
     category = table.by_id(class_id)
     return category.synset != category.name and model_name.split("/", 1)[0] == category.synset
 
 
-def handle_split(path, mesh):
+def handle_split(path: str, mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, trimesh.Trimesh] | None:
     """(body, handle) Trimeshes of a GLB/glTF file whose meshes or nodes named 'handle...' hold a
     handle, in the frame of `mesh` (read_checked_mesh's, which holds both), or None when the
     file has no such part. The split is by face count: the file's scene, dumped in its order,
@@ -163,7 +172,7 @@ def handle_split(path, mesh):
     return body, handle
 
 
-def read_checked_mesh(path, flip_z=False):
+def read_checked_mesh(path: str, flip_z: bool = False) -> trimesh.Trimesh:
     """The Trimesh of one mesh file (file units, its visuals kept), checked; DataError(path,
     problem) if unusable.
 
@@ -195,7 +204,7 @@ def read_checked_mesh(path, flip_z=False):
     return mesh
 
 
-def load_normalised_mesh(path, flip_z=False, up_axis="y"):
+def load_normalised_mesh(path: str, flip_z: bool = False, up_axis: str = "y") -> tuple[trimesh.Trimesh, np.ndarray]:
     """(Trimesh in the NOCS frame, extents (3,)) of one mesh file (read_checked_mesh), turned
     y-up when up_axis is 'z', centred, diagonal 1."""
     mesh = turn_y_up(read_checked_mesh(path, flip_z), up_axis)
@@ -212,7 +221,8 @@ class FolderMeshSource:
     redrawn while the file is broken, so results do not depend on what was loaded before.
     """
 
-    def __init__(self, root, on_error="skip", cache_size=64, up_axis="auto", units="auto", table=NOCS):
+    def __init__(self, root: StrPath, on_error: str = "skip", cache_size: int = 64, up_axis: str = "auto",
+                 units: str = "auto", table: CategoryTable = NOCS) -> None:
         if on_error not in ("skip", "raise"):
             raise ValueError(f"on_error must be 'skip' or 'raise', got {on_error!r}")
         if up_axis not in UP_AXES or units not in UNITS:
@@ -225,21 +235,22 @@ class FolderMeshSource:
             raise DataError(self.root, "mesh folder not found")
         self.on_error = on_error
         self.cache_size = int(cache_size)
-        self.left_out = []     # mesh files (relative to root) of no category of the table
+        self.left_out: list[str] = []     # mesh files (relative to root) of no category of the table
         self._index = index_mesh_folder(self.root, table, self.left_out)
         if not self._index:
             raise DataError(self.root, "no mesh files (" + " ".join(MESH_EXTENSIONS)
                             + ") under a category or synset folder")
         self._cache = LoadCache(cache_size)   # path -> CategoryMesh; .skipped: path -> problem
-        self._decisions = {}  # path -> (up Decision, units Decision, diagonal_m)
-        self._folder_settings = {}  # folder -> {key: value} of its meshes.yaml, or {}
+        self._decisions: dict[str, tuple[Decision, Decision, float | None]] = {}  # path -> (up Decision, units Decision, diagonal_m)
+        self._folder_settings: dict[str, dict[str, str]] = {}  # folder -> {key: value} of its meshes.yaml, or {}
         for entries in self._index.values():  # every meshes.yaml checked before any rendering
             for entry in entries:
                 self.settings_of(entry[0])
 
-    def settings_of(self, path):
+    def settings_of(self, path: str) -> dict[str, str]:
         """{'up_axis', 'units'} of a mesh file: the nearest meshes.yaml per key, else the defaults."""
-        out, folder = {}, os.path.dirname(os.path.abspath(path))
+        out: dict[str, str] = {}
+        folder = os.path.dirname(os.path.abspath(path))
         top = os.path.abspath(self.root)
         while True:
             if folder not in self._folder_settings:
@@ -250,18 +261,18 @@ class FolderMeshSource:
                 return self.defaults | out
             folder = os.path.dirname(folder)
 
-    def class_ids(self):
+    def class_ids(self) -> list[int]:
         """Class ids with at least one indexed file, ascending."""
         return sorted(self._index)
 
-    def model_names(self, class_id):
+    def model_names(self, class_id: int) -> list[str]:
         """model_names of the indexed files of class_id, in index order."""
         return [entry[1] for entry in self._index.get(class_id, [])]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return sum(len(v) for v in self._index.values())
 
-    def coverage_warnings(self, classes):
+    def coverage_warnings(self, classes: Sequence[int]) -> list[str]:
         """Lines saying what of the folder and of `classes` (the class ids a render asks for) goes
         unused: one per top folder holding mesh files of no category of the table (left out), one
         per class with no mesh (never rendered). DataError when no class of `classes` has one."""
@@ -281,7 +292,7 @@ class FolderMeshSource:
                   for c in missing]
         return lines
 
-    def _load(self, class_id, entry):
+    def _load(self, class_id: int, entry: IndexEntry) -> CategoryMesh | None:
         """CategoryMesh of an index entry (cached), or None if the file is broken and skipped."""
         path, model_name, _, model_id = entry
         if path in self._cache.skipped:
@@ -325,7 +336,7 @@ class FolderMeshSource:
                             diagonal_m=diagonal_m, model_id=model_id)
         return self._cache.put(path, item)
 
-    def sample(self, class_id, rng):
+    def sample(self, class_id: int, rng: np.random.Generator) -> CategoryMesh:
         """A model of class_id drawn uniformly with rng among its usable files.
 
         DataError(root, ...) when the folder has no usable model of the class.
@@ -341,17 +352,17 @@ class FolderMeshSource:
             if item is not None:
                 return item
 
-    def check_all(self):
+    def check_all(self) -> dict[str, str]:
         """Load every indexed file once: {path: problem} of the broken ones (raises in "raise" mode)."""
         for class_id, entries in self._index.items():
             for entry in entries:
                 self._load(class_id, entry)
         return dict(self._cache.skipped)
 
-    def describe(self):
+    def describe(self) -> list[str]:
         """One line per mesh folder: its file count and what was assumed (up axis, units), from
         up to LOOKED_AT_PER_FOLDER of its meshes (loaded here; the others decide alike on load)."""
-        groups = collections.defaultdict(list)
+        groups: collections.defaultdict[str, list[tuple[int, IndexEntry]]] = collections.defaultdict(list)
         for class_id, entries in sorted(self._index.items()):
             for entry in entries:
                 groups[entry[2]].append((class_id, entry))
@@ -361,7 +372,8 @@ class FolderMeshSource:
             for class_id, entry in looked:
                 self._load(class_id, entry)
             decided = [self._decisions[e[0]] for _, e in looked if e[0] in self._decisions]
-            counts = [collections.Counter(_said(d[k]) for d in decided) for k in (0, 1)]
+            counts = [collections.Counter(_said(d[0]) for d in decided),
+                      collections.Counter(_said(d[1]) for d in decided)]
             said = ["; ".join(f"{text}" + (f" x{n}" if len(c) > 1 else "") for text, n in c.items())
                     or "none readable" for c in counts]
             sizes = [d[2] for d in decided if d[2] is not None]
@@ -373,7 +385,7 @@ class FolderMeshSource:
         return lines
 
 
-def _said(decision):
+def _said(decision: Decision) -> str:
     """'z (auto: round about z)' for an up axis, the reason itself for units; GUESSED if one."""
     text = f"{decision.value} ({decision.why})" if isinstance(decision.value, str) else decision.why
     return text + (" GUESSED" if decision.guessed else "")

@@ -1,20 +1,24 @@
 """Procedural laptops: a base slab and a screen slab hinged along x at the back (-z) edge."""
 
+from __future__ import annotations
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import rounded_box
+from nocs.type_aliases import Array
 
 OPENING_DEG = (90.0, 135.0)  # angle between the keyboard and the screen
 
 
-def screen_rotation_x(opening_deg):
+def screen_rotation_x(opening_deg: float) -> Array:
     """(3, 3) rotation about x tilting a vertical screen back (toward -z) to the given opening."""
     a = -np.deg2rad(opening_deg - 90.0)
     c, s = np.cos(a), np.sin(a)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
-def laptop_parts(rng, opening_deg=None):
+def laptop_parts(rng: np.random.Generator, opening_deg: float | None = None) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("base", mesh), ("screen", mesh)] of a random open laptop, width 1 along x.
 
     Base in the x-z plane on y >= 0, keyboard toward +z, hinge along x at the base's -z edge, the

@@ -11,13 +11,18 @@ without a word: unused_obj_assets names them. Texture coordinates that are not f
 texture out (attach_look).
 """
 
+from __future__ import annotations
+
 import os
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import trimesh
 
 from nocs.errors import SkippedInput
+from nocs.type_aliases import Array
 
 _TRIMESH_DEFAULT_RGBA = (102, 102, 102, 255)  # trimesh's colour for "nothing was authored"
 
@@ -36,20 +41,20 @@ class MeshLook:
     roughness: float | None = None
 
 
-def _rgb_image(image):
+def _rgb_image(image: Any) -> Array | None:
     if image is None:
         return None
     array = np.asarray(image.convert("RGB") if hasattr(image, "convert") else image)
     return np.ascontiguousarray(array[..., :3]).astype(np.uint8)
 
 
-def _factor(value, default=None):
+def _factor(value: Any, default: float | None = None) -> float | None:
     return default if value is None else float(value)
 
 
-def mesh_look(mesh):
+def mesh_look(mesh: trimesh.Trimesh) -> MeshLook | None:
     """The MeshLook of a Trimesh's visuals, or None when it has no authored look."""
-    visual = getattr(mesh, "visual", None)
+    visual: Any = getattr(mesh, "visual", None)
     kind = getattr(visual, "kind", None)
     if kind == "texture":
         material = visual.material
@@ -86,7 +91,7 @@ def mesh_look(mesh):
 LOOK_KEY = "datagen_look"  # where a loaded mesh keeps its MeshLook (Trimesh.metadata)
 
 
-def attach_look(mesh, path=None):
+def attach_look(mesh: trimesh.Trimesh, path: str | None = None) -> trimesh.Trimesh:
     """Store mesh_look(mesh) in mesh.metadata (done once, when a mesh file is loaded). A texture
     whose uv are not all finite is left out (the look keeps its base colour), with a SkippedInput
     warning naming `path`."""
@@ -99,16 +104,16 @@ def attach_look(mesh, path=None):
     return mesh
 
 
-def unused_obj_assets(path):
+def unused_obj_assets(path: str) -> list[tuple[str, str]]:
     """[(name, why)] of the MTL files (`mtllib`) and textures (`map_Kd`) an OBJ file names that
     trimesh does not read: an absolute path, one outside the OBJ's folder, or a missing file.
     Other files: []."""
     if not path.lower().endswith(".obj"):
         return []
     folder = os.path.dirname(os.path.abspath(path))
-    problems = []
+    problems: list[tuple[str, str]] = []
 
-    def usable(name):
+    def usable(name: str) -> bool:
         if os.path.isabs(name):
             problems.append((name, "an absolute path"))
         elif not os.path.abspath(os.path.join(folder, name)).startswith(folder + os.sep):
@@ -126,7 +131,7 @@ def unused_obj_assets(path):
     return problems
 
 
-def _statements(path, key):
+def _statements(path: str, key: str) -> list[str]:
     """The rest of each line of text file `path` whose first word is `key` (any case)."""
     try:
         with open(path, errors="replace") as f:
@@ -141,6 +146,6 @@ def _statements(path, key):
     return out
 
 
-def look_of(mesh):
+def look_of(mesh: trimesh.Trimesh) -> MeshLook | None:
     """The MeshLook attached to a loaded mesh, or None (procedural meshes, no authored look)."""
     return getattr(mesh, "metadata", {}).get(LOOK_KEY)

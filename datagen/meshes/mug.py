@@ -1,20 +1,27 @@
 """Procedural mugs: a hollow revolved body and a handle, a tube swept along a half-ellipse on the +x side."""
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.primitives import hollow_profile, revolve_profile, sweep_tube
+from nocs.type_aliases import Array
 
 ROWS = 40  # rows of the outer wall along y
 HANDLE_ROWS = 32  # rings along the handle's path
 
 
-def _outer_radius(y, height, radius, taper, bulge):
+def _outer_radius(y: Array, height: float, radius: float, taper: float, bulge: float) -> Array:
     """Outer wall radius at heights y (array), the body's own axis."""
     s = y / height
     return radius * (1 + taper * (s - 0.5) + bulge * np.sin(np.pi * s))
 
 
-def _handle_roots(ends_y, section_in, section_out, wall, profile):
+def _handle_roots(ends_y: Array, section_in: float, section_out: float, wall: float,
+                  profile: Sequence[float]) -> list[float] | None:
     """x of the handle's two flat end caps, inside the wall over the caps' extent, or None if none fits.
 
     A cap at x = root spans y +- section_in and z +- section_out; it is hidden when every point of
@@ -31,7 +38,7 @@ def _handle_roots(ends_y, section_in, section_out, wall, profile):
     return roots
 
 
-def mug_parts(rng):
+def mug_parts(rng: np.random.Generator) -> list[tuple[str, trimesh.Trimesh]]:
     """Parts [("body", mesh), ("handle", mesh)] of a random mug, height 1, upright at y >= 0.
 
     The body's axis is the y axis; the handle lies in the x-y plane at +x, its ends sunk into the

@@ -18,11 +18,16 @@ metres); `auto` takes the unit in which the diagonal is a plausible size for the
 obj_models) as normalised, and for anything else samples a size as for procedural models.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import trimesh
 
-from nocs.categories import NOCS
+from nocs.categories import NOCS, CategoryTable
+from nocs.type_aliases import ArrayLike
 from datagen.config import UNITS, UNITS_M, UP_AXES
 
 ROUND, NOT_ROUND, BASE_MIN, BASE_RATIO = 0.9, 0.85, 0.02, 4.0
@@ -35,19 +40,19 @@ class Decision:
     """What was assumed for one mesh: value ('y' | 'z', or metres per unit / None = sampled size),
     why, and whether it was a guess."""
 
-    value: object
+    value: Any
     why: str
     guessed: bool = False
 
 
-def turn_y_up(mesh, up_axis):
+def turn_y_up(mesh: trimesh.Trimesh, up_axis: str) -> trimesh.Trimesh:
     """Rotate a Trimesh in place so that its up axis ('y' or 'z') becomes +y; returns it."""
     if up_axis == "z":
         mesh.vertices = np.asarray(mesh.vertices) @ Z_UP_TO_Y_UP.T
     return mesh
 
 
-def roundness(vertices, axis):
+def roundness(vertices: ArrayLike, axis: int) -> float:
     """min / max width of the vertices projected on the plane perpendicular to axis (1 or 2),
     over 12 directions 15 deg apart (1 = round)."""
     plane = np.asarray(vertices)[:, [a for a in range(3) if a != axis]]
@@ -58,7 +63,7 @@ def roundness(vertices, axis):
     return float(widths.min() / max(widths.max(), 1e-300))
 
 
-def _end_area_fraction(mesh, axis, sign):
+def _end_area_fraction(mesh: trimesh.Trimesh, axis: int, sign: int) -> float:
     """Fraction of the surface area in faces facing `sign` (-1 down, +1 up) along `axis` within
     15 deg whose centres lie in the last 3 % of the mesh's extent that way."""
     normals, areas = np.asarray(mesh.face_normals), np.asarray(mesh.area_faces)
@@ -69,13 +74,13 @@ def _end_area_fraction(mesh, axis, sign):
     return float(areas[facing].sum() / max(areas.sum(), 1e-300))
 
 
-def base_evidence(mesh, axis):
+def base_evidence(mesh: trimesh.Trimesh, axis: int) -> float:
     """How much more flat surface the mesh has at its bottom than at its top along `axis` (area
     fractions: the flat base of a mug or laptop counts, a box's equal faces cancel)."""
     return _end_area_fraction(mesh, axis, -1) - _end_area_fraction(mesh, axis, +1)
 
 
-def decide_up_axis(mesh, setting):
+def decide_up_axis(mesh: trimesh.Trimesh, setting: str) -> Decision:
     """Decision('y' | 'z', why, guessed) for a Trimesh in its file frame and a setting y|z|auto."""
     if setting != "auto":
         return Decision(setting, "set")
@@ -91,7 +96,8 @@ def decide_up_axis(mesh, setting):
     return Decision("y", "auto: neither round nor a flat base tells y from z, took y", True)
 
 
-def decide_units(diagonal, class_id, setting, normalised_layout=False, table=NOCS):
+def decide_units(diagonal: float, class_id: int, setting: str, normalised_layout: bool = False,
+                 table: CategoryTable = NOCS) -> Decision:
     """Decision(metres per file unit, or None = sample a size, why, guessed) for a model whose
     box diagonal is `diagonal` file units."""
     if setting != "auto":

@@ -4,24 +4,28 @@ Every function returns a `trimesh.Trimesh` that is watertight with outward norma
 volume). Units are whatever the caller uses; the category generators normalise afterwards.
 """
 
+from __future__ import annotations
+
 import numpy as np
 import trimesh
 
+from nocs.type_aliases import Array, ArrayLike
 
-def signed_volume(vertices, faces):
+
+def signed_volume(vertices: ArrayLike, faces: ArrayLike) -> float:
     """Signed volume of a closed triangle mesh: positive when the faces wind outward."""
     tri = np.asarray(vertices, dtype=float)[np.asarray(faces)]
     return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6)
 
 
-def _outward(vertices, faces):
+def _outward(vertices: Array, faces: Array) -> trimesh.Trimesh:
     """Trimesh of (V, 3) vertices and (F, 3) faces, winding flipped if the volume is negative."""
     if signed_volume(vertices, faces) < 0:
         faces = faces[:, ::-1]
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
-def _ring_band_faces(first, second, sections):
+def _ring_band_faces(first: int, second: int, sections: int) -> Array:
     """(2 * sections, 3) triangles joining two rings of `sections` vertices starting at the given indices."""
     j = np.arange(sections)
     a, b = first + j, first + (j + 1) % sections
@@ -29,14 +33,14 @@ def _ring_band_faces(first, second, sections):
     return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
 
 
-def _fan_faces(pole, ring, sections, reverse=False):
+def _fan_faces(pole: int, ring: int, sections: int, reverse: bool = False) -> Array:
     """(sections, 3) triangles joining a pole vertex to a ring."""
     j = np.arange(sections)
     faces = np.stack([np.full(sections, pole), ring + (j + 1) % sections, ring + j], 1)
     return faces[:, ::-1] if reverse else faces
 
 
-def revolve_profile(profile_ry, sections=64):
+def revolve_profile(profile_ry: ArrayLike, sections: int = 64) -> trimesh.Trimesh:
     """Closed surface of revolution about +y.
 
     profile_ry: (n, 2) points (radius, y) of a simple open polyline whose first and last points lie
@@ -66,7 +70,8 @@ def revolve_profile(profile_ry, sections=64):
     return _outward(vertices, np.concatenate(faces))
 
 
-def sweep_tube(path_xyz, radius_in_plane, radius_out_of_plane, plane_normal, sections=20):
+def sweep_tube(path_xyz: ArrayLike, radius_in_plane: float, radius_out_of_plane: float, plane_normal: ArrayLike,
+               sections: int = 20) -> trimesh.Trimesh:
     """Closed tube of elliptical cross-section along a planar path, with flat end caps.
 
     path_xyz: (n, 3) points of a smooth path in the plane with normal `plane_normal` (3,), n >= 2.
@@ -92,7 +97,8 @@ def sweep_tube(path_xyz, radius_in_plane, radius_out_of_plane, plane_normal, sec
     return _outward(vertices, np.concatenate(faces))
 
 
-def rounded_box(extents, radius, max_edge=None, corner_subdivisions=1):
+def rounded_box(extents: ArrayLike, radius: float, max_edge: float | None = None,
+                corner_subdivisions: int = 1) -> trimesh.Trimesh:
     """Box of the given (3,) extents centred at the origin with rounded (or, coarse, bevelled) edges.
 
     radius: corner radius (0 < radius < min(extents) / 2). corner_subdivisions: 0 gives a bevel,
@@ -112,20 +118,20 @@ def rounded_box(extents, radius, max_edge=None, corner_subdivisions=1):
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)  # splitting keeps the winding
 
 
-def smoothstep(x):
+def smoothstep(x: ArrayLike) -> Array:
     """C1 step from 0 (x <= 0) to 1 (x >= 1), elementwise."""
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3 - 2 * x)
 
 
-def rim_arc(r_outer, r_inner, y, points=7):
+def rim_arc(r_outer: float, r_inner: float, y: float, points: int = 7) -> Array:
     """(points, 2) half circle (radius, y) over a rim from the outer wall to the inner wall at height y."""
     centre, half = (r_outer + r_inner) / 2, (r_outer - r_inner) / 2
     angle = np.linspace(0, np.pi, points + 2)[1:-1]
     return np.stack([centre + half * np.cos(angle), y + half * np.sin(angle)], 1)
 
 
-def hollow_profile(outer_ry, wall, bottom, rim_points=7):
+def hollow_profile(outer_ry: ArrayLike, wall: float, bottom: float, rim_points: int = 7) -> Array:
     """(n, 2) revolve profile of an open vessel from its outer wall curve.
 
     outer_ry: (m, 2) outer wall (radius, y) from the base (y = 0) up to the rim, y increasing.

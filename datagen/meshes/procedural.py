@@ -1,6 +1,11 @@
 """The embedded default mesh source: a new procedural model of the category on every call."""
 
+from __future__ import annotations
+
+from collections.abc import Callable
+
 import numpy as np
+import trimesh
 
 from datagen.meshes.bottle import bottle_parts
 from datagen.meshes.bowl import bowl_parts
@@ -9,12 +14,12 @@ from datagen.meshes.can import can_parts
 from datagen.meshes.category_mesh import CategoryMesh, normalise_parts
 from datagen.meshes.laptop import laptop_parts
 from datagen.meshes.mug import mug_parts
-from nocs.categories import NOCS
+from nocs.categories import NOCS, CategoryTable
 from nocs.errors import ConfigError
 
 # generator name (a category table's `generator`) -> function(rng) -> list of (part_name,
 # Trimesh) in the NOCS orientation, any size
-GENERATORS = {
+GENERATORS: dict[str, Callable[[np.random.Generator], list[tuple[str, trimesh.Trimesh]]]] = {
     "bottle": bottle_parts,
     "bowl": bowl_parts,
     "camera": camera_parts,
@@ -24,7 +29,7 @@ GENERATORS = {
 }
 
 
-def check_generators(table, origin):
+def check_generators(table: CategoryTable, origin: str) -> None:
     """ConfigError naming `origin` and the entry when a category names an unknown generator."""
     for i, c in enumerate(table.categories):
         if c.generator is not None and c.generator not in GENERATORS:
@@ -32,7 +37,7 @@ def check_generators(table, origin):
                               f"of {', '.join(GENERATORS)} (or null: meshes from --meshes only)")
 
 
-def procedural_mesh(class_id, seed, table=NOCS):
+def procedural_mesh(class_id: int, seed: int | np.integer, table: CategoryTable = NOCS) -> CategoryMesh:
     """The procedural model of class_id (its table entry's generator) made from an integer seed
     (same seed, same model). Its model_name is 'procedural/<category>/<seed as 16 hex digits>'.
     """
@@ -46,13 +51,13 @@ def procedural_mesh(class_id, seed, table=NOCS):
 class ProceduralMeshSource:
     """MeshSource generating a fresh model per call: one 64-bit seed drawn from the caller's rng."""
 
-    def __init__(self, table=NOCS):
+    def __init__(self, table: CategoryTable = NOCS) -> None:
         self.table = table
 
-    def sample(self, class_id, rng):
+    def sample(self, class_id: int, rng: np.random.Generator) -> CategoryMesh:
         """A new model of class_id; consumes one integer draw of `rng`."""
         return procedural_mesh(class_id, rng.integers(0, 2 ** 63, dtype=np.int64), self.table)
 
-    def class_ids(self):
+    def class_ids(self) -> list[int]:
         """The classes of the table with a generator (the NOCS six: all)."""
         return [c.id for c in self.table.categories if c.generator in GENERATORS]
