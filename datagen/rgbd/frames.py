@@ -12,13 +12,17 @@ nearest with pixel centres aligned as nocs.cameras.Intrinsics.at_size has them,
 cv2.INTER_NEAREST_EXACT).
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
-from datagen.rgbd.photo_lighting import estimate_photo_lighting
-from datagen.rgbd.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
+from datagen.rgbd.photo_lighting import PhotoLighting, estimate_photo_lighting
+from datagen.rgbd.plane_fit import Plane, frame_support_plane, plane_frame_cam2world, plane_surface
 from nocs.cameras import Intrinsics
 from nocs.dataset_io import (dataset_intrinsics, image_size, paired_depth_path, read_color, read_depth_m,
                              walk_folders)
@@ -26,6 +30,7 @@ from nocs.errors import DataError
 from nocs.load_cache import LoadCache
 from nocs.pose import backproject_pixels
 from nocs.resize import resize_image, resize_nearest
+from nocs.type_aliases import Array, StrPath
 
 LIGHTING_STEP_PX = 3  # the plane frame's origin and the lighting estimate use every 3rd pixel
 
@@ -44,15 +49,15 @@ class FrameAnalysis:
     entry: FrameEntry
     rgb: np.ndarray          # (H, W, 3) uint8
     depth_m: np.ndarray      # (H, W) float32, 0 = hole
-    plane: object            # datagen.rgbd.plane_fit.Plane (camera frame)
+    plane: Plane             # datagen.rgbd.plane_fit.Plane (camera frame)
     region: np.ndarray       # (H, W) bool: the plane's visible pixels (valid depth on the plane)
     region_pixels: np.ndarray  # (N,) flat indices of the region's pixels
     surface: np.ndarray      # (H, W) bool: where the plane shows, sensor holes included (shadows)
     cam2world: np.ndarray    # (4, 4) camera pose in the plane frame (world +y = plane normal)
-    lighting: object         # datagen.rgbd.photo_lighting.PhotoLighting
+    lighting: PhotoLighting  # datagen.rgbd.photo_lighting.PhotoLighting
 
 
-def find_rgbd_frames(root):
+def find_rgbd_frames(root: StrPath) -> list[FrameEntry]:
     """Sorted FrameEntry list of the colour + depth pairs under `root` (both layouts; the pairing
     rule is nocs.dataset_io.paired_depth_path)."""
     root = os.fspath(root)
@@ -68,7 +73,7 @@ def find_rgbd_frames(root):
     return sorted(entries, key=lambda e: e.color_path)
 
 
-def is_rgbd_folder(root):
+def is_rgbd_folder(root: StrPath) -> bool:
     """True when `root` holds at least one colour + depth pair."""
     return os.path.isdir(root) and bool(find_rgbd_frames(root))
 
@@ -79,14 +84,14 @@ class FrameFolder:
     and hands it to its workers): the pairs, their size and the intrinsics at the render size."""
 
     root: str
-    entries: tuple            # FrameEntry per frame, sorted by path
-    native_size: tuple        # (width, height) px of the frames (all of them: checked when read)
-    width: int                # the render size, px
+    entries: tuple[FrameEntry, ...]   # FrameEntry per frame, sorted by path
+    native_size: tuple[int, int]      # (width, height) px of the frames (all of them: checked when read)
+    width: int                        # the render size, px
     height: int
-    intrinsics: Intrinsics    # at the render size
+    intrinsics: Intrinsics            # at the render size
 
 
-def find_frame_folder(root, width, height, intrinsics=None):
+def find_frame_folder(root: StrPath, width: int, height: int, intrinsics: str | None = None) -> FrameFolder:
     """The FrameFolder of `root` at the render size width x height; `intrinsics`: 'camera' |
     'real' | 'fx,fy,cx,cy' at the frames' size, or None (nocs.dataset_io.dataset_intrinsics:
     the manifest, intrinsics.txt, the layout rule). DataError for a missing folder or none."""
@@ -97,7 +102,7 @@ def find_frame_folder(root, width, height, intrinsics=None):
     if not entries:
         raise DataError(root, "no RGB-D frames (<name>_color.png + <name>_depth.png, or "
                               "color/ + depth/ folders)")
-    native_size = image_size(entries[0].color_path, strict=True)
+    native_size = cast("tuple[int, int]", image_size(entries[0].color_path, strict=True))  # strict: never None
     native = dataset_intrinsics(root, intrinsics, native_size)
     return FrameFolder(root, entries, native_size, int(width), int(height),
                        native.at_size(*native_size).at_size(int(width), int(height)))
@@ -111,7 +116,7 @@ class RGBDFrameSource:
     drawn again. cfg_rgbd: the config's rgbd section (depth unit, plane fit).
     """
 
-    def __init__(self, folder, cfg_rgbd, cache_size=24):
+    def __init__(self, folder: FrameFolder, cfg_rgbd: Mapping[str, Any], cache_size: int = 24) -> None:
         self.root, self.entries, self.native_size = folder.root, folder.entries, folder.native_size
         self.width, self.height, self.intrinsics = folder.width, folder.height, folder.intrinsics
         self.cfg = cfg_rgbd
@@ -119,7 +124,7 @@ class RGBDFrameSource:
         self.captures = [[i for i, e in enumerate(self.entries) if e.capture == c] for c in captures]
         self._cache = LoadCache(cache_size)   # index -> FrameAnalysis; .skipped: index -> problem
 
-    def read(self, index):
+    def read(self, index: int) -> tuple[Array, Array]:
         """(rgb (H, W, 3) uint8, depth_m (H, W) float32) of frame `index` at the render size."""
         entry = self.entries[index]
         rgb = read_color(entry.color_path)
@@ -131,7 +136,7 @@ class RGBDFrameSource:
         # centred: INTER_NEAREST would take source pixel floor(u / s), half an output pixel up-left
         return resize_image(rgb, size), resize_nearest(depth, size, centred=True)
 
-    def analyse(self, index):
+    def analyse(self, index: int) -> FrameAnalysis | None:
         """FrameAnalysis of frame `index`, or None when it has no usable plane (reported once)."""
         if index in self._cache.skipped:
             return None
@@ -139,11 +144,12 @@ class RGBDFrameSource:
             return self._cache.get(index)
         rgb, depth = self.read(index)
         K = self.intrinsics.K
-        plane, region = frame_support_plane(depth, K, self.cfg)
-        if plane is None:
-            self._cache.skip(index, region, f"skipping RGB-D frame {self.entries[index].color_path}: "
-                                            f"{region}")
+        fit = frame_support_plane(depth, K, self.cfg)
+        if fit[0] is None:
+            self._cache.skip(index, fit[1], f"skipping RGB-D frame {self.entries[index].color_path}: "
+                                            f"{fit[1]}")
             return None
+        plane, region = fit
         sparse = np.zeros_like(region)
         sparse[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX] = region[::LIGHTING_STEP_PX, ::LIGHTING_STEP_PX]
         v, u = np.nonzero(sparse)
@@ -157,7 +163,7 @@ class RGBDFrameSource:
                                  estimate_photo_lighting(rgb, sparse, points_world))
         return self._cache.put(index, analysis)
 
-    def pick_views(self, rng, n_views):
+    def pick_views(self, rng: np.random.Generator, n_views: int) -> list[FrameAnalysis]:
         """FrameAnalysis list for the `n_views` views of one scene: distinct frames of one capture
         (repeated only when the capture has fewer usable frames), drawn with `rng`."""
         untried = list(range(len(self.captures)))

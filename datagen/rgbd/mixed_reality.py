@@ -12,14 +12,23 @@ the scene's views. Everything is drawn from the scene's Generator, so a scene de
 (run seed, scene index) and the frames only.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from datagen.scene.materials import object_materials
 from datagen.rgbd.photo_lighting import photo_lights, sample_light_shape, sample_view_light
-from datagen.scene.sampling import footprint_radius_m, resting_pose, sample_candidates, scene_rng
+from datagen.scene.sampling import (MeshSource, ScaleSampler, footprint_radius_m, resting_pose, sample_candidates,
+                                    scene_rng)
 from datagen.scene.description import Scene, SceneObject
+from nocs.type_aliases import Array
+
+if TYPE_CHECKING:
+    from datagen.rgbd.frames import FrameAnalysis, RGBDFrameSource
 
 FOOTPRINT_SAMPLES = 12  # points checked on a footprint's circle (plus its centre)
 
@@ -28,7 +37,7 @@ FOOTPRINT_SAMPLES = 12  # points checked on a footprint's circle (plus its centr
 class FrameView:
     """One view: the frame it is composited on and the Scene the renderer draws (one camera)."""
 
-    frame: object   # datagen.rgbd.frames.FrameAnalysis
+    frame: FrameAnalysis   # datagen.rgbd.frames.FrameAnalysis
     scene: Scene
 
 
@@ -43,11 +52,11 @@ class MixedRealityScene:
     shadow_strength: float = 0.0
 
     @property
-    def cam2world(self):
+    def cam2world(self) -> tuple[Array, ...]:
         return tuple(v.scene.cam2world[0] for v in self.views)
 
 
-def ray_plane_xz(pixels_uv, K_inv, cam2world):
+def ray_plane_xz(pixels_uv: Array, K_inv: Array, cam2world: Array) -> tuple[Array, Array]:
     """(N, 2) pixels -> (N, 2) world (x, z) where their rays meet the plane y = 0, and (N,) bool
     for rays that meet it in front of the camera. K_inv: (3, 3) inverse intrinsics."""
     rays = np.concatenate([pixels_uv, np.ones((len(pixels_uv), 1))], 1) @ (cam2world[:3, :3] @ K_inv).T
@@ -62,7 +71,7 @@ _ANGLES = np.arange(FOOTPRINT_SAMPLES) * (2 * np.pi / FOOTPRINT_SAMPLES)
 UNIT_FOOTPRINT = np.concatenate([[[0.0, 0.0]], np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], 1)])
 
 
-def footprints_on_region(centres_xz, radius_m, region, world_to_image):
+def footprints_on_region(centres_xz: Array, radius_m: float, region: Array, world_to_image: Array) -> Array:
     """(N,) bool: for each (N, 2) centre, whether its footprint circle of `radius_m` on the plane
     and the centre itself project inside the image onto `region` (H, W) bool.
     world_to_image: (3, 4) K [R | t] of the view."""
@@ -83,7 +92,8 @@ def footprints_on_region(centres_xz, radius_m, region, world_to_image):
 PLACEMENT_BATCH = 16  # candidate centres drawn and tested at once
 
 
-def place_on_frame(instances, frame, rng, K, gap_m, tries, yaw_rad):
+def place_on_frame(instances: Sequence[SceneObject], frame: FrameAnalysis, rng: np.random.Generator, K: Array,
+                   gap_m: float, tries: int, yaw_rad: Mapping[int, float]) -> list[SceneObject]:
     """The instances that fit on the frame's plane, posed on it (new SceneObjects, plane frame);
     yaw_rad: {inst_id: yaw about the plane normal}. Each instance tries up to `tries` centres
     (visible plane pixels, drawn PLACEMENT_BATCH at a time) and takes the first that fits."""
@@ -112,11 +122,12 @@ def place_on_frame(instances, frame, rng, K, gap_m, tries, yaw_rad):
     return out
 
 
-def sample_mixed_reality_scene(index, cfg, mesh_source, scale_sampler, frames):
+def sample_mixed_reality_scene(index: int, cfg: dict[str, Any], mesh_source: MeshSource,
+                               scale_sampler: ScaleSampler, frames: RGBDFrameSource) -> MixedRealityScene:
     """Sample scene `index` on the RGB-D frames of `frames` (datagen.rgbd.frames.RGBDFrameSource)."""
     rng = scene_rng(cfg["seed"], index)
     sc = cfg["scene"]
-    instances = []
+    instances: list[SceneObject] = []
     for cid, synset, model_id, parts, extents, scale in sample_candidates(rng, cfg, mesh_source,
                                                                           scale_sampler):
         materials = object_materials(rng, parts, cid, cfg["materials"])

@@ -8,12 +8,17 @@ light, its elevation and colour; per view, its azimuth (the estimate plus jitter
 plane is evenly lit) and an overall level that maps the table's luminance to a mid-grey albedo.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from datagen.scene.description import Light
 from nocs.pose import rotation_x, rotation_y
+from nocs.type_aliases import Array
 
 TYPICAL_ALBEDO = 0.5         # the plane's luminance is read as this albedo under the light level
 MIN_RELATIVE_GRADIENT = 0.1  # brightness change across the plane's extent below this: no direction
@@ -25,7 +30,7 @@ class PhotoLighting:
     azimuth_rad: float | None  # towards the brighter side, in the plane frame (atan2(x, z)), or None
 
 
-def estimate_photo_lighting(rgb, region, points_world_m):
+def estimate_photo_lighting(rgb: Array, region: Array, points_world_m: Array) -> PhotoLighting:
     """PhotoLighting from (H, W, 3) uint8 RGB, the plane's region (H, W) bool and its pixels'
     (N, 3) points in the plane frame (N = region.sum(), in row-major order)."""
     luminance = (rgb[region].astype(np.float64) @ [0.299, 0.587, 0.114]) / 255.0
@@ -50,14 +55,15 @@ class PhotoLightShape:
     color: tuple
 
 
-def sample_light_shape(rng, cfg_rgbd):
+def sample_light_shape(rng: np.random.Generator, cfg_rgbd: Mapping[str, Any]) -> PhotoLightShape:
     """The PhotoLightShape of one RGB-D scene."""
     return PhotoLightShape(float(rng.uniform(0.45, 0.7)),
                            float(np.deg2rad(rng.uniform(*cfg_rgbd["light_elevation_deg"]))),
                            tuple(float(c) for c in 1.0 - 0.1 * rng.random(3)))
 
 
-def sample_view_light(rng, estimate, cfg_rgbd):
+def sample_view_light(rng: np.random.Generator, estimate: PhotoLighting,
+                      cfg_rgbd: Mapping[str, Any]) -> tuple[float, float]:
     """(azimuth_rad, gain) of one view: the key light's azimuth (the estimate plus jitter, uniform
     when the plane is evenly lit) and the light level that maps the table's luminance to a
     mid-grey albedo (TYPICAL_ALBEDO), jittered by 10 %."""
@@ -68,7 +74,7 @@ def sample_view_light(rng, estimate, cfg_rgbd):
     return estimate.azimuth_rad + float(rng.uniform(-jitter, jitter)), gain
 
 
-def photo_lights(shape, azimuth_rad):
+def photo_lights(shape: PhotoLightShape, azimuth_rad: float) -> tuple[tuple[Light], float]:
     """((directional Light,), ambient) in the plane frame (+y up), before the view's gain: the key
     light from `azimuth_rad` at the shape's elevation, carrying the non-ambient share."""
     pose = np.eye(4)

@@ -5,12 +5,17 @@ camera's side (offset > 0). Hypotheses whose normal is more than `max_tilt_deg` 
 up direction (-y) are never considered, so a wall facing the camera cannot win over the table.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 
 from nocs.pose import backproject_pixels
+from nocs.type_aliases import Array, ArrayLike
 
 UP_CV = np.array([0.0, -1.0, 0.0])  # "up" in an OpenCV camera frame (image rows grow downwards)
 RANSAC_SAMPLE_POINTS = 3000         # points scored per hypothesis (a fixed random subset)
@@ -22,19 +27,19 @@ class Plane:
     normal: np.ndarray   # (3,) unit, towards the camera
     offset_m: float      # n . p + offset_m = 0; the camera's distance to the plane
 
-    def distance_m(self, points_m):
+    def distance_m(self, points_m: Array) -> Array:
         """Signed distances (..., ) of (..., 3) points (positive on the camera's side)."""
         return points_m @ self.normal + self.offset_m
 
 
-def _oriented(normal, point):
+def _oriented(normal: Array, point: Array) -> tuple[Array, float]:
     """(unit normal towards the camera, offset) of the plane through `point` with that normal."""
     normal = normal / np.linalg.norm(normal)
     offset = -float(normal @ point)
     return (normal, offset) if offset > 0 else (-normal, -offset)
 
 
-def least_squares_plane(points_m):
+def least_squares_plane(points_m: Array) -> Plane:
     """Plane through (N, 3) points minimising squared orthogonal distances (N >= 3)."""
     centroid = points_m.mean(axis=0)
     centred = points_m - centroid
@@ -43,7 +48,8 @@ def least_squares_plane(points_m):
     return Plane(normal, offset)
 
 
-def ransac_plane(points_m, rng, inlier_m, iterations, max_tilt_deg):
+def ransac_plane(points_m: Array, rng: np.random.Generator, inlier_m: float, iterations: int,
+                 max_tilt_deg: float) -> Plane | None:
     """The plane with most inliers among `iterations` 3-point hypotheses (vectorised), or None.
 
     Only hypotheses within max_tilt_deg of the camera's up direction count.
@@ -69,7 +75,8 @@ def ransac_plane(points_m, rng, inlier_m, iterations, max_tilt_deg):
     return Plane(normals[best], float(offsets[best]))
 
 
-def fit_support_plane(points_m, rng, inlier_m, iterations, max_tilt_deg, refits=2):
+def fit_support_plane(points_m: Array, rng: np.random.Generator, inlier_m: float, iterations: int,
+                      max_tilt_deg: float, refits: int = 2) -> tuple[Plane, Array] | None:
     """RANSAC then least-squares refits on the inliers -> (Plane, inlier mask (N,)) or None."""
     plane = ransac_plane(points_m, rng, inlier_m, iterations, max_tilt_deg)
     if plane is None:
@@ -82,7 +89,7 @@ def fit_support_plane(points_m, rng, inlier_m, iterations, max_tilt_deg, refits=
     return plane, np.abs(plane.distance_m(points_m)) < inlier_m
 
 
-def plane_distance_map(plane, depth_m, K):
+def plane_distance_map(plane: Plane, depth_m: Array, K: ArrayLike) -> Array:
     """(H, W) float32 signed distance (metres) of every pixel's back-projected point to the plane:
     z (n . K^-1 [u, v, 1]) + offset, with n . K^-1 [u, v, 1] affine in u and v."""
     K = np.asarray(K, dtype=np.float64)
@@ -93,7 +100,7 @@ def plane_distance_map(plane, depth_m, K):
     return depth_m * (rows[:, None] + cols[None, :]) + np.float32(plane.offset_m)
 
 
-def plane_surface(region, plane, depth_m, K, inlier_m):
+def plane_surface(region: Array, plane: Plane, depth_m: Array, K: ArrayLike, inlier_m: float) -> Array:
     """(H, W) bool: where the plane is seen, holes included: the region closed over sensor holes
     and speckle (9 x 9), minus pixels whose valid depth lies off the plane (real objects)."""
     closed = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
@@ -101,7 +108,8 @@ def plane_surface(region, plane, depth_m, K, inlier_m):
     return closed.astype(bool) & ~off_plane
 
 
-def frame_support_plane(depth_m, K, cfg_rgbd, seed=0):
+def frame_support_plane(depth_m: Array, K: Array, cfg_rgbd: Mapping[str, Any],
+                        seed: int = 0) -> tuple[Plane, Array] | tuple[None, str]:
     """Fit the support plane of one frame -> (Plane, region (H, W) bool) or (None, reason).
 
     depth_m (H, W) metres (0 = hole); K (3, 3). The fit uses every FIT_STEP_PX-th pixel; the region
@@ -137,7 +145,7 @@ def frame_support_plane(depth_m, K, cfg_rgbd, seed=0):
     return plane, region
 
 
-def plane_frame_cam2world(plane, region_points_m):
+def plane_frame_cam2world(plane: Plane, region_points_m: Array) -> Array:
     """(4, 4) OpenCV camera-to-world pose of the camera in the plane's frame.
 
     World: origin at the centroid of the region's points dropped onto the plane, +y the plane
