@@ -1,6 +1,10 @@
 """`datagen preview`: a contact sheet of views with mask, NOCS map, depth and labelled 3D boxes."""
 
+from __future__ import annotations
+
 import os
+from collections.abc import Iterable
+from typing import Any, cast
 
 import matplotlib
 
@@ -20,8 +24,10 @@ from nocs.draw import draw_pose  # noqa: E402
 from nocs.errors import DataError  # noqa: E402
 from nocs.label_io import load_label  # noqa: E402
 from nocs.pose import make_RT  # noqa: E402
+from nocs.type_aliases import Array, StrPath  # noqa: E402
 
-def annotated_color(prefix, K, table=categories.NOCS):
+def annotated_color(prefix: str, K: Array,
+                    table: categories.CategoryTable = categories.NOCS) -> tuple[Array, dict[str, Any]]:
     """(H, W, 3) uint8: the view's colour image with each labelled instance's 3D box and axes, in
     its class colour (table.color_rgb)."""
     img = read_color(prefix + "_color.png")
@@ -33,14 +39,15 @@ def annotated_color(prefix, K, table=categories.NOCS):
     return img, label
 
 
-def class_legend(table, class_ids):
+def class_legend(table: categories.CategoryTable,
+                 class_ids: Iterable[int]) -> list[tuple[str, tuple[float, float, float]]]:
     """[(name, (r, g, b) 0..1)] of the distinct classes in `class_ids`, by id: the legend of the
     sheet (each class in the colour its boxes are drawn in, table.color_rgb)."""
-    return [(table.by_id(c).name, tuple(v / 255 for v in table.color_rgb(c)))
+    return [(table.by_id(c).name, cast("tuple[float, float, float]", tuple(v / 255 for v in table.color_rgb(c))))
             for c in sorted({int(c) for c in class_ids})]
 
 
-def write_preview(root, out=None, n_views=6, seed=0):
+def write_preview(root: StrPath, out: StrPath | None = None, n_views: int = 6, seed: int = 0) -> StrPath:
     """Write a PNG contact sheet of `n_views` (1..MAX_PREVIEW_VIEWS) random views of `root`
     (`seed` >= 0 picks them); returns its path. An `out` that is one of the folder's files
     (datagen.tools.verify.dataset_files) is refused before anything is read."""

@@ -16,10 +16,14 @@ view's render's (nocs.dataset_io.camera_folder: a pool keeps each render's camer
 given. A folder none of whose checked views labels an object fails too.
 """
 
+from __future__ import annotations
+
 import collections
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -27,13 +31,15 @@ from tqdm import tqdm
 from datagen.limits import MAX_SCENES, MAX_VIEWS_PER_SCENE
 from datagen.output.writer import FILES_RECORD, SCENE_RECORD, VIEW_FILE_KINDS
 from nocs.output_folder import check_not_overlapping
-from nocs.categories import NOCS
+from nocs.categories import NOCS, CategoryTable
 from nocs.dataset_io import (BACKGROUND_MASK_VALUE, INTRINSICS_FILE_NAME, MANIFEST_NAME, camera_folder,
                              dataset_intrinsics, dataset_table, find_views, image_size, read_color,
                              read_coord, read_depth, read_mask, read_meta, view_prefix)
+from nocs.cameras import Intrinsics
 from nocs.errors import DataError
 from nocs.label_io import load_label
 from nocs.pose import backproject, camera_to_nocs
+from nocs.type_aliases import Array, StrPath
 
 CHECKS = ("files", "mask_ids", "label_ids", "visible", "boxes", "nocs_depth", "nocs_in_box")
 VIEW_SUFFIXES = tuple("_" + kind for kind in VIEW_FILE_KINDS)
@@ -53,22 +59,22 @@ class VerifyReport:
     depth_tolerance_mm: float = RENDERED_DEPTH_TOLERANCE_MM
     pass_fraction: float = PIXEL_PASS_FRACTION
     instances: int = 0           # label instances over the checked views
-    failures: dict = field(default_factory=lambda: {c: 0 for c in CHECKS})
-    examples: list = field(default_factory=list)
-    nocs_errors: list = field(default_factory=list)
-    table: object = NOCS         # the folder's category table (nocs.dataset_io.dataset_table)
-    per_class: collections.Counter = field(default_factory=collections.Counter)  # name -> instances
+    failures: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CHECKS})
+    examples: list[str] = field(default_factory=list)
+    nocs_errors: list[Array] = field(default_factory=list)
+    table: CategoryTable = NOCS  # the folder's category table (nocs.dataset_io.dataset_table)
+    per_class: collections.Counter[str] = field(default_factory=collections.Counter)  # name -> instances
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return self.views > 0 and self.instances > 0 and not any(self.failures.values())
 
-    def fail(self, check, view, message):
+    def fail(self, check: str, view: str, message: str) -> None:
         self.failures[check] += 1
         if len(self.examples) < 20:
             self.examples.append(f"{view}: {check}: {message}")
 
-    def to_text(self):
+    def to_text(self) -> str:
         lines = [f"datagen verify {self.root}: {self.views} views, "
                  + ("all checks passed" if self.ok else "FAILED"),
                  f"  intrinsics {self.intrinsics}; NOCS check: depth tolerance "
@@ -87,7 +93,8 @@ class VerifyReport:
         return "\n".join(lines)
 
 
-def check_nocs(depth_mm, coord, mask, label, K, report, view):
+def check_nocs(depth_mm: Array, coord: Array, mask: Array, label: dict[str, Any], K: Array, report: VerifyReport,
+               view: str) -> None:
     """The back-projection check for every labelled instance of one view."""
     points = backproject(K, depth_mm.astype(np.float64) / 1000.0)
     ray_norm = np.linalg.norm(points / np.maximum(points[..., 2:3], 1e-9), axis=-1)
@@ -114,7 +121,7 @@ def check_nocs(depth_mm, coord, mask, label, K, report, view):
                                                  "outside the labelled box")
 
 
-def verify_view(prefix, K, report, expected=OPTIONAL_SUFFIXES):
+def verify_view(prefix: str, K: Array, report: VerifyReport, expected: Sequence[str] = OPTIONAL_SUFFIXES) -> None:
     """Run every check on the view at `prefix`, recording failures in `report`; `expected`: the
     optional files (OPTIONAL_SUFFIXES) this folder's views must have."""
     view = os.path.relpath(prefix, report.root)
@@ -152,7 +159,7 @@ def verify_view(prefix, K, report, expected=OPTIONAL_SUFFIXES):
         check_nocs(depth, coord, mask, label, K, report, view)
 
 
-def dataset_files(root, prefixes):
+def dataset_files(root: StrPath, prefixes: Sequence[str]) -> list[str]:
     """Every file a datagen command reads (or a render wrote) in the folder: each view's files,
     the scene records beside them, and the root's manifest and intrinsics file; present or not."""
     files = [os.path.join(root, MANIFEST_NAME), os.path.join(root, INTRINSICS_FILE_NAME)]
@@ -161,7 +168,7 @@ def dataset_files(root, prefixes):
     return files + [p + suffix for p in prefixes for suffix in VIEW_SUFFIXES]
 
 
-def _input_at(out, root, prefixes):
+def _input_at(out: StrPath, root: StrPath, prefixes: Sequence[str]) -> str | None:
     """The folder's file (dataset_files) that the path `out` is or holds, else None."""
     forms = {os.path.realpath(out),                       # out followed, and out itself
              os.path.join(os.path.realpath(os.path.dirname(os.path.abspath(out))), os.path.basename(out))}
@@ -176,7 +183,7 @@ def _input_at(out, root, prefixes):
     return None
 
 
-def check_output_not_an_input(out, root, prefixes, flag="--out"):
+def check_output_not_an_input(out: StrPath, root: StrPath, prefixes: Sequence[str], flag: str = "--out") -> None:
     """DataError naming `out` and the input when the output path `out` (given as `flag`) is the
     folder, lies above it, or is (or holds) one of its files (dataset_files): nocs.atomic's
     overlap rule, applied to every file a command reads rather than to the whole folder (an output
@@ -192,7 +199,7 @@ def check_output_not_an_input(out, root, prefixes, flag="--out"):
                              f"what the command reads): choose another {flag}")
 
 
-def manifest_views(root):
+def manifest_views(root: StrPath) -> list[str] | None:
     """[prefix] of every view a datagen render's manifest promises (scenes x views_per_scene), or
     None for a folder without a manifest."""
     path = os.path.join(os.fspath(root), MANIFEST_NAME)
@@ -210,8 +217,9 @@ def manifest_views(root):
     return [view_prefix(root, s, v) for s in range(scenes) for v in range(views)]
 
 
-def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_depth=False,
-                   depth_tolerance_mm=None, report_path=None):
+def verify_dataset(root: StrPath, max_views: int | None = None, progress: bool = True, intrinsics: str | None = None,
+                   sensor_depth: bool = False, depth_tolerance_mm: float | None = None,
+                   report_path: StrPath | None = None) -> VerifyReport:
     """Check every view (or the first `max_views`, >= 1) under `root` -> VerifyReport.
 
     intrinsics: 'camera' | 'real' | 'fx,fy,cx,cy' (default: the folder's, dataset_intrinsics);
@@ -232,7 +240,7 @@ def verify_dataset(root, max_views=None, progress=True, intrinsics=None, sensor_
     prefixes = all_prefixes[:max_views] if max_views else all_prefixes
     cameras = {}      # folder -> (Intrinsics, source): each view's render's (a pool keeps each one's)
 
-    def camera_of(prefix):
+    def camera_of(prefix: str) -> Intrinsics:
         folder = os.fspath(root) if intrinsics is not None else camera_folder(prefix, root)
         if folder not in cameras:
             cameras[folder] = dataset_intrinsics(folder, intrinsics, image_size(prefix + "_color.png"),
