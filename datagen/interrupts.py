@@ -7,31 +7,35 @@ its GL context and renders with SIGINT held (`interrupts_deferred`), and raises 
 itself at the points where its own code can stop (`raise_if_interrupted`: between the views and
 scenes of a render) and at the end of the block."""
 
+from __future__ import annotations
+
 import contextlib
 import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from types import FrameType
 
 INTERRUPTED_EXIT_CODE = 130
 
 
-def _exit_at_once(signum, frame):
+def _exit_at_once(signum: int, frame: FrameType | None) -> None:
     sys.stderr.write("interrupted\n")
     sys.stderr.flush()
     os._exit(INTERRUPTED_EXIT_CODE)
 
 
-_held = []                         # the SIGINTs _hold recorded and no one has raised yet
+_held: list[int] = []              # the SIGINTs _hold recorded and no one has raised yet
 
 
-def _hold(signum, frame):
+def _hold(signum: int, frame: FrameType | None) -> None:
     """SIGINT handler of an interrupts_deferred block: record the Ctrl-C, raise nothing here
     (wherever the main thread happens to be: inside trimesh, a finalizer)."""
     _held.append(signum)
 
 
-def _handles_interrupts():
+def _handles_interrupts() -> bool:
     """True in the main thread while SIGINT raises KeyboardInterrupt (Python's handler, or ours,
     which raises it at the block's checkpoints)."""
     return (threading.current_thread() is threading.main_thread()
@@ -39,7 +43,7 @@ def _handles_interrupts():
 
 
 @contextlib.contextmanager
-def interrupts_deferred(exit_at_once=False):
+def interrupts_deferred(exit_at_once: bool = False) -> Iterator[None]:
     """Run the block with SIGINT held: recorded, and raised as KeyboardInterrupt by the first
     `raise_if_interrupted()` inside the block, else after the block; or, with exit_at_once (for
     a block that writes nothing, such as imports), ending the process at once with 'interrupted'
@@ -59,7 +63,7 @@ def interrupts_deferred(exit_at_once=False):
     raise_if_interrupted()
 
 
-def raise_if_interrupted():
+def raise_if_interrupted() -> None:
     """KeyboardInterrupt when a Ctrl-C came during the enclosing interrupts_deferred block and
     was not raised yet (a point where the caller can stop cleanly)."""
     if _held:

@@ -8,11 +8,14 @@ bytes of files per pixel per view), so a refused run would not fit, and one that
 refused. Models (obj_models/) are not counted: user meshes are shared between scenes.
 """
 
+from __future__ import annotations
+
 import os
 import shutil
 
 from nocs.errors import ConfigError, DataError
 from nocs.limits import available_memory_bytes
+from nocs.type_aliases import StrPath
 
 MAX_SCENES = 100_000         # scene folders are <scene:05d>
 MAX_VIEWS_PER_SCENE = 10_000  # view files are <view:04d>_*
@@ -26,35 +29,35 @@ FILE_BYTES_PER_PIXEL = 0.5   # the six files of one view, compressed
 FILE_BYTES_PER_VIEW = 2_500  # label, meta and PNG headers
 
 
-def _gb(n_bytes):
+def _gb(n_bytes: float) -> str:
     return f"{n_bytes / 1e9:,.1f} GB" if n_bytes >= 1e8 else f"{n_bytes / 1e6:,.2f} MB"
 
 
-def check_scene_count(n_scenes):
+def check_scene_count(n_scenes: int) -> None:
     """ValueError unless 1 <= n_scenes <= MAX_SCENES."""
     if not 1 <= int(n_scenes) <= MAX_SCENES:
         raise ValueError(f"{n_scenes} scenes: expected 1..{MAX_SCENES} (scene folders are named "
                          "<scene:05d>, as CAMERA's)")
 
 
-def check_side_px(width, height):
+def check_side_px(width: int, height: int) -> None:
     """ValueError unless both sides are at most MAX_SIDE_PX."""
     if max(int(width), int(height)) > MAX_SIDE_PX:
         raise ValueError(f"size {width}x{height}: width and height must be at most {MAX_SIDE_PX} px "
                          "(the largest frame GL renders on Mesa's llvmpipe and most GPUs)")
 
 
-def render_memory_bytes(width, height):
+def render_memory_bytes(width: int, height: int) -> float:
     """Lower estimate of one render process's memory at width x height."""
     return MEMORY_BASE_BYTES + MEMORY_BYTES_PER_PIXEL * int(width) * int(height)
 
 
-def view_file_bytes(width, height):
+def view_file_bytes(width: int, height: int) -> float:
     """Lower estimate of the bytes of one view's files at width x height."""
     return FILE_BYTES_PER_VIEW + FILE_BYTES_PER_PIXEL * int(width) * int(height)
 
 
-def free_disk_bytes(path):
+def free_disk_bytes(path: StrPath) -> int:
     """Free bytes (for an unprivileged user) on the file system that holds or will hold `path`."""
     existing = os.path.abspath(os.fspath(path))
     while not os.path.exists(existing):
@@ -62,7 +65,8 @@ def free_disk_bytes(path):
     return shutil.disk_usage(existing).free
 
 
-def check_render_budget(width, height, views_per_scene, out, n_pending_scenes, workers):
+def check_render_budget(width: int, height: int, views_per_scene: int, out: StrPath, n_pending_scenes: int,
+                        workers: int) -> None:
     """ConfigError when `workers` render processes at width x height px cannot fit in the available
     memory, DataError when the pending scenes' files cannot fit on out's disk (estimates stated)."""
     need = render_memory_bytes(width, height) * max(1, int(workers))
