@@ -212,9 +212,10 @@ def run_command(args: argparse.Namespace, finished: Callable[[], None] = lambda:
         check_output_folder(args.out, inputs=[p for p in (cfg["backgrounds"]["dir"], cfg["meshes"]["dir"],
                                                           args.config, args.categories) if p],
                             command=COMMAND, reuse=True)   # resumable: its own earlier scenes are used
-        if cfg["meshes"]["dir"]:
+        spec = mesh_folder_spec(cfg)            # None: procedural meshes (no meshes.dir)
+        if spec is not None:
             from datagen.worker import mesh_source_of
-            source = mesh_source_of(mesh_folder_spec(cfg), table)
+            source = mesh_source_of(spec, table)
             for line in source.describe():
                 print(f"datagen: {line}", flush=True)
             for line in source.coverage_warnings(cfg["scene"]["classes"]):

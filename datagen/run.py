@@ -1,16 +1,20 @@
 """`datagen render` as a library call: shards, workers, resume, the dataset manifest, progress."""
 
+from __future__ import annotations
+
 import multiprocessing as mp
 import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import cv2
 from tqdm import tqdm
 
 import nocs
-from datagen.config import DEFAULTS, render_setup
+from datagen.config import DEFAULTS, RenderSetup, render_setup
 from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.shards import shard_indices
@@ -19,11 +23,16 @@ from datagen.output.manifest import claim_manifest
 from datagen.output.writer import damaged_model_files, remove_stale_temporaries, scene_damage, scene_dir
 from nocs import categories
 from nocs.output_folder import mark_shared_folder
+from nocs.type_aliases import StrPath
+
+if TYPE_CHECKING:
+    import multiprocessing.context
+    import multiprocessing.pool
 
 COMMAND = "datagen render"
 
 
-def manifest_of(setup, n_scenes):
+def manifest_of(setup: RenderSetup, n_scenes: int) -> dict[str, Any]:
     """The dataset manifest of a run's datagen.config.RenderSetup: resolved config, seed,
     intrinsics, categories, version (no run details such as workers or shards, so every way of
     making the same data writes the same)."""
@@ -43,10 +52,10 @@ def manifest_of(setup, n_scenes):
     }
 
 
-_WORKER = None
+_WORKER: SceneWorker | None = None    # a pool process's (_init_worker)
 
 
-def _init_worker(setup, out, workers):
+def _init_worker(setup: RenderSetup, out: StrPath, workers: int) -> None:
     global _WORKER
     # Mesa's llvmpipe rasterises with one thread per core in every process, and OpenCV runs its
     # own pool: share the cores between the workers instead of oversubscribing them (unless the
@@ -57,11 +66,12 @@ def _init_worker(setup, out, workers):
     _WORKER = SceneWorker(setup, out)
 
 
-def _render_one(index):
+def _render_one(index: int) -> int:
+    assert _WORKER is not None, "a pool process renders after _init_worker"
     return _WORKER.render_scene(index)
 
 
-def set_damaged_aside(out, index):
+def set_damaged_aside(out: StrPath, index: int) -> None:
     """Move a damaged scene folder out of the way (then delete it, and its model files of another
     size, which the new scene writes again): the scene is pending again. A folder another run
     moved first is simply gone."""
@@ -76,7 +86,8 @@ def set_damaged_aside(out, index):
         os.remove(path)
 
 
-def _pool_without_sigint(ctx, n_proc, setup, out):
+def _pool_without_sigint(ctx: multiprocessing.context.SpawnContext, n_proc: int, setup: RenderSetup,
+                         out: StrPath) -> multiprocessing.pool.Pool:
     """A spawn Pool whose workers ignore SIGINT (its disposition at their start, which they keep):
     Ctrl-C reaches the main process alone, which stops them (no tracebacks from the workers). A
     Ctrl-C while the pool starts stays pending (blocked) and is raised once it has started."""
@@ -89,7 +100,7 @@ def _pool_without_sigint(ctx, n_proc, setup, out):
         signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
-def _render_pending(setup, out, pending, workers, bar):
+def _render_pending(setup: RenderSetup, out: StrPath, pending: Sequence[int], workers: int, bar: tqdm) -> int:
     """Render the scenes `pending` (one process, or a pool of `workers`) -> views made."""
     made = 0
     if workers <= 1 or len(pending) <= 1:
@@ -122,8 +133,9 @@ def _render_pending(setup, out, pending, workers, bar):
     return made
 
 
-def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=True, log=None,
-                   table=categories.NOCS):
+def render_dataset(cfg: dict[str, Any], out: StrPath, n_scenes: int, workers: int = 1, shard: int = 0, n_shards: int = 1,
+                   progress: bool = True, log: Callable[[str], object] | None = None,
+                   table: categories.CategoryTable = categories.NOCS) -> dict[str, Any]:
     """Render scenes of `range(n_scenes)` belonging to the shard into `out`, skipping finished ones
     and rendering again (byte-identical) finished ones whose files do not match their done-record.
 
@@ -151,7 +163,8 @@ def render_dataset(cfg, out, n_scenes, workers=1, shard=0, n_shards=1, progress=
         claim.release()
 
 
-def _render_claimed(setup, out, indices, workers, progress, log):
+def _render_claimed(setup: RenderSetup, out: StrPath, indices: Sequence[int], workers: int, progress: bool,
+                    log: Callable[[str], object] | None) -> dict[str, Any]:
     """render_dataset's work once the folder's settings are claimed."""
     views = setup.views_per_scene
     remove_stale_temporaries(out, indices)

@@ -7,13 +7,18 @@ synthetic textured table in front of a picture) and RGB-D frames (objects on the
 plane of captures, datagen.rgbd.mixed_reality).
 """
 
+from __future__ import annotations
+
 import collections
 import functools
 import os
 import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
+from datagen.config import MeshFolderSpec, RenderSetup
 from datagen.interrupts import interrupts_deferred, raise_if_interrupted
 from datagen.meshes import FolderMeshSource, ProceduralMeshSource, sample_metric_scale_m
 from datagen.output.obj_models import MODEL_FILE_NAMES, model_dir, write_obj_models
@@ -21,16 +26,32 @@ from datagen.output.writer import view_files, write_scene
 from datagen.render.composite import compose_over_frame, over_background
 from datagen.render.depth_noise import sensor_depth
 from datagen.render.labels import view_labels
-from datagen.render.shadows import apply_contact_shadows, shadow_occlusion_box, shadow_stamp
+from datagen.render.shadows import ShadowStamp, apply_contact_shadows, shadow_occlusion_box, shadow_stamp
 from datagen.rgbd.frames import RGBDFrameSource
-from datagen.rgbd.mixed_reality import sample_mixed_reality_scene
+from datagen.rgbd.mixed_reality import MixedRealityScene, sample_mixed_reality_scene
 from datagen.scene.backgrounds import BackgroundSource
+from datagen.scene.description import Scene, SceneObject
 from datagen.scene.sampling import sample_scene
-from nocs.categories import NOCS
+from nocs.categories import NOCS, CategoryTable
+from nocs.type_aliases import Array, StrPath
+
+if TYPE_CHECKING:
+    from datagen.render.renderer import SceneRenderer
+
+ViewOutput = tuple[Array, dict[str, Array], Sequence[SceneObject], Array]
+"""One view as rendered: (rgb, passes, drawn objects, cam2world)."""
 
 DEPTH_NOISE_STREAM = 0xD3  # a view's depth-noise Generator: (scene seed..., view, this)
 
-def mesh_source_of(spec, table=NOCS):
+@overload
+def mesh_source_of(spec: MeshFolderSpec, table: CategoryTable = NOCS) -> FolderMeshSource: ...
+@overload
+def mesh_source_of(spec: None, table: CategoryTable = NOCS) -> ProceduralMeshSource: ...
+@overload
+def mesh_source_of(spec: MeshFolderSpec | None,
+                   table: CategoryTable = NOCS) -> FolderMeshSource | ProceduralMeshSource: ...
+def mesh_source_of(spec: MeshFolderSpec | None,
+                   table: CategoryTable = NOCS) -> FolderMeshSource | ProceduralMeshSource:
     """The user's mesh folder of a datagen.config.MeshFolderSpec, or the embedded procedural
     meshes when `spec` is None, of the categories of `table`."""
     if spec is not None:
@@ -42,14 +63,14 @@ def mesh_source_of(spec, table=NOCS):
 class StageClock:
     """CPU seconds of the calling thread per named stage (time.thread_time), for benchmarks."""
 
-    def __init__(self):
-        self.seconds = collections.Counter()
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = collections.Counter()  # type: ignore[assignment]  # typeshed: int counts
 
     @property
-    def stamp(self):
+    def stamp(self) -> float:
         return time.thread_time()
 
-    def add(self, stage, since):
+    def add(self, stage: str, since: float) -> float:
         now = time.thread_time()
         self.seconds[stage] += now - since
         return now
@@ -58,7 +79,7 @@ class StageClock:
 class SceneWorker:
     """Renders and writes whole scenes of one run (a datagen.config.RenderSetup) into `out`."""
 
-    def __init__(self, setup, out):
+    def __init__(self, setup: RenderSetup, out: StrPath) -> None:
         self.setup, self.out, self.table = setup, out, setup.table
         self.kind = setup.background_kind
         self.meshes = mesh_source_of(setup.meshes, setup.table)
@@ -70,9 +91,9 @@ class SceneWorker:
                                                 setup.background_photos)
         self.intrinsics = setup.intrinsics
         self.clock = StageClock()
-        self._renderer = None
+        self._renderer: SceneRenderer | None = None
 
-    def close(self):
+    def close(self) -> None:
         """Release the GL context now (not in pyrender's __del__ at interpreter exit, which fails
         noisily once EGL is torn down or when Ctrl-C lands in it)."""
         if self._renderer is not None:
@@ -80,7 +101,7 @@ class SceneWorker:
             self._renderer = None
 
     @property
-    def renderer(self):
+    def renderer(self) -> SceneRenderer:
         if self._renderer is None:
             setup = self.setup
             with interrupts_deferred():
@@ -89,7 +110,7 @@ class SceneWorker:
                                                setup.znear_m, setup.zfar_m, setup.shading)
         return self._renderer
 
-    def sample(self, index):
+    def sample(self, index: int) -> Scene | MixedRealityScene:
         """The Scene (or MixedRealityScene) of index `index` (plain data, no GL)."""
         if self.kind == "rgbd":
             return sample_mixed_reality_scene(index, self.setup.config, self.meshes, self.scale_sampler,
@@ -97,21 +118,23 @@ class SceneWorker:
         return sample_scene(index, self.setup.config, self.meshes, self.scale_sampler, self.backgrounds,
                             self.intrinsics.K)
 
-    def _stamps(self, objects, strength):
+    def _stamps(self, objects: Sequence[SceneObject], strength: float) -> dict[int, ShadowStamp] | None:
         if not self.setup.shadows:
             return None
         return {o.inst_id: shadow_stamp(o.parts, o.scale_m, strength, self.setup.shadow_softness)
                 for o in objects if not o.flying}
 
-    def _shadowed(self, rgb, stamps, objects, cam2world, surface):
+    def _shadowed(self, rgb: Array, stamps: dict[int, ShadowStamp] | None, objects: Sequence[SceneObject],
+                  cam2world: Array, surface: Array) -> Array:
         objects = [o for o in objects if not o.flying]  # contact shadows: objects on the surface only
         if stamps is None or not objects:
             return rgb
         occlusion, box = shadow_occlusion_box([stamps[o.inst_id] for o in objects], objects, cam2world,
                                               self.intrinsics.K, rgb.shape[1], rgb.shape[0])
-        return rgb if box is None else apply_contact_shadows(rgb, occlusion, surface, box)
+        # occlusion and box: both None (no shadow in view) or neither
+        return rgb if occlusion is None else apply_contact_shadows(rgb, occlusion, surface, box)
 
-    def _views_on_table(self, scene):
+    def _views_on_table(self, scene: Scene) -> Iterator[ViewOutput]:
         """Yield (rgb, passes, drawn objects, cam2world) of every view of a synthetic-table scene."""
         clock, t = self.clock, self.clock.stamp
         stamps = self._stamps(scene.objects, scene.shadow_strength)
@@ -126,7 +149,7 @@ class SceneWorker:
             yield rgb, passes, scene.objects, cam2world
             t = clock.stamp
 
-    def _views_on_frames(self, scene):
+    def _views_on_frames(self, scene: MixedRealityScene) -> Iterator[ViewOutput]:
         """Yield (rgb, passes, drawn objects, cam2world) of every view of an RGB-D scene: each
         view's objects rendered alone, composited over its frame, shadowed on its plane."""
         clock, t = self.clock, self.clock.stamp
@@ -145,11 +168,12 @@ class SceneWorker:
             yield rgb, passes, view.scene.objects, cam2world
             t = clock.stamp
 
-    def view_outputs(self, scene):
+    def view_outputs(self, scene: Scene | MixedRealityScene) -> Iterator[tuple[Array, dict[str, Array], dict[str, Any]]]:
         """Yield (rgb, passes, labels) of every view of `scene`."""
         K = self.intrinsics.K
         min_handle = self.setup.min_handle_pixels
-        views = self._views_on_frames if self.kind == "rgbd" else self._views_on_table
+        views: Callable[[Any], Iterator[ViewOutput]] = (self._views_on_frames if self.kind == "rgbd"
+                                                        else self._views_on_table)   # the scene sample() made
         for rgb, passes, objects, cam2world in views(scene):
             t = self.clock.stamp
             labels = view_labels(passes, objects, cam2world, K, min_handle, scene.objects, self.table)
@@ -157,7 +181,8 @@ class SceneWorker:
             raise_if_interrupted()     # a Ctrl-C held during the view (datagen.interrupts)
             yield rgb, passes, labels
 
-    def _written_depth(self, scene, view_index, rgb, passes):
+    def _written_depth(self, scene: Scene | MixedRealityScene, view_index: int, rgb: Array,
+                       passes: dict[str, Array]) -> Array:
         """The depth a view's file gets: exact, or with output.depth_noise's sensor errors (seeded
         from the scene's seed and the view; on an RGB-D frame the objects' pixels only)."""
         if self.setup.depth_noise is None:
@@ -166,18 +191,18 @@ class SceneWorker:
         where = passes["instance"] > 0 if self.kind == "rgbd" else None
         return sensor_depth(passes["depth_m"], rgb, self.intrinsics.K, rng, self.setup.depth_noise, where)
 
-    def _timed_files(self, view_index, labels, depth_m, rgb):
+    def _timed_files(self, view_index: int, labels: dict[str, Any], depth_m: Array, rgb: Array) -> dict[str, bytes]:
         t = time.thread_time()
         files = view_files(view_index, labels, depth_m, rgb, self.setup.png_compression)
         self.clock.seconds["encode (writer thread)"] += time.thread_time() - t
         return files
 
-    def _timed_models(self, root, subset, objects):
+    def _timed_models(self, root: StrPath, subset: str, objects: Sequence[SceneObject]) -> None:
         t = time.thread_time()
         write_obj_models(root, subset, objects)
         self.clock.seconds["obj_models (writer thread)"] += time.thread_time() - t
 
-    def render_scene(self, index):
+    def render_scene(self, index: int) -> int:
         """Sample, render, label and atomically write scene `index`; returns its view count.
 
         The scene's models go to obj_models/ before its folder appears (first on the writer
