@@ -7,7 +7,10 @@ from its middle, rolled); the depth is that plane's, exact per pixel centre, the
 noise, holes and mm rounding (sensor_frames.sensor_depth). NOCS layout, intrinsics.txt at the root.
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -15,10 +18,12 @@ from datagen.scene.photo_sets import photo_crop
 from datagen.scene.sampling import look_at_cam2world
 from datagen.testing.sensor_frames import sensor_depth, table_plane_in_camera
 from nocs.atomic import atomic_write_bytes
+from nocs.cameras import Intrinsics
 from nocs.dataset_io import INTRINSICS_FILE_NAME, encode_color, encode_depth
+from nocs.type_aliases import Array, ArrayLike, StrPath
 
 
-def plane_depth_m(normal, offset_m, K, width, height):
+def plane_depth_m(normal: ArrayLike, offset_m: float, K: Array, width: int, height: int) -> Array:
     """(H, W) float64 depth along z of the plane n . p + offset = 0 (camera frame) at each pixel
     centre (integers), 0 where the ray misses it (parallel or behind)."""
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
@@ -29,7 +34,8 @@ def plane_depth_m(normal, offset_m, K, width, height):
     return np.where(np.isfinite(z) & (z > 0), z, 0.0)
 
 
-def write_photo_frames(out, names, intrinsics, n_frames, seed=0, captures=1):
+def write_photo_frames(out: StrPath, names: Sequence[str], intrinsics: Intrinsics, n_frames: int, seed: int = 0,
+                       captures: int = 1) -> list[str]:
     """Write `n_frames` frames (split over `captures` folders `capture_<k>`) whose colour is a
     random crop of a photo of `names` (datagen.scene.photo_sets) and whose depth is a sampled
     camera's view of a table plane; returns the colour files' paths."""

@@ -9,6 +9,8 @@ bench, shelves and walls behind; the camera about 1.08 m above the floor, pitche
 The floor in front of and around the motorcycle is the support plane.
 """
 
+from __future__ import annotations
+
 import os
 
 import numpy as np
@@ -16,6 +18,7 @@ import numpy as np
 from nocs.atomic import atomic_write_bytes
 from nocs.cameras import Intrinsics
 from nocs.dataset_io import INTRINSICS_FILE_NAME, encode_color, encode_depth
+from nocs.type_aliases import Array, StrPath
 
 FOCAL_PX = 994.978          # at 741 x 500 (the benchmark's 3979.911 px / 4)
 PRINCIPAL_POINT_PX = (311.193, 254.877)
@@ -29,12 +32,12 @@ CAPTURE_NAME = "motorcycle"
 FLOOR_BOXES_PX = ((455, 500, 0, 741), (320, 455, 0, 110), (300, 440, 690, 741), (395, 455, 360, 500))
 
 
-def motorcycle_intrinsics():
+def motorcycle_intrinsics() -> Intrinsics:
     """Intrinsics of the capture at its own size (741 x 500)."""
     return Intrinsics(FOCAL_PX, FOCAL_PX, *PRINCIPAL_POINT_PX, 741, 500)
 
 
-def motorcycle_rgbd():
+def motorcycle_rgbd() -> tuple[Array, Array, Intrinsics]:
     """(rgb (500, 741, 3) uint8, depth_m (500, 741) float64 with 0 where the disparity is unknown,
     Intrinsics) of the capture, from the package's files."""
     import skimage.data  # only here: the rest of datagen does not need scikit-image
@@ -45,7 +48,7 @@ def motorcycle_rgbd():
     return rgb, depth_m, motorcycle_intrinsics()
 
 
-def floor_mask():
+def floor_mask() -> Array:
     """(500, 741) bool: FLOOR_BOXES_PX."""
     mask = np.zeros((500, 741), bool)
     for row0, row1, col0, col1 in FLOOR_BOXES_PX:
@@ -53,7 +56,7 @@ def floor_mask():
     return mask
 
 
-def write_motorcycle_frames(out):
+def write_motorcycle_frames(out: StrPath) -> str:
     """Write the capture as an RGB-D frame folder under `out`: `motorcycle/0000_color.png`,
     `motorcycle/0000_depth.png` (uint16 mm, 0 = unknown) and `intrinsics.txt` (fx fy cx cy).
     Returns the colour file's path."""

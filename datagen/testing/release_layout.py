@@ -4,6 +4,8 @@ obj_models only, no labels and no manifest; CAMERA-style (`<scene>/<view>_*`,
 obj_models/train/<synset>/<id>/model.obj) or REAL-style (`scene_<n>/<view>_*`, `inst class name`
 meta lines, flat metric obj_models/real_train/<name>.{obj,txt}), with clean or sensor-like depth."""
 
+from __future__ import annotations
+
 import json
 import os
 import shutil
@@ -12,9 +14,10 @@ import cv2
 import numpy as np
 
 from nocs.dataset_io import read_depth, read_meta
+from nocs.type_aliases import Array, StrPath
 
 
-def sensor_noise(depth_mm, rng):
+def sensor_noise(depth_mm: Array, rng: np.random.Generator) -> Array:
     """(H, W) uint16 mm depth with axial Gaussian noise of 1.5 mm at 1 m growing with z^2, 3 %
     dropouts and four 6x6 holes (rng: numpy Generator)."""
     z = depth_mm.astype(np.float64)
@@ -27,13 +30,13 @@ def sensor_noise(depth_mm, rng):
     return np.where(z > 0, np.clip(np.rint(noisy), 0, 65535), 0).astype(np.uint16)
 
 
-def strip_to_release(render_dir, out, layout, noise=False):
+def strip_to_release(render_dir: StrPath, out: StrPath, layout: str, noise: bool = False) -> str:
     """Write the release layout of the render `render_dir` into `out` -> its obj_models folder:
     CAMERA `<scene>/<view>_*` + obj_models/train/..., or REAL
     `scene_<n>/<view>_*` with `inst class name` meta lines + obj_models/real_train/<name>.{obj,txt}
     (metric, as REAL's scanned models)."""
     rng = np.random.default_rng(5)
-    scales = {}
+    scales: dict[str, float] = {}
     for scene in sorted(d for d in os.listdir(render_dir) if d.isdigit()):
         with open(os.path.join(render_dir, scene, "scene.json")) as f:
             for o in json.load(f)["objects"]:

@@ -7,8 +7,12 @@ rounding. Files follow the NOCS layout (`<capture>/<i:04d>_color.png`, `_depth.p
 with `intrinsics.txt` at the root; the ground truth of each frame is returned.
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -21,7 +25,12 @@ from datagen.scene.sampling import look_at_cam2world
 from datagen.scene.description import Light, Material, Scene, SceneObject
 from nocs.atomic import atomic_write_bytes
 from nocs.dataset_io import INTRINSICS_FILE_NAME, encode_color, encode_depth
+from nocs.cameras import Intrinsics
 from nocs.pose import rotation_y
+from nocs.type_aliases import Array, StrPath
+
+if TYPE_CHECKING:
+    from datagen.render.renderer import SceneRenderer
 
 
 @dataclass(frozen=True)
@@ -30,11 +39,11 @@ class SensorFrameTruth:
     cam2world: np.ndarray     # (4, 4) OpenCV camera-to-world; the table is the world plane y = 0
     plane_normal: np.ndarray  # (3,) in the camera frame, towards the camera
     plane_offset_m: float     # n . p + offset = 0 in the camera frame
-    clutter: tuple            # SceneObjects standing on the table (world frame)
+    clutter: tuple[SceneObject, ...]  # SceneObjects standing on the table (world frame)
     light_azimuth_rad: float  # where the lamp stands, atan2(x, z) in the world (table) frame
 
 
-def table_plane_in_camera(cam2world):
+def table_plane_in_camera(cam2world: Array) -> tuple[Array, float]:
     """(normal (3,), offset_m) of the world plane y = 0 in the camera frame, normal to the camera."""
     world2cam = np.linalg.inv(cam2world)
     normal = world2cam[:3, :3] @ np.array([0.0, 1.0, 0.0])
@@ -42,7 +51,7 @@ def table_plane_in_camera(cam2world):
     return (normal, offset) if offset > 0 else (-normal, -offset)
 
 
-def _box(index, extents, xz, yaw, color):
+def _box(index: int, extents: Array, xz: Sequence[float], yaw: float, color: tuple[float, ...]) -> SceneObject:
     mesh = trimesh.creation.box(extents=np.asarray(extents) / np.linalg.norm(extents))
     mesh = mesh.subdivide()
     scale = float(np.linalg.norm(extents))
@@ -52,7 +61,9 @@ def _box(index, extents, xz, yaw, color):
                        np.asarray(extents) / scale, scale, R, t, (Material(color + (1.0,), 0.0, 0.8),))
 
 
-def sample_sensor_scene(rng, width, height, elevation_deg=(35, 65), roll_deg=(-20, 20), clutter=(1, 3)):
+def sample_sensor_scene(rng: np.random.Generator, width: int, height: int,
+                        elevation_deg: tuple[float, float] = (35, 65), roll_deg: tuple[float, float] = (-20, 20),
+                        clutter: tuple[int, int] = (1, 3)) -> tuple[Scene, float]:
     """A Scene (table, boxes, a lamp off to one side) and a camera looking at the table's middle."""
     boxes = []
     for i in range(int(rng.integers(clutter[0], clutter[1] + 1))):
@@ -73,7 +84,8 @@ def sample_sensor_scene(rng, width, height, elevation_deg=(35, 65), roll_deg=(-2
     return scene, light_az
 
 
-def sensor_depth(depth_m, rng, noise_mm=2.0, hole_fraction=0.03, blobs=3):
+def sensor_depth(depth_m: Array, rng: np.random.Generator, noise_mm: float = 2.0, hole_fraction: float = 0.03,
+                 blobs: int = 3) -> Array:
     """(H, W) exact depth -> float32 sensor-like depth in metres, mm-rounded, 0 = hole."""
     h, w = depth_m.shape
     noisy = depth_m + rng.normal(0, noise_mm / 1000.0, size=depth_m.shape) * depth_m ** 2
@@ -87,7 +99,8 @@ def sensor_depth(depth_m, rng, noise_mm=2.0, hole_fraction=0.03, blobs=3):
     return np.rint(noisy * 1000.0).astype(np.float32) / 1000.0
 
 
-def write_sensor_frames(out, n_frames, intrinsics, seed=0, captures=1, renderer=None, **options):
+def write_sensor_frames(out: StrPath, n_frames: int, intrinsics: Intrinsics, seed: int = 0, captures: int = 1,
+                        renderer: SceneRenderer | None = None, **options: Any) -> list[SensorFrameTruth]:
     """Render `n_frames` frames into `out` (split over `captures` folders `capture_<k>`), write
     `intrinsics.txt`, and return the list of SensorFrameTruth. options: sample_sensor_scene's and
     sensor_depth's keywords."""
