@@ -1,6 +1,10 @@
 """Test fixture: synthetic raw outputs with known instances, realistic work for post-processing
 benchmarks and tests without a trained network (ellipse blobs, or given instance masks, with noisy fields)."""
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 import torch
@@ -8,9 +12,10 @@ import torch
 from nocs import categories
 from nocs.pose import quaternion_from_matrix, rotation_x, rotation_y, rotation_z
 from fastposecnn.model.outputs import channels, class_block
+from nocs.type_aliases import Array
 
 
-def ellipse_scene(height, width, n_objects, rng):
+def ellipse_scene(height: int, width: int, n_objects: int, rng: np.random.Generator) -> tuple[Array, Array]:
     """(H, W) int64 instance map (0 = none, 1..n) of n random filled ellipses (later ones on top)
     and (n,) int64 random class ids 1..K. rng: numpy Generator."""
     inst = np.zeros((height, width), np.uint8)
@@ -23,7 +28,9 @@ def ellipse_scene(height, width, n_objects, rng):
     return inst.astype(np.int64), class_ids.astype(np.int64)
 
 
-def raw_outputs_from_instances(instance_maps, class_ids, rng, noise=0.05, logit=8.0):
+def raw_outputs_from_instances(instance_maps: Array, class_ids: Sequence[Array | Sequence[int]], rng: np.random.Generator,
+                               noise: float = 0.05,
+                               logit: float = 8.0) -> tuple[dict[str, torch.Tensor], list[dict[str, Array]]]:
     """Raw outputs (the model's format, full resolution, float32 tensors) for known instances.
 
     instance_maps (B, H, W) int (0 = none, j = instance j of that image); class_ids: list per image

@@ -5,15 +5,20 @@ camera; its mask is the convex hull of the projected corners, so labels and mask
 geometrically (the projected centre lies inside). Not a renderer: use `datagen render` for data.
 """
 
+from __future__ import annotations
+
 import json
 import os
+from collections.abc import Iterable
+from typing import Any
 
 import cv2
 import numpy as np
 
 from nocs import categories, dataset_io, label_io, pose
 from nocs.atomic import atomic_write_bytes
-from nocs.cameras import CAMERA
+from nocs.cameras import CAMERA, Intrinsics
+from nocs.type_aliases import Array, StrPath
 
 _EXTENTS = {1: (0.35, 0.9, 0.35), 2: (0.8, 0.4, 0.8), 3: (0.7, 0.5, 0.5), 4: (0.5, 0.8, 0.5),
             5: (0.8, 0.4, 0.6), 6: (0.7, 0.6, 0.5)}
@@ -21,7 +26,9 @@ _COLORS = {1: (40, 160, 60), 2: (200, 200, 40), 3: (30, 30, 30), 4: (180, 40, 40
            5: (120, 120, 160), 6: (220, 120, 40)}
 
 
-def toy_view(rng, size=(160, 120), intrinsics=CAMERA, n_objects=(2, 4), class_ids=None):
+def toy_view(rng: np.random.Generator, size: tuple[int, int] = (160, 120), intrinsics: Intrinsics = CAMERA,
+             n_objects: tuple[int, int] = (2, 4),
+             class_ids: Iterable[int] | None = None) -> tuple[Array, Array, dict[str, Any]]:
     """-> (rgb (H, W, 3) uint8, mask (H, W) uint8, label dict) of one toy view of size (W, H)."""
     w, h = size
     K = intrinsics.resized(w, h).K
@@ -29,8 +36,8 @@ def toy_view(rng, size=(160, 120), intrinsics=CAMERA, n_objects=(2, 4), class_id
     mask = np.full((h, w), dataset_io.BACKGROUND_MASK_VALUE, np.uint8)
     n = int(rng.integers(n_objects[0], n_objects[1] + 1))
     classes = list(class_ids) if class_ids is not None else list(rng.integers(1, 7, n))
-    label = {k: [] for k in ("class_ids", "instance_ids", "scales", "rotations",
-                             "translations", "model_list", "sizes", "handle_visibility")}
+    label: dict[str, Any] = {k: [] for k in ("class_ids", "instance_ids", "scales", "rotations",
+                                             "translations", "model_list", "sizes", "handle_visibility")}
     depths = np.sort(rng.uniform(0.6, 1.2, len(classes)))[::-1]  # far first, near drawn on top
     for i, (cid, tz) in enumerate(zip(classes, depths)):
         ext = np.array(_EXTENTS[int(cid)]) / np.linalg.norm(_EXTENTS[int(cid)])
@@ -58,7 +65,8 @@ def toy_view(rng, size=(160, 120), intrinsics=CAMERA, n_objects=(2, 4), class_id
     return rgb, mask, label
 
 
-def write_toy_dataset(root, n_views, rng, size=(160, 120), views_per_scene=10, **kwargs):
+def write_toy_dataset(root: StrPath, n_views: int, rng: np.random.Generator, size: tuple[int, int] = (160, 120),
+                      views_per_scene: int = 10, **kwargs: Any) -> list[str]:
     """Write n_views toy views under root in the CAMERA layout, with a manifest.json recording
     their intrinsics (kwargs["intrinsics"] resized to `size`, CAMERA's by default); returns their
     prefixes."""
