@@ -1,6 +1,6 @@
 """The type check of the annotated API: mypy (pinned in requirements.txt, configured in
-pyproject.toml [tool.mypy]) on nocs/, metrics/, the command-line modules and the annotated
-subpackages of datagen/ and fastposecnn/ that it lists must find no error."""
+pyproject.toml [tool.mypy]) on nocs/, metrics/, datagen/ and fastposecnn/, whose functions are
+annotated (but for the modules it exempts), must find no error."""
 
 import os
 import subprocess
