@@ -3,9 +3,11 @@ there (trimesh catches BaseException around its optional imports and at run time
 normals, centroids and hashes; `except` blocks in pyglet and freetype; an exception in a
 `__del__` or a weakref callback, e.g. pyrender's Platform.__del__, is printed as 'Exception
 ignored' and dropped), so datagen never lets one be raised there: it loads those modules, opens
-its GL context and renders with SIGINT held (`interrupts_deferred`), and raises the Ctrl-C
-itself at the points where its own code can stop (`raise_if_interrupted`: between the views and
-scenes of a render) and at the end of the block."""
+its GL context and renders with SIGINT held (`interrupts_deferred`: a whole render, from its
+settings to the last scene; an import's module-lock callback is a finalizer too), and raises the
+Ctrl-C itself at the points where its own code can stop (`raise_if_interrupted`: between the
+views and scenes of a render) and at the end of the block; a wait on worker processes takes it
+at once (`interrupts_raised`)."""
 
 from __future__ import annotations
 
@@ -61,6 +63,23 @@ def interrupts_deferred(exit_at_once: bool = False) -> Iterator[None]:
     finally:
         signal.signal(signal.SIGINT, previous)
     raise_if_interrupted()
+
+
+@contextlib.contextmanager
+def interrupts_raised() -> Iterator[None]:
+    """Inside an interrupts_deferred block: run this block with Python's own handler (SIGINT
+    raises KeyboardInterrupt at once: for a wait that runs no library code, e.g. on worker
+    processes), a Ctrl-C held before it raised first; the hold resumes after it. Elsewhere the
+    block runs as it is."""
+    if signal.getsignal(signal.SIGINT) is not _hold:
+        yield
+        return
+    raise_if_interrupted()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, _hold)
 
 
 def raise_if_interrupted() -> None:

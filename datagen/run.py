@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 import nocs
 from datagen.config import DEFAULTS, RenderSetup, render_setup
-from datagen.interrupts import interrupts_deferred, raise_if_interrupted
+from datagen.interrupts import interrupts_deferred, interrupts_raised, raise_if_interrupted
 from datagen.limits import check_render_budget, check_scene_count
 from datagen.shards import shard_indices
 from datagen.worker import SceneWorker
@@ -120,7 +120,7 @@ def _render_pending(setup: RenderSetup, out: StrPath, pending: Sequence[int], wo
         return made
     ctx = mp.get_context("spawn")
     n_proc = min(workers, len(pending))
-    with _pool_without_sigint(ctx, n_proc, setup, out) as pool:
+    with interrupts_raised(), _pool_without_sigint(ctx, n_proc, setup, out) as pool:
         try:
             for n in pool.imap_unordered(_render_one, pending):
                 made += n
@@ -149,18 +149,23 @@ def render_dataset(cfg: dict[str, Any], out: StrPath, n_scenes: int, workers: in
     if int(workers) < 1:
         raise ValueError(f"workers {workers}: must be at least 1")
     check_scene_count(n_scenes)
-    setup = render_setup(cfg, out, table)       # the config resolved once (frames read here)
-    indices = shard_indices(n_scenes, shard, n_shards)
-    views = setup.views_per_scene
-    n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
-    check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
-    # held while this run renders; a folder rendered before a setting existed holds its default
-    claim = claim_manifest(out, manifest_of(setup, n_scenes), added_defaults={"config": DEFAULTS})
-    try:
-        mark_shared_folder(out, COMMAND)   # its run marker (nocs.output_folder), once the folder is its
-        return _render_claimed(setup, out, indices, workers, progress, log)
-    finally:
-        claim.release()
+    # SIGINT held over the whole run (a Ctrl-C raised in a library or a finalizer, such as an
+    # import's module-lock callback, would be lost): raised where the run can stop
+    with interrupts_deferred():
+        setup = render_setup(cfg, out, table)       # the config resolved once (frames read here)
+        raise_if_interrupted()
+        indices = shard_indices(n_scenes, shard, n_shards)
+        views = setup.views_per_scene
+        n_new = sum(not os.path.isdir(scene_dir(out, i)) for i in indices)
+        check_render_budget(setup.width_px, setup.height_px, views, out, n_new, min(workers, max(1, n_new)))
+        # held while this run renders; a folder rendered before a setting existed holds its default
+        claim = claim_manifest(out, manifest_of(setup, n_scenes), added_defaults={"config": DEFAULTS})
+        try:
+            mark_shared_folder(out, COMMAND)   # its run marker (nocs.output_folder), once the folder is its
+            raise_if_interrupted()
+            return _render_claimed(setup, out, indices, workers, progress, log)
+        finally:
+            claim.release()
 
 
 def _render_claimed(setup: RenderSetup, out: StrPath, indices: Sequence[int], workers: int, progress: bool,

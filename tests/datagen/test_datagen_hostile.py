@@ -344,6 +344,7 @@ sys.exit(datagen())
     ("remove", "/weakref.py", 1),             # a weakref callback: a scene's pyrender nodes freed
     ("weighted_vertex_normals", "trimesh", 1),   # trimesh catches BaseException in it
     ("__del__", "pyrender/platforms", 1),     # the GL context released after the last scene
+    ("cb", "importlib._bootstrap", 1),        # a module lock's callback: an import before the first scene
 ])
 def test_ctrl_c_in_library_code_of_a_render_is_one_line_and_130(tmp_path, name, part, k):
     """A KeyboardInterrupt raised in a weakref callback or a __del__ is printed as 'Exception
