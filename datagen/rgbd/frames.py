@@ -22,12 +22,13 @@ from typing import Any, cast
 import numpy as np
 
 from datagen.rgbd.photo_lighting import PhotoLighting, estimate_photo_lighting
-from datagen.rgbd.plane_fit import Plane, frame_support_plane, plane_frame_cam2world, plane_surface
+from datagen.rgbd.plane_fit import frame_support_plane, plane_frame_cam2world, plane_surface
 from nocs.cameras import Intrinsics
 from nocs.dataset_io import (dataset_intrinsics, image_size, paired_depth_path, read_color, read_depth_m,
                              walk_folders)
 from nocs.errors import DataError
 from nocs.load_cache import LoadCache
+from nocs.plane import Plane
 from nocs.pose import backproject_pixels
 from nocs.resize import resize_image, resize_nearest
 from nocs.type_aliases import Array, StrPath
@@ -49,7 +50,7 @@ class FrameAnalysis:
     entry: FrameEntry
     rgb: np.ndarray          # (H, W, 3) uint8
     depth_m: np.ndarray      # (H, W) float32, 0 = hole
-    plane: Plane             # datagen.rgbd.plane_fit.Plane (camera frame)
+    plane: Plane             # nocs.plane.Plane (camera frame)
     region: np.ndarray       # (H, W) bool: the plane's visible pixels (valid depth on the plane)
     region_pixels: np.ndarray  # (N,) flat indices of the region's pixels
     surface: np.ndarray      # (H, W) bool: where the plane shows, sensor holes included (shadows)
