@@ -3,12 +3,18 @@ renders of 1 view per scene (render seeds no training or selection pool uses), t
 commands a user runs (`datagen render`, `fpc-infer --dataset [--depth ...]`, then the scoring of
 `fpc-metrics eval`: reference 3D IoU, pose-only AP), with each fpc-infer command's whole wall time
 (start to exit, the median of --repeats runs). Conditions: default 640x480 renders with their own
-depth; RGB-D composites over the real capture of datagen.testing.real_capture (Middlebury
-"Motorcycle", its stereo depth as the background's). Prints the table (mean AP, %); with --write
-also the section "RGB-D mode (bench_rgbd.py)" of RESULTS.md. --fit instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the
-oracle (exact masks, rotations, sizes) on renders of another seed (4242) and prints them.
+depth; `noisy`: the same with datagen's sensor model on the written depth (output.depth_noise=
+kinect); RGB-D composites over the real capture of datagen.testing.real_capture (Middlebury
+"Motorcycle", its stereo depth as the background's). Modes: the depth offsets and sizes of
+postprocess/depth_pose.py, and the support-plane prior (decode setting support_plane,
+postprocess/support_plane.py: snap onto the plane fitted to the depth, the RGB mode's
+consensus snap); every mode states its support_plane, so a changed default changes no
+row. With several --seeds (render seeds) each cell is the mean ± sd over them. Prints the table
+(mean AP, %); with --write also the section "RGB-D mode (bench_rgbd.py)" of RESULTS.md. --fit
+instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the oracle (exact masks,
+rotations, sizes) on renders of another seed (4242) and prints them.
 
-    python benchmarks/bench_rgbd.py [--scenes 100] [--seed 90210] [--conditions default real]
+    python benchmarks/bench_rgbd.py [--scenes 100] [--seeds 90210 ...] [--conditions default noisy real]
     python benchmarks/bench_rgbd.py --fit [--scenes 40] [--seed 4242]
 """
 
@@ -34,19 +40,23 @@ from nocs.results_io import load_result  # noqa: E402
 
 METRICS = ("3D25", "3D50", "5°5cm", "10°10cm")
 # name -> fpc-infer flags; the first is the RGB baseline the times are compared with
+_NO_PLANE = ["--set", "support_plane=none"]
 MODES = {
-    "rgb": [],
-    "rgbd (category offset)": ["--depth"],
-    "rgbd, offset none": ["--depth", "--depth-offset", "none"],
-    "rgbd, half-extent": ["--depth", "--depth-offset", "half-extent"],
-    "rgbd, visible-box": ["--depth", "--depth-offset", "visible-box"],
-    "rgbd (category), scaled size": ["--depth", "--depth-size", "scaled"],
+    "rgb": _NO_PLANE,
+    "rgbd (category offset)": ["--depth", *_NO_PLANE],
+    "rgbd, offset none": ["--depth", "--depth-offset", "none", *_NO_PLANE],
+    "rgbd, half-extent": ["--depth", "--depth-offset", "half-extent", *_NO_PLANE],
+    "rgbd, visible-box": ["--depth", "--depth-offset", "visible-box", *_NO_PLANE],
+    "rgbd (category), scaled size": ["--depth", "--depth-size", "scaled", *_NO_PLANE],
+    "rgbd + plane snap": ["--depth", "--set", "support_plane=snap"],
+    "rgb + consensus snap": ["--set", "support_plane=snap"],
 }
+CONDITIONS = {"default": [], "noisy": ["output.depth_noise=kinect"], "real": None}   # render overrides
 
 
 def render_condition(name, out, scenes, seed):
     folder = os.path.join(out, f"{name}_{seed}")
-    extra = []
+    extra = CONDITIONS[name] or []
     if name == "real":
         frames = os.path.join(out, "motorcycle_frames")
         if not os.path.isdir(frames):
@@ -101,10 +111,12 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenes", type=int, default=None, help="scenes (1 view each) per condition "
                                                             "(default 100; --fit: 40)")
-    p.add_argument("--seed", type=int, default=None, help="render seed (default 90210, unused by "
-                                                          "training and selection; --fit: 4242)")
+    p.add_argument("--seed", type=int, default=None, help="--fit: render seed (default 4242)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[90210],
+                   help="render seeds (default 90210, unused by training and selection); several: "
+                        "mean ± sd over them")
     p.add_argument("--fit", action="store_true", help="fit SURFACE_FACTORS instead (the oracle)")
-    p.add_argument("--conditions", nargs="+", choices=("default", "real"), default=["default", "real"])
+    p.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["default", "real"])
     p.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
     p.add_argument("--repeats", type=int, default=1, help="runs of each command timed (the median)")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_rgbd"))
@@ -114,19 +126,26 @@ def main(argv=None):
         print(fit_surface_factors(args.out, args.scenes or 40, 4242 if args.seed is None else args.seed))
         return
     args.scenes = args.scenes or 100
-    args.seed = 90210 if args.seed is None else args.seed
+    seeds = ", ".join(map(str, args.seeds))
     lines = [f"{platform.node()}, {os.cpu_count()} CPU cores, {date.today()}; shipped checkpoint; "
-             f"{args.scenes} scenes x 1 view at 640x480 per condition, render seed {args.seed}",
+             f"{args.scenes} scenes x 1 view at 640x480 per condition, render seed{'s' * (len(args.seeds) > 1)} "
+             f"{seeds}" + (" (mean ± sd over the seeds)" if len(args.seeds) > 1 else ""),
              "| condition | mode | " + " | ".join(METRICS) + " | fpc-infer wall s | vs rgb |",
              "|---" * (len(METRICS) + 4) + "|"]
     for condition in args.conditions:
-        dataset = render_condition(condition, args.out, args.scenes, args.seed)
+        datasets = {seed: render_condition(condition, args.out, args.scenes, seed) for seed in args.seeds}
         base = None
         for mode in args.modes:
-            run = os.path.join(args.out, "runs", condition, mode.replace(", ", "_").replace(" ", "-"))
-            mean, wall = infer(dataset, run, MODES[mode], args.repeats)
+            rows, walls = [], []
+            for seed, dataset in datasets.items():
+                run = os.path.join(args.out, "runs", f"{condition}_{seed}",
+                                   mode.replace(", ", "_").replace(" + ", "+").replace(" ", "-"))
+                mean, wall = infer(dataset, run, MODES[mode], args.repeats)
+                rows.append([mean[m] for m in METRICS])
+                walls.append(wall)
+            wall = statistics.median(walls)
             base = wall if base is None else base
-            lines.append(f"| {condition} | {mode} | " + " | ".join(f"{mean[m]:.1f}" for m in METRICS)
+            lines.append(f"| {condition} | {mode} | " + " | ".join(cell(v) for v in zip(*rows))
                          + f" | {wall:.2f} | {100 * (wall / base - 1):+.0f} % |")
             print(lines[-1], flush=True)
     print("\n".join(lines))
@@ -134,6 +153,13 @@ def main(argv=None):
         with open("/proc/loadavg") as f:
             load = " ".join(f.read().split()[:3])
         update_section(SECTION, lines[0] + f"; load average {load} at the end\n\n" + "\n".join(lines[1:]))
+
+
+def cell(values):
+    """One metric over the seeds: "mean" (one seed) or "mean ± sd" (sample sd)."""
+    if len(values) == 1:
+        return f"{values[0]:.1f}"
+    return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
 
 
 if __name__ == "__main__":

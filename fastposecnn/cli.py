@@ -180,7 +180,8 @@ def build_infer_parser() -> ArgumentParser:
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="decode settings (min_area, num_hypotheses, num_voters, cos_threshold, "
                         "min_score, seed, pose_from: heads | nocs, poses from a NOCS head's map by "
-                        "geometry, Umeyama against the depth with --depth, else PnP)")
+                        "geometry, Umeyama against the depth with --depth, else PnP; support_plane: "
+                        "none | snap, the upright-on-a-table prior, with max_snap_deg)")
     return p
 
 

@@ -57,8 +57,16 @@ DECODE: dict[str, Any] = {
                                        # RANSAC against the depth points with --depth, else PnP +
                                        # RANSAC with the size head's size; null = the checkpoint's
                                        # extra.pose_from for the mode (rgb / rgbd), else heads
+    "support_plane": None,             # the upright-on-a-table prior (postprocess/support_plane.py):
+                                       # none; snap: an up axis within max_snap_deg of the support
+                                       # plane's normal (--depth: the plane fitted to the depth, else
+                                       # the detections' consensus up) snapped onto it, yaw kept;
+                                       # null = SUPPORT_PLANE_DEFAULT for the mode
+    "max_snap_deg": 30.0,              # degrees: the largest up-axis tilt snapped
 }
 POSE_FROM = ("heads", "nocs")
+SUPPORT_PLANE = ("none", "snap")
+SUPPORT_PLANE_DEFAULT = {"rgb": "none", "rgbd": "snap"}   # per modality (bench_rgbd.py chose)
 
 DECODE_FALLBACK: dict[str, Any] = {"min_area": 64, "min_score": 0.0, "pose_from": "heads"}   # where neither the user nor the checkpoint says
 
@@ -178,7 +186,10 @@ DECODE_RULES = {
     "min_area": optional(number(1, integer=True)), "num_hypotheses": positive(integer=True),
     "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": optional(_FRACTION),
     "seed": number(0, integer=True), "pose_from": optional(one_of(*POSE_FROM)),
+    "support_plane": optional(one_of(*SUPPORT_PLANE)), "max_snap_deg": number(0, 90),
 }
+# decode settings that act after decode() (on its detections), not passed to it
+AFTER_DECODE = ("pose_from", "support_plane", "max_snap_deg")
 TRAIN_RULES = {
     "seed": number(0, integer=True), "output_dir": text(),
     "device": DEVICE_RULE, "amp": one_of("bf16", "fp16", "none"),
@@ -301,7 +312,8 @@ def checkpoint_decode(decode_kwargs: Mapping[str, Any], checkpoint: Mapping[str,
     or the shipped one's, fastposecnn.score_threshold), except
     for a run that is scored (`scoring`: fpc-infer --dataset; mAP ranks every detection by its
     score, as the NOCS evaluation does); pose_from from extra.pose_from[modality] ("rgb" |
-    "rgbd": what decoding won for that mode); else DECODE_FALLBACK."""
+    "rgbd": what decoding won for that mode); else DECODE_FALLBACK; support_plane from
+    SUPPORT_PLANE_DEFAULT[modality]."""
     extra = (checkpoint or {}).get("extra") or {}
     chosen = {"min_score": None if scoring else extra.get("min_score"),
               "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area"),
@@ -310,6 +322,8 @@ def checkpoint_decode(decode_kwargs: Mapping[str, Any], checkpoint: Mapping[str,
     for key, fallback in DECODE_FALLBACK.items():
         if out.get(key) is None:
             out[key] = type(fallback)(chosen[key]) if chosen[key] is not None else fallback
+    if out.get("support_plane") is None:
+        out["support_plane"] = SUPPORT_PLANE_DEFAULT[modality]
     return out
 
 

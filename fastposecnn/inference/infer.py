@@ -38,12 +38,15 @@ from nocs.errors import DataError
 from nocs.label_io import load_view_label
 from nocs.resize import resize_image
 from nocs.results_io import gt_fields_from_label, no_gt_fields, result_record, save_result
+from fastposecnn.config import AFTER_DECODE
 from fastposecnn.data.view_cameras import STATED_BY_FILE
 from fastposecnn.inference.depth_input import MODALITY_RGB, MODALITY_RGBD, DepthInput
 from fastposecnn.inference.inputs import InputItem
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.postprocess.nocs_pose import poses_from_nocs
+from fastposecnn.postprocess.support_plane import (SUPPORT_STATES, SupportPlaneSettings, apply_support_plane,
+                                                   support_record)
 from fastposecnn.preprocess import network_input
 from nocs.type_aliases import Array, StrPath
 
@@ -281,9 +284,12 @@ def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], ba
     output name), so its detections depend neither on the batch size nor on the other inputs.
     depth: a DepthInput (RGB-D mode): translations from batch["depths_m"] (DepthInput.refine).
     decode_kwargs["pose_from"] "nocs": then poses fitted to the NOCS map where the fit succeeds
-    (postprocess.nocs_pose; its RANSAC seeded per image as the voting)."""
+    (postprocess.nocs_pose; its RANSAC seeded per image as the voting). decode_kwargs
+    ["support_plane"] snap: then the support-plane prior (postprocess.support_plane;
+    the plane from the depth in RGB-D mode), each image's normal and its source kept in
+    support_normal / support_source."""
     outputs = source(batch)
-    kwargs = {k: v for k, v in decode_kwargs.items() if k != "pose_from"}
+    kwargs = {k: v for k, v in decode_kwargs.items() if k not in AFTER_DECODE}
     from_nocs = decode_kwargs.get("pose_from") == "nocs"
     seed = kwargs.get("seed", 0)
     generators = [image_generator(device, seed, item.name) for item in items]
@@ -295,6 +301,11 @@ def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], ba
     if from_nocs:
         dets = [poses_from_nocs(d, r["masks"], r["nocs_map"], g.input_intrinsics.K, g.input_wh, z,
                                 np.random.default_rng([int(seed), zlib.crc32(item.name.encode())]))
+                for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
+    prior = SupportPlaneSettings.of(decode_kwargs)
+    if prior.mode != "none":
+        dets = [apply_support_plane(d, prior, g.input_intrinsics.K, z, r["masks"] if z is not None else None,
+                                    np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), 1]))
                 for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     return dets
 
@@ -313,7 +324,8 @@ def detection_list(det: dict[str, Array], table: categories.CategoryTable = cate
                      "bbox_y1x1y2x2": [int(v) for v in det["bboxes"][i]],
                      "centroid_px": np.round(det["centroids"][i], 3).tolist(),
                      **({"depth_pixels": int(det["depth_pixels"][i])} if "depth_pixels" in det else {}),
-                     **({"pose_from": "nocs" if det["nocs_pose"][i] else "heads"} if "nocs_pose" in det else {})})
+                     **({"pose_from": "nocs" if det["nocs_pose"][i] else "heads"} if "nocs_pose" in det else {}),
+                     **({"support": SUPPORT_STATES[int(det["support"][i])]} if "support" in det else {})})
     return dets
 
 
@@ -324,6 +336,7 @@ def detections_json(item: InputItem, det: dict[str, Array], intr: Intrinsics,
     intrinsics `intr` and where they came from."""
     return {"image_id": item.image_id, "image_path": item.path,
             "intrinsics": [intr.fx, intr.fy, intr.cx, intr.cy], "intrinsics_source": intrinsics_source,
+            **({"support_plane": support_record(det)} if "support_source" in det else {}),
             "detections": detection_list(det, table)}
 
 

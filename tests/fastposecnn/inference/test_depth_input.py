@@ -51,6 +51,8 @@ def test_depth_mode_records_rgbd_and_its_centres_are_near_the_truth(render, tmp_
             run = json.loads((out / name).read_text())
             run = run.get("run", run)
             assert run["modality"] == modality and ("depth" in run) == (modality == "rgbd")
+            # the support-plane prior: on by default with the depth, off without
+            assert run["decode"]["support_plane"] == {"rgb": "none", "rgbd": "snap"}[modality]
     config = json.loads((rgbd / "infer_config.json").read_text())
     assert config["depth"]["offset"] == "category" and config["depth"]["depth_unit_mm"] == 1.0
     report = json.loads((rgbd / "detections.json").read_text())
