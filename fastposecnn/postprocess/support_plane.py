@@ -19,8 +19,10 @@ Chosen with benchmarks/bench_rgbd.py (shipped checkpoint, 30 default renders of 
 the snap (the RGB-D default); max_snap_deg 15 gives 58.1 / 41.9 / 45.6, 45 and 60 the same as 30.
 Contact with the plane (a snapped instance whose base lay within 3 cm of the plane moved along its
 ray to rest on it at its predicted height) gave 56.5 / 39.4 / 50.1 (6 cm: 56.8 / 39.4 / 48.6; 1 cm:
-the snap's figures): it does not beat the depth offset's translation and is not kept. The RGB consensus snap gave 21.9 / 1.5 / 16.3 against
-20.8 / 1.8 / 17.8 (the translation limits RGB): off by default.
+the snap's figures): it does not beat the depth offset's translation and is not kept. The RGB
+consensus snap gave 21.9 / 1.5 / 16.3 against 20.8 / 1.8 / 17.8 (the translation limits RGB):
+off by default. Seeds 5151 and 6262 (mean): RGB-D 51.0 / 7.8 / 35.5 without, 53.4 / 37.9 / 46.2
+with the snap; RGB 17.6 / 1.5 / 19.9 without, 18.5 / 1.6 / 20.0 with the consensus snap.
 """
 
 from __future__ import annotations
