@@ -6,7 +6,7 @@ through the commands a user runs: `fpc-infer --dataset` in RGB and RGB-D (--dept
 from the heads (pose_from=heads) and, for the NOCS-head run, from the NOCS map (pose_from=nocs:
 PnP + RANSAC in RGB, Umeyama + RANSAC against the depth in RGB-D), scored as `fpc-metrics eval`
 does (reference 3D IoU, pose-only AP). The shipped checkpoint itself is the first row. Prints a
-Markdown table (mean AP, %; "by nocs": the share of detections the NOCS fit posed); --write also
+Markdown table (mean AP, %; "support plane": the decode setting each run used, fpc-infer's default for its mode; "by nocs": the share of detections the NOCS fit posed); --write also
 writes the section "NOCS head (bench_nocs_head.py)" of RESULTS.md.
 
     python benchmarks/bench_nocs_head.py [--steps 300] [--scenes 40] [--seed 8500] [--pool DIR]
@@ -35,6 +35,7 @@ SHIPPED = os.path.join(lr.ROOT, "fastposecnn", "weights", "fastposecnn_cpu.pt")
 RECIPE = os.path.join(lr.ROOT, "configs", "train", "shipped_cpu.yaml")
 MODES = {"rgb": [], "rgbd": ["--depth"]}
 SECTION = "NOCS head (bench_nocs_head.py)"
+WALL_FILE = "train_wall_s.txt"   # a run's training wall seconds, beside its checkpoints/
 
 
 def trained_steps(run):
@@ -46,8 +47,8 @@ def trained_steps(run):
 
 
 def fine_tune(run, pool, steps, nocs_head, threads):
-    """fpc-train of the shipped recipe from the shipped checkpoint -> (last.pt, wall seconds; None
-    when an earlier run of `steps` steps is reused)."""
+    """fpc-train of the shipped recipe from the shipped checkpoint -> (last.pt, wall seconds of its
+    training, kept in run/WALL_FILE for a rerun that reuses it; None where an earlier run left none)."""
     if trained_steps(run) != steps:
         t0 = time.perf_counter()
         subprocess.run([os.path.join(lr.BIN, "fpc-train"), "--config", RECIPE, f"data.train={pool}",
@@ -56,24 +57,28 @@ def fine_tune(run, pool, steps, nocs_head, threads):
                         f"schedule.ckpt_every_steps={steps}", "data.val=null", f"threads={threads}",
                         "seed=0", f"output_dir={run}", "--force"], check=True, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
+        with open(os.path.join(run, WALL_FILE), "w") as f:
+            f.write(f"{wall:.1f}\n")
     else:
-        wall = None
+        wall_path = os.path.join(run, WALL_FILE)
+        wall = float(open(wall_path).read()) if os.path.isfile(wall_path) else None
     return os.path.join(run, "checkpoints", "last.pt"), wall
 
 
 def infer_and_score(checkpoint, dataset, out, flags, threads):
     """fpc-infer --dataset with `flags` into out (reused when done) -> (mean-AP row (%), share of
-    detections posed by the NOCS fit, or None for heads decoding)."""
+    detections posed by the NOCS fit, or None for heads decoding, the support_plane it decoded with)."""
     if not os.path.isfile(os.path.join(out, "detections.json")):
         subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--checkpoint", checkpoint, "--dataset", dataset,
                         "--out", out, "--force", "--no-overlays", "--threads", str(threads), *flags],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     with open(os.path.join(out, "detections.json")) as f:
-        dets = [d for im in json.load(f)["images"] for d in im["detections"]]
+        record = json.load(f)
+    dets = [d for im in record["images"] for d in im["detections"]]
     fitted = [d["pose_from"] == "nocs" for d in dets if "pose_from" in d]
     share = 100.0 * sum(fitted) / len(fitted) if fitted else None
     mean = evaluate(sorted(glob.glob(os.path.join(out, "results_*.pkl")))).summary().loc["mean"]
-    return mean, share
+    return mean, share, record["run"]["decode"].get("support_plane", "none")
 
 
 def main(argv=None):
@@ -100,17 +105,17 @@ def main(argv=None):
     lines = [f"shipped checkpoint fine-tuned {args.steps} steps (batch 8, 160x120, seed 0) on {pool}, "
              f"with and without the NOCS head; held-out: {args.scenes} scenes x 1 view at 640x480, render "
              f"seed {args.seed}; {args.threads} torch thread(s)",
-             "| checkpoint | mode | poses from | " + " | ".join(METRICS) + " | by nocs | train wall s (this call) |",
-             "|---" * (len(METRICS) + 5) + "|"]
+             "| checkpoint | mode | poses from | support plane | " + " | ".join(METRICS) + " | by nocs | train wall s |",
+             "|---" * (len(METRICS) + 6) + "|"]
     for name, (checkpoint, wall) in runs.items():
         decodings = ("heads", "nocs") if name.endswith("head on") else ("heads",)
         for mode, flags in MODES.items():
             for pose_from in decodings:
                 out = os.path.join(args.out, "infer", name.split(",")[-1].strip().replace(" ", "_"),
                                    f"{mode}_{pose_from}")
-                mean, share = infer_and_score(checkpoint, heldout, out, flags + ["--set", f"pose_from={pose_from}"],
+                mean, share, plane = infer_and_score(checkpoint, heldout, out, flags + ["--set", f"pose_from={pose_from}"],
                                               args.threads)
-                lines.append(f"| {name} | {mode} | {pose_from} | " + " | ".join(f"{mean[m]:.1f}" for m in METRICS)
+                lines.append(f"| {name} | {mode} | {pose_from} | {plane} | " + " | ".join(f"{mean[m]:.1f}" for m in METRICS)
                              + f" | {'' if share is None else f'{share:.0f} %'} | {'' if wall is None else f'{wall:.0f}'} |")
                 print(lines[-1], flush=True)
     print("\n".join(lines))
