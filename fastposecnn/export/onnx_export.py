@@ -7,7 +7,11 @@ adds log(f / f_c) of each image); B, H and W are dynamic (the network pads to it
 inside). Outputs are the raw-output contract's fields (fastposecnn.model.outputs) in its stride
 form: `mask` (B, C, H, W) logits, the pose fields at stride STRIDE of the padded input.
 Its Resize ops upsample by constant factors and only the input's shape is read (the network's
-exact halves, fastposecnn.model.fpn), so ONNX Runtime keeps the maps in its NCHWc layout.
+exact halves, fastposecnn.model.fpn), so ONNX Runtime keeps the maps in its NCHWc layout; the
+mask's crop to H x W is one Slice (merge_slice_chains). Measured and not kept (no faster in ONNX
+Runtime 1.32 at the shipped size, batch 8): the TorchScript exporter at opset 17, a static-shape
+graph or free_dimension_override of B, H and W, and the four decoders merged into one of grouped
+convolutions (5 % slower: grouped 1x1 convs and an NCHW Resize of the mask).
 
 metadata_props (strings; the JSON ones parse with any JSON reader):
   fastposecnn.format / .version    FORMAT / VERSION: what fpc-infer recognises
@@ -118,6 +122,48 @@ def _quiet_exporter() -> Iterator[None]:
         logger.setLevel(level)
 
 
+def merge_slice_chains(graph: Any) -> int:
+    """Each Slice of a Slice's output on other (constant) axes, the inner Slice read by nothing
+    else, made one Slice of the inner one's input (starts, ends, axes and steps concatenated), in
+    place in onnx GraphProto `graph` -> how many were merged. The same numbers, one copy fewer:
+    the exporter writes the mask's crop to H x W (`[:, :, :h, :w]`) as two Slices, each copying
+    the (B, C, H, W) mask, ~1 % of ONNX Runtime's time at the shipped size."""
+    from onnx import helper, numpy_helper
+
+    producer = {out: node for node in graph.node for out in node.output}
+    readers: dict[str, int] = {}
+    for node in graph.node:
+        for name in node.input:
+            readers[name] = readers.get(name, 0) + 1
+    constants = {t.name: t for t in graph.initializer}
+    graph_outputs = {o.name for o in graph.output}
+
+    def axes_of(node: Any) -> set[int] | None:
+        tensor = constants.get(node.input[3]) if len(node.input) == 5 else None
+        return None if tensor is None else {int(v) for v in numpy_helper.to_array(tensor).ravel()}
+
+    dropped, concats = set(), {}
+    for outer in graph.node:
+        inner = producer.get(outer.input[0]) if outer.op_type == "Slice" else None
+        if (inner is None or inner.op_type != "Slice" or readers[inner.output[0]] != 1
+                or inner.output[0] in graph_outputs):
+            continue
+        axes_in, axes_out = axes_of(inner), axes_of(outer)
+        if axes_in is None or axes_out is None or axes_in & axes_out:
+            continue
+        names = [f"{outer.name}_merged_{role}" for role in ("starts", "ends", "axes", "steps")]
+        concats[id(outer)] = [helper.make_node("Concat", [inner.input[k], outer.input[k]], [name], name=name, axis=0)
+                              for k, name in enumerate(names, start=1)]
+        outer.input[:] = [inner.input[0], *names]
+        dropped.add(id(inner))
+    # the Concats just before their Slice: the order stays topological
+    nodes = [new for node in graph.node if id(node) not in dropped
+             for new in (*concats.get(id(node), ()), node)]
+    del graph.node[:]
+    graph.node.extend(nodes)
+    return len(concats)
+
+
 def onnx_bytes(model: FastPoseCNN, props: Mapping[str, str], opset: int = OPSET) -> bytes:
     """The serialized ONNX model of FastPoseCNN `model` (BatchNorm folded, eval) with metadata
     `props`; B, H and W dynamic. CommandFailed when the exporter fails."""
@@ -138,6 +184,7 @@ def onnx_bytes(model: FastPoseCNN, props: Mapping[str, str], opset: int = OPSET)
         line = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
         raise CommandFailed(f"the ONNX export failed ({type(err).__name__}: {line})", code=1) from None
     proto = program.model_proto
+    merge_slice_chains(proto.graph)
     del proto.metadata_props[:]
     for key, value in props.items():
         entry = proto.metadata_props.add()

@@ -71,6 +71,16 @@ def test_the_graph_upsamples_by_constant_factors_and_computes_shapes_of_the_inpu
     assert {node.input[0] for node in graph.node if node.op_type == "Shape"} == {"images"}
 
 
+def test_no_slice_copies_another_slices_output(shipped_onnx):
+    # the mask's crop [:, :, :h, :w] is one Slice (merge_slice_chains), not a copy of a copy
+    graph = onnx.load(shipped_onnx).graph
+    producer = {out: node.op_type for node in graph.node for out in node.output}
+    slices = [node for node in graph.node if node.op_type == "Slice"]
+    crop = [node for node in slices if "mask" in node.output]
+    assert len(crop) == 1 and producer[crop[0].input[0]] == "Resize"
+    assert all(producer.get(node.input[0]) != "Slice" for node in slices)
+
+
 @pytest.mark.parametrize("batch, h, w", [(1, 120, 160), (3, 100, 140), (2, 240, 320)])
 def test_random_inputs_give_pytorchs_outputs_at_any_batch_and_size(shipped_onnx, torch_model, batch, h, w):
     gen = torch.Generator().manual_seed(batch * h)
