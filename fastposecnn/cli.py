@@ -174,7 +174,7 @@ def build_infer_parser() -> ArgumentParser:
                    help="autocast dtype of the network (bf16 is fast on CPUs with AMX)")
     p.add_argument("--no-overlays", action="store_true", help="skip the overlay PNGs")
     p.add_argument("--threads", type=int_at_least(1), default=None,
-                   help="torch CPU threads (default: one per core)")
+                   help="the network's CPU threads, torch's or ONNX Runtime's (default: one per core)")
     add_depth_arguments(p)
     p.add_argument("--decode-config", default=None, metavar="YAML", help="decode settings file")
     p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", dest="overrides",

@@ -43,7 +43,13 @@ def providers_for(device: torch.device) -> list[Any]:
 def onnx_session(data: bytes, path: StrPath, providers: Iterable[Any] = (CPU_PROVIDER,),
                  threads: int | None = None) -> Any:
     """An onnxruntime.InferenceSession of the model bytes `data` (read from `path`, named in the
-    errors); threads: intra-op threads (None: ONNX Runtime's default, one per core)."""
+    errors); threads: intra-op threads (None: ONNX Runtime's default, one per core).
+
+    ONNX Runtime's defaults otherwise (all graph optimisations, NCHWc layout, spinning threads):
+    on a quiet 2 cores at batch 8, one 2-thread call beat a batch cut in two one-thread calls on
+    two threads (2.5-2.6 against 2.6-3.7 ms per image; those were faster only while other
+    processes shared the cores), and neither a static-shape session (free dimension overrides),
+    spinning off, denormals as zero nor dynamic_block_base made it faster."""
     import onnxruntime
 
     options = onnxruntime.SessionOptions()
