@@ -2,7 +2,8 @@
 renders of 1 view per scene (render seeds no training or selection pool uses), through the
 commands a user runs (`datagen render`, `fpc-infer --dataset [--depth ...]`, then the scoring of
 `fpc-metrics eval`: reference 3D IoU, pose-only AP), with each fpc-infer command's whole wall time
-(start to exit, the median of --repeats runs). Conditions: default 640x480 renders with their own
+(start to exit; on the first seed, the median of --repeats rounds in which every mode's command
+runs in turn; "vs rgb": the median of the rounds' ratios to the first mode's). Conditions: default 640x480 renders with their own
 depth; `noisy`: the same with datagen's sensor model on the written depth (output.depth_noise=
 kinect); RGB-D composites over the real capture of datagen.testing.real_capture (Middlebury
 "Motorcycle", its stereo depth as the background's). Modes: the depth offsets and sizes of
@@ -66,17 +67,27 @@ def render_condition(name, out, scenes, seed):
     return folder
 
 
-def infer(dataset, out, flags, repeats):
-    """fpc-infer over dataset into out -> (mean-AP row, median wall seconds of the command)."""
-    walls = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--dataset", dataset, "--out", out, "--force",
-                        "--no-overlays", *flags], check=True, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL)
-        walls.append(time.perf_counter() - t0)
-    mean = evaluate(sorted(glob.glob(os.path.join(out, "results_*.pkl")))).summary().loc["mean"]
-    return mean, statistics.median(walls)
+def run_infer(dataset, out, flags):
+    """fpc-infer over dataset into out -> the command's wall seconds (start to exit)."""
+    t0 = time.perf_counter()
+    subprocess.run([os.path.join(lr.BIN, "fpc-infer"), "--dataset", dataset, "--out", out, "--force",
+                    "--no-overlays", *flags], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def score(out):
+    """The mean-AP row (%) of an fpc-infer output folder, scored as fpc-metrics eval does."""
+    return evaluate(sorted(glob.glob(os.path.join(out, "results_*.pkl")))).summary().loc["mean"]
+
+
+def interleaved_walls(dataset, runs, rounds):
+    """Wall seconds of each mode's command, the modes run in turn `rounds` times (so a slower
+    stretch of a shared machine falls on all of them) -> {mode: [seconds per round]}."""
+    walls = {mode: [] for mode in runs}
+    for _ in range(rounds):
+        for mode, out in runs.items():
+            walls[mode].append(run_infer(dataset, out, MODES[mode]))
+    return walls
 
 
 def fit_surface_factors(out, scenes, seed):
@@ -118,7 +129,8 @@ def main(argv=None):
     p.add_argument("--fit", action="store_true", help="fit SURFACE_FACTORS instead (the oracle)")
     p.add_argument("--conditions", nargs="+", choices=list(CONDITIONS), default=["default", "real"])
     p.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
-    p.add_argument("--repeats", type=int, default=1, help="runs of each command timed (the median)")
+    p.add_argument("--repeats", type=int, default=1, help="rounds of the modes' commands timed in turn on "
+                                                          "the first seed (the median)")
     p.add_argument("--out", default=os.path.join(lr.ROOT, "out", "bench_rgbd"))
     p.add_argument("--write", action="store_true", help="also write the table to RESULTS.md")
     args = p.parse_args(argv)
@@ -129,24 +141,26 @@ def main(argv=None):
     seeds = ", ".join(map(str, args.seeds))
     lines = [f"{platform.node()}, {os.cpu_count()} CPU cores, {date.today()}; shipped checkpoint; "
              f"{args.scenes} scenes x 1 view at 640x480 per condition, render seed{'s' * (len(args.seeds) > 1)} "
-             f"{seeds}" + (" (mean ± sd over the seeds)" if len(args.seeds) > 1 else ""),
+             f"{seeds}" + (" (mean ± sd over the seeds)" if len(args.seeds) > 1 else "")
+             + f"; wall times on seed {args.seeds[0]}: the median of {args.repeats} round(s) of the modes in turn",
              "| condition | mode | " + " | ".join(METRICS) + " | fpc-infer wall s | vs rgb |",
              "|---" * (len(METRICS) + 4) + "|"]
     for condition in args.conditions:
         datasets = {seed: render_condition(condition, args.out, args.scenes, seed) for seed in args.seeds}
-        base = None
+        runs = {seed: {mode: os.path.join(args.out, "runs", f"{condition}_{seed}",
+                                          mode.replace(", ", "_").replace(" + ", "+").replace(" ", "-"))
+                       for mode in args.modes} for seed in args.seeds}
+        first = args.seeds[0]
+        walls = interleaved_walls(datasets[first], runs[first], args.repeats)
+        for seed in args.seeds[1:]:
+            for mode, out in runs[seed].items():
+                run_infer(datasets[seed], out, MODES[mode])
+        base = walls[args.modes[0]]
         for mode in args.modes:
-            rows, walls = [], []
-            for seed, dataset in datasets.items():
-                run = os.path.join(args.out, "runs", f"{condition}_{seed}",
-                                   mode.replace(", ", "_").replace(" + ", "+").replace(" ", "-"))
-                mean, wall = infer(dataset, run, MODES[mode], args.repeats)
-                rows.append([mean[m] for m in METRICS])
-                walls.append(wall)
-            wall = statistics.median(walls)
-            base = wall if base is None else base
+            rows = [[score(runs[seed][mode])[m] for m in METRICS] for seed in args.seeds]
+            ratio = statistics.median(w / b for w, b in zip(walls[mode], base))
             lines.append(f"| {condition} | {mode} | " + " | ".join(cell(v) for v in zip(*rows))
-                         + f" | {wall:.2f} | {100 * (wall / base - 1):+.0f} % |")
+                         + f" | {statistics.median(walls[mode]):.2f} | {100 * (ratio - 1):+.0f} % |")
             print(lines[-1], flush=True)
     print("\n".join(lines))
     if args.write:

@@ -47,15 +47,16 @@ def least_squares_plane(points_m: Array) -> Plane:
 
 
 def ransac_plane(points_m: Array, rng: np.random.Generator, inlier_m: float, iterations: int,
-                 max_tilt_deg: float) -> Plane | None:
+                 max_tilt_deg: float, scored_points: int = RANSAC_SAMPLE_POINTS) -> Plane | None:
     """The plane with most inliers among `iterations` 3-point hypotheses (vectorised), or None.
 
-    Only hypotheses within max_tilt_deg of the camera's up direction count.
+    Only hypotheses within max_tilt_deg of the camera's up direction count; each is scored on
+    the same random subset of at most scored_points points.
     """
     n = len(points_m)
     if n < 3:
         return None
-    scored = points_m[rng.choice(n, size=min(n, RANSAC_SAMPLE_POINTS), replace=False)]
+    scored = points_m[rng.choice(n, size=min(n, scored_points), replace=False)]
     triples = points_m[rng.integers(0, n, size=(iterations, 3))]
     normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
     length = np.linalg.norm(normals, axis=1)
@@ -74,9 +75,10 @@ def ransac_plane(points_m: Array, rng: np.random.Generator, inlier_m: float, ite
 
 
 def fit_support_plane(points_m: Array, rng: np.random.Generator, inlier_m: float, iterations: int,
-                      max_tilt_deg: float, refits: int = 2) -> tuple[Plane, Array] | None:
+                      max_tilt_deg: float, refits: int = 2,
+                      scored_points: int = RANSAC_SAMPLE_POINTS) -> tuple[Plane, Array] | None:
     """RANSAC then least-squares refits on the inliers -> (Plane, inlier mask (N,)) or None."""
-    plane = ransac_plane(points_m, rng, inlier_m, iterations, max_tilt_deg)
+    plane = ransac_plane(points_m, rng, inlier_m, iterations, max_tilt_deg, scored_points)
     if plane is None:
         return None
     for _ in range(refits):

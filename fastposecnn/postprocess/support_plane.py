@@ -39,8 +39,10 @@ from nocs.plane import Plane, fit_support_plane
 from nocs.pose import backproject_pixels
 from nocs.type_aliases import Array
 
-PLANE_POINTS = 4000          # depth pixels (at most, evenly strided) the plane is fitted to
-PLANE_ITERATIONS = 200       # RANSAC hypotheses
+PLANE_POINTS = 2000          # depth pixels (at most, evenly strided) the plane is fitted to
+PLANE_ITERATIONS = 100       # RANSAC hypotheses
+PLANE_SCORED_POINTS = 1000   # of them, the random subset each hypothesis is scored on (the
+                             # least-squares refits use all): ~1 ms a 640x480 image
 PLANE_INLIER_M = 0.01        # RANSAC inlier distance
 PLANE_MAX_TILT_DEG = 90.0    # plane normals on the camera's up side (-y) only: a wall facing the
                              # camera, a floor seen from below never win
@@ -111,7 +113,8 @@ def depth_support_plane(depth_m: Array, K: Array, masks: Array | None, rng: np.r
     points = plane_points(depth_m, K, exclude)
     if len(points) < 50:
         return None
-    fit = fit_support_plane(points, rng, PLANE_INLIER_M, PLANE_ITERATIONS, PLANE_MAX_TILT_DEG)
+    fit = fit_support_plane(points, rng, PLANE_INLIER_M, PLANE_ITERATIONS, PLANE_MAX_TILT_DEG,
+                            scored_points=PLANE_SCORED_POINTS)
     if fit is None or fit[1].mean() < PLANE_MIN_INLIERS:
         return None
     return fit[0]
