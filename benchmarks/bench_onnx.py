@@ -2,7 +2,7 @@
 section "ONNX Runtime against PyTorch (bench_onnx.py)" of benchmarks/RESULTS.md (with --write).
 
     python benchmarks/bench_onnx.py [--onnx FILE] [--threads 2] [--batches 1 8] [--runs 30]
-        [--images 40] [--repeats 3] [--write]
+        [--images 40] [--repeats 3] [--processes 5] [--write]
 
 Network only: the two sources fpc-infer builds (fastposecnn.cli.make_source): the torch
 backend's network_source over the BatchNorm-folded channels_last network, against the
@@ -10,13 +10,15 @@ onnxruntime backend's onnx_source over the fpc-export file (CPU provider), each 
 dict fpc-infer's first stage makes (network_input of uint8 RGB, K), --threads threads each
 (torch threads; ONNX Runtime intra-op threads). The two alternate call by call, each timed call
 after an untimed one of the same backend (so neither is timed while the other's thread pool
-settles); median ms per image over --runs timed calls each. Whole command: `fpc-infer --images
+settles); median ms per image over --runs timed calls each, in each of --processes fresh
+processes (the median of theirs; each process's speed-up is listed: they differ more than calls). Whole command: `fpc-infer --images
 DIR --threads N --batch B` on --images 160x120 renders (overlays on), the torch checkpoint
 against --checkpoint FILE.onnx, median wall seconds of --repeats runs; "rest" is the wall time
 less the network's share (start-up: imports and loading the model; reading, decoding, writing).
 """
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -96,6 +98,26 @@ def network_times(onnx_path, threads, batches, runs, provider="cpu", size_wh=Non
     return out, diff, (w, h)
 
 
+def network_times_in_processes(onnx_path, threads, batches, runs, processes, size_wh=None):
+    """network_times in `processes` fresh processes, one after another (a process's thread pools
+    and memory placement move its figures more than the calls within it do) -> ({(backend, batch):
+    median ms per image over the processes}, the largest output difference, size (W, H),
+    {batch: each process's speed-up torch / onnxruntime})."""
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(processes):
+            path = os.path.join(tmp, f"{i}.json")
+            subprocess.run([sys.executable, os.path.abspath(__file__), "--network-json", path, "--onnx", onnx_path,
+                            "--threads", str(threads), "--runs", str(runs), "--batches", *map(str, batches),
+                            *(["--size", f"{size_wh[0]}x{size_wh[1]}"] if size_wh else [])], check=True)
+            with open(path) as f:
+                results.append(json.load(f))
+    net = {(backend, b): float(np.median([r["ms"][f"{backend} {b}"] for r in results]))
+           for b in batches for backend in ("torch", "onnxruntime")}
+    ratios = {b: [r["ms"][f"torch {b}"] / r["ms"][f"onnxruntime {b}"] for r in results] for b in batches}
+    return net, max(r["diff"] for r in results), tuple(results[0]["size"]), ratios
+
+
 def network_table(net, batches):
     rows = ["| batch | backend | network ms/image | speed-up |", "|---|---|---|---|"]
     for b in batches:
@@ -132,7 +154,16 @@ def main(argv=None):
                    help="ONNX Runtime's execution provider; cuda / tensorrt: the network on the GPU "
                         "only, against torch on the GPU (scripts/gpu_check.sh), never written")
     p.add_argument("--size", default=None, metavar="WxH", help="network size (default: the checkpoint's)")
+    p.add_argument("--processes", type=int, default=5, help="fresh processes the network is timed in, one "
+                                                            "after another (the median of theirs)")
+    p.add_argument("--network-json", default=None, help=argparse.SUPPRESS)   # one process's network times
     args = p.parse_args(argv)
+    size_wh = tuple(int(v) for v in args.size.split("x")) if args.size else None
+    if args.network_json:
+        net, diff, size = network_times(args.onnx, args.threads, args.batches, args.runs, size_wh=size_wh)
+        with open(args.network_json, "w") as f:
+            json.dump({"ms": {f"{k[0]} {k[1]}": v for k, v in net.items()}, "diff": diff, "size": size}, f)
+        return
     os.makedirs(args.out, exist_ok=True)
     onnx_path = args.onnx or os.path.join(args.out, "fastposecnn_cpu.onnx")
     if not args.onnx:                # exported afresh: a file left by an older build is another graph
@@ -142,7 +173,6 @@ def main(argv=None):
         export_onnx(SHIPPED_CHECKPOINT, onnx_path)
         print(f"exported {onnx_path} in {time.perf_counter() - t0:.0f} s")
 
-    size_wh = tuple(int(v) for v in args.size.split("x")) if args.size else None
     if args.provider != "cpu":
         import onnxruntime
         if PROVIDERS[args.provider] not in onnxruntime.get_available_providers():
@@ -154,7 +184,8 @@ def main(argv=None):
               f"median of {args.runs} calls; largest output difference {diff:.1e}\n"
               + network_table(net, args.batches))
         return
-    net, diff, size = network_times(onnx_path, args.threads, args.batches, args.runs, size_wh=size_wh)
+    net, diff, size, ratios = network_times_in_processes(onnx_path, args.threads, args.batches, args.runs,
+                                                         args.processes, size_wh)
     folder = lr.image_folder(args.out, args.images, size, 7300)
     with tempfile.TemporaryDirectory(dir=args.out) as tmp:
         cmd = {(backend, b): command_seconds(folder, os.path.join(tmp, backend), ckpt, args.threads, b,
@@ -168,13 +199,17 @@ def main(argv=None):
         for backend in ("torch", "onnxruntime"):
             ms, wall = net[(backend, b)], cmd[(backend, b)]
             share = ms * n / 1000
-            rows.append(f"| {b} | {backend} | {ms:.2f} | {net[('torch', b)] / ms:.2f}x | {wall:.2f} | "
+            speedup = f"{np.median(ratios[b]):.2f}x" if backend == "onnxruntime" else "1.00x"
+            if backend == "onnxruntime" and len(ratios[b]) > 1:
+                speedup += f" ({min(ratios[b]):.2f}-{max(ratios[b]):.2f}x)"
+            rows.append(f"| {b} | {backend} | {ms:.2f} | {speedup} | {wall:.2f} | "
                         f"{n / wall:.1f} | {share:.2f} | {wall - share:.2f} |")
     body = "\n".join(
         [f"The shipped checkpoint at its {size[0]}x{size[1]}, {args.threads} threads each (torch "
          f"threads; ONNX Runtime intra-op threads, CPU provider); network: fpc-infer's two sources, "
          f"alternated, median of {args.runs} calls each on random images, stride outputs, BatchNorm "
-         f"folded; command: `fpc-infer --images` of {n} "
+         f"folded, in each of {args.processes} fresh processes; ms/image: the median over the processes; speed-up: "
+         f"the median of the processes' speed-ups (in brackets: their lowest and highest); command: `fpc-infer --images` of {n} "
          f"renders at {size[0]}x{size[1]} (overlays on), median of {args.repeats} runs. Largest raw-"
          f"output difference ONNX Runtime - PyTorch: {diff:.1e}. \"rest\": the command's wall time "
          "less the network's (start-up, reading, decoding, writing).", ""] + rows)
