@@ -63,10 +63,15 @@ DECODE: dict[str, Any] = {
                                        # the detections' consensus up) snapped onto it, yaw kept;
                                        # null = SUPPORT_PLANE_DEFAULT for the mode
     "max_snap_deg": 30.0,              # degrees: the largest up-axis tilt snapped
+    "laptop_yaw": None,                # a snapped laptop's yaw with --depth (postprocess/screen_yaw.py):
+                                       # none: the network's; screen: from the plane of its screen's
+                                       # depth points; null = LAPTOP_YAW_DEFAULT for the mode
 }
 POSE_FROM = ("heads", "nocs")
 SUPPORT_PLANE = ("none", "snap")
 SUPPORT_PLANE_DEFAULT = {"rgb": "none", "rgbd": "snap"}   # per modality (bench_rgbd.py chose)
+LAPTOP_YAW = ("none", "screen")
+LAPTOP_YAW_DEFAULT = {"rgb": "none", "rgbd": "screen"}    # per modality (bench_rgbd.py chose)
 
 DECODE_FALLBACK: dict[str, Any] = {"min_area": 64, "min_score": 0.0, "pose_from": "heads"}   # where neither the user nor the checkpoint says
 
@@ -187,9 +192,10 @@ DECODE_RULES = {
     "num_voters": positive(integer=True), "cos_threshold": number(0, 1), "min_score": optional(_FRACTION),
     "seed": number(0, integer=True), "pose_from": optional(one_of(*POSE_FROM)),
     "support_plane": optional(one_of(*SUPPORT_PLANE)), "max_snap_deg": number(0, 90),
+    "laptop_yaw": optional(one_of(*LAPTOP_YAW)),
 }
 # decode settings that act after decode() (on its detections), not passed to it
-AFTER_DECODE = ("pose_from", "support_plane", "max_snap_deg")
+AFTER_DECODE = ("pose_from", "support_plane", "max_snap_deg", "laptop_yaw")
 TRAIN_RULES = {
     "seed": number(0, integer=True), "output_dir": text(),
     "device": DEVICE_RULE, "amp": one_of("bf16", "fp16", "none"),
@@ -312,8 +318,8 @@ def checkpoint_decode(decode_kwargs: Mapping[str, Any], checkpoint: Mapping[str,
     or the shipped one's, fastposecnn.score_threshold), except
     for a run that is scored (`scoring`: fpc-infer --dataset; mAP ranks every detection by its
     score, as the NOCS evaluation does); pose_from from extra.pose_from[modality] ("rgb" |
-    "rgbd": what decoding won for that mode); else DECODE_FALLBACK; support_plane from
-    SUPPORT_PLANE_DEFAULT[modality]."""
+    "rgbd": what decoding won for that mode); else DECODE_FALLBACK; support_plane and laptop_yaw
+    from SUPPORT_PLANE_DEFAULT and LAPTOP_YAW_DEFAULT [modality]."""
     extra = (checkpoint or {}).get("extra") or {}
     chosen = {"min_score": None if scoring else extra.get("min_score"),
               "min_area": ((extra.get("train_config") or {}).get("val") or {}).get("min_instance_area"),
@@ -324,6 +330,8 @@ def checkpoint_decode(decode_kwargs: Mapping[str, Any], checkpoint: Mapping[str,
             out[key] = type(fallback)(chosen[key]) if chosen[key] is not None else fallback
     if out.get("support_plane") is None:
         out["support_plane"] = SUPPORT_PLANE_DEFAULT[modality]
+    if out.get("laptop_yaw") is None:
+        out["laptop_yaw"] = LAPTOP_YAW_DEFAULT[modality]
     return out
 
 

@@ -45,6 +45,7 @@ from fastposecnn.inference.inputs import InputItem
 from fastposecnn.inference.overlay import draw_detections
 from fastposecnn.postprocess.decode import decode, image_generator
 from fastposecnn.postprocess.nocs_pose import poses_from_nocs
+from fastposecnn.postprocess.screen_yaw import apply_screen_yaw
 from fastposecnn.postprocess.support_plane import (SUPPORT_STATES, SupportPlaneSettings, apply_support_plane,
                                                    support_record)
 from fastposecnn.preprocess import network_input
@@ -278,7 +279,8 @@ def to_input_frame(det: dict[str, Array], geometry: Geometry) -> dict[str, Array
 
 def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], batch: dict[str, Any],
                  items: Sequence[InputItem], geometries: Sequence[Geometry], decode_kwargs: dict[str, Any],
-                 device: torch.device | str = "cpu", depth: DepthInput | None = None) -> list[dict[str, Array]]:
+                 device: torch.device | str = "cpu", depth: DepthInput | None = None,
+                 table: categories.CategoryTable = categories.NOCS) -> list[dict[str, Array]]:
     """Stage 2: raw outputs of the batch of `items` -> detections (numpy dicts) in input-image
     pixels. Each image votes with its own generator (decode.image_generator of the seed and its
     output name), so its detections depend neither on the batch size nor on the other inputs.
@@ -287,7 +289,8 @@ def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], ba
     (postprocess.nocs_pose; its RANSAC seeded per image as the voting). decode_kwargs
     ["support_plane"] snap: then the support-plane prior (postprocess.support_plane;
     the plane from the depth in RGB-D mode), each image's normal and its source kept in
-    support_normal / support_source."""
+    support_normal / support_source; ["laptop_yaw"] screen (RGB-D, after the snap): each snapped
+    laptop's yaw from its screen (postprocess.screen_yaw; laptops: `table`'s classes so named)."""
     outputs = source(batch)
     kwargs = {k: v for k, v in decode_kwargs.items() if k not in AFTER_DECODE}
     from_nocs = decode_kwargs.get("pose_from") == "nocs"
@@ -307,6 +310,11 @@ def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], ba
         dets = [apply_support_plane(d, prior, g.input_intrinsics.K, z, r["masks"] if z is not None else None,
                                     np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), 1]))
                 for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
+    if decode_kwargs.get("laptop_yaw") == "screen" and depth is not None and prior.mode != "none":
+        laptops = [i for i, name in enumerate(table.class_names) if name == "laptop"]
+        dets = [apply_screen_yaw(d, r["masks"], z, g.input_intrinsics.K, laptops,
+                                 np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), 2]))
+                for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     return dets
 
 
@@ -325,7 +333,8 @@ def detection_list(det: dict[str, Array], table: categories.CategoryTable = cate
                      "centroid_px": np.round(det["centroids"][i], 3).tolist(),
                      **({"depth_pixels": int(det["depth_pixels"][i])} if "depth_pixels" in det else {}),
                      **({"pose_from": "nocs" if det["nocs_pose"][i] else "heads"} if "nocs_pose" in det else {}),
-                     **({"support": SUPPORT_STATES[int(det["support"][i])]} if "support" in det else {})})
+                     **({"support": SUPPORT_STATES[int(det["support"][i])]} if "support" in det else {}),
+                     **({"yaw_from": "screen" if det["screen_yaw"][i] else "network"} if "screen_yaw" in det else {})})
     return dets
 
 
@@ -439,7 +448,7 @@ def run_inference(items: Sequence[InputItem], source: Callable[[dict[str, Any]],
 
     def infer(got: tuple[list[InputItem], list[Array], list[Geometry], dict[str, Any]]) -> list[dict[str, Array]]:
         chunk, _, geoms, batch = got
-        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device, depth)
+        dets = decode_batch(source, batch, chunk, geoms, decode_kwargs, device, depth, table)
         for geometry in geoms:
             sizes[geometry] = sizes.get(geometry, 0) + 1
         return dets

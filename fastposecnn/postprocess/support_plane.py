@@ -180,13 +180,15 @@ def apply_support_plane(det: Mapping[str, Array], settings: SupportPlaneSettings
                         depth_m: Array | None = None, masks: Array | None = None,
                         rng: np.random.Generator | None = None) -> dict[str, Array]:
     """One image's detections (numpy, input pixels) with the prior -> snap()'s dict plus
-    support_normal (3,) the normal used (NaN: none) and support_source (a 0-d str array: SOURCES).
+    support_normal (3,) the normal used (NaN: none), support_offset (0-d, metres: the fitted
+    plane's Plane.offset_m, NaN without one) and support_source (a 0-d str array: SOURCES).
     depth_m (H, W) metres with K (3, 3) at that size (RGB-D mode; None: RGB); masks (M, h, w)
     bool the instances' (excluded from the plane fit); rng: RANSAC's draws."""
     plane = None
     if depth_m is not None:
         plane = depth_support_plane(depth_m, K, masks, rng if rng is not None else np.random.default_rng(0))
     normal, source = (plane.normal, "depth") if plane is not None else (None, "none")
+    offset = plane.offset_m if plane is not None else np.nan
     if plane is None and len(det["class_ids"]) >= 2:
         R = det["rotations"]
         normal = consensus_up(R[:, :, 1] / np.linalg.norm(R[:, :, 1], axis=1, keepdims=True), det["scores"],
@@ -194,6 +196,7 @@ def apply_support_plane(det: Mapping[str, Array], settings: SupportPlaneSettings
         source = "consensus" if normal is not None else "none"
     out = snap(det, normal, settings)
     out["support_normal"] = np.full(3, np.nan) if normal is None else np.asarray(normal, np.float64)
+    out["support_offset"] = np.asarray(offset, np.float64)
     out["support_source"] = np.asarray(source)
     return out
 
