@@ -9,8 +9,9 @@ kinect); RGB-D composites over the real capture of datagen.testing.real_capture 
 "Motorcycle", its stereo depth as the background's). Modes: the depth offsets and sizes of
 postprocess/depth_pose.py, and the support-plane prior (decode setting support_plane,
 postprocess/support_plane.py: snap onto the plane fitted to the depth, the RGB mode's
-consensus snap); every mode states its support_plane, so a changed default changes no
-row. With several --seeds (render seeds) each cell is the mean ± sd over them. Prints the table
+consensus snap), and a laptop's yaw from its screen (decode setting laptop_yaw,
+postprocess/screen_yaw.py); every mode states its support_plane and laptop_yaw, so a changed
+default changes no row. With several --seeds (render seeds) each cell is the mean ± sd over them. Prints the table
 (mean AP, %); with --write also the section "RGB-D mode (bench_rgbd.py)" of RESULTS.md. --fit
 instead fits fastposecnn.postprocess.depth_pose.SURFACE_FACTORS with the oracle (exact masks,
 rotations, sizes) on renders of another seed (4242) and prints them.
@@ -49,7 +50,8 @@ MODES = {
     "rgbd, half-extent": ["--depth", "--depth-offset", "half-extent", *_NO_PLANE],
     "rgbd, visible-box": ["--depth", "--depth-offset", "visible-box", *_NO_PLANE],
     "rgbd (category), scaled size": ["--depth", "--depth-size", "scaled", *_NO_PLANE],
-    "rgbd + plane snap": ["--depth", "--set", "support_plane=snap"],
+    "rgbd + plane snap": ["--depth", "--set", "support_plane=snap", "laptop_yaw=none"],
+    "rgbd + plane snap + laptop screen": ["--depth", "--set", "support_plane=snap", "laptop_yaw=screen"],
     "rgb + consensus snap": ["--set", "support_plane=snap"],
 }
 CONDITIONS = {"default": [], "noisy": ["output.depth_noise=kinect"], "real": None}   # render overrides

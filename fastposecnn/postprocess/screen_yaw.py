@@ -9,6 +9,12 @@ laptop's back (-z of the NOCS frame: datagen/meshes/laptop.py, as NOCS's laptops
 signs of x, the one that puts the screen's points behind the depth-derived centre is kept. The
 up axis stays the table's normal; where the screen has too few points, or lies nearly flat (a
 closed laptop), the network's yaw is kept. Pure numpy.
+
+Chosen as the RGB-D default on 30 default renders of each of two seeds (5151, 6262; the
+shipped checkpoint, after the snap): laptop 3D50 / 5°5cm / 10°10cm from 66.5 / 1.1 / 10.3 to
+71.6 / 48.6 / 100 and from 49.4 / 2.9 / 32.5 to 63.8 / 32.8 / 83.8; the mean over the six
+classes from 59.6 / 43.0 / 48.5 to 60.4 / 51.0 / 63.4 and from 47.2 / 32.8 / 43.9 to 49.6 /
+37.8 / 52.4. Held-out figures: RESULTS.md "RGB-D mode".
 """
 
 from __future__ import annotations
