@@ -181,7 +181,8 @@ def build_infer_parser() -> ArgumentParser:
                    help="decode settings (min_area, num_hypotheses, num_voters, cos_threshold, "
                         "min_score, seed, pose_from: heads | nocs, poses from a NOCS head's map by "
                         "geometry, Umeyama against the depth with --depth, else PnP; support_plane: "
-                        "none | snap, the upright-on-a-table prior, with max_snap_deg)")
+                        "none | snap, the upright-on-a-table prior, with max_snap_deg; laptop_yaw: none | "
+                        "screen, a laptop's yaw from its screen's depth points with --depth)")
     return p
 
 
