@@ -277,6 +277,13 @@ def to_input_frame(det: dict[str, Array], geometry: Geometry) -> dict[str, Array
     return out
 
 
+def fit_generator(seed: int, item: InputItem, *stream: int) -> np.random.Generator:
+    """The random draws of one image's geometric fits after decoding (NOCS fit: no stream; support
+    plane: stream 1; laptop screen: stream 2), from the decode seed and the image's name, so they
+    depend neither on the batch nor on the other images."""
+    return np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), *stream])
+
+
 def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], batch: dict[str, Any],
                  items: Sequence[InputItem], geometries: Sequence[Geometry], decode_kwargs: dict[str, Any],
                  device: torch.device | str = "cpu", depth: DepthInput | None = None,
@@ -303,17 +310,16 @@ def decode_batch(source: Callable[[dict[str, Any]], dict[str, torch.Tensor]], ba
     dets = [depth.refine(d, z) for d, z in zip(raw, depths)] if depth is not None else raw
     if from_nocs:
         dets = [poses_from_nocs(d, r["masks"], r["nocs_map"], g.input_intrinsics.K, g.input_wh, z,
-                                np.random.default_rng([int(seed), zlib.crc32(item.name.encode())]))
+                                fit_generator(seed, item))
                 for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     prior = SupportPlaneSettings.of(decode_kwargs)
     if prior.mode != "none":
         dets = [apply_support_plane(d, prior, g.input_intrinsics.K, z, r["masks"] if z is not None else None,
-                                    np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), 1]))
+                                    fit_generator(seed, item, 1))
                 for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     if decode_kwargs.get("laptop_yaw") == "screen" and depth is not None and prior.mode != "none":
         laptops = [i for i, name in enumerate(table.class_names) if name == "laptop"]
-        dets = [apply_screen_yaw(d, r["masks"], z, g.input_intrinsics.K, laptops,
-                                 np.random.default_rng([int(seed), zlib.crc32(item.name.encode()), 2]))
+        dets = [apply_screen_yaw(d, r["masks"], z, g.input_intrinsics.K, laptops, fit_generator(seed, item, 2))
                 for d, r, g, z, item in zip(dets, raw, geometries, depths, items)]
     return dets
 

@@ -77,6 +77,12 @@ class DepthSettings:
         return dict(self.__dict__)
 
 
+def eroded_mask(mask: Array, radius_px: int) -> Array:
+    """(H, W) bool mask eroded by a disc of radius radius_px pixels (> 0; outside counts as off)."""
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+    return cv2.erode(mask.astype(np.uint8), kernel, borderValue=0).astype(bool)
+
+
 def mask_depths(depth_m: Array, mask: Array, erode_px: float, min_pixels: int) -> Array:
     """Valid (> 0) depths under `mask`, eroded by a disc of radius erode_px input pixels (the
     uneroded mask when erosion leaves fewer than min_pixels valid pixels).
@@ -84,9 +90,7 @@ def mask_depths(depth_m: Array, mask: Array, erode_px: float, min_pixels: int) -
     depth_m (H, W) float metres, 0 = hole; mask (H, W) bool -> (N,) float64 metres."""
     r = int(round(erode_px))
     if r > 0:
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        inner = cv2.erode(mask.astype(np.uint8), kernel, borderValue=0).astype(bool)
-        values = depth_m[inner]
+        values = depth_m[eroded_mask(mask, r)]
         values = values[values > 0]
         if values.size >= min_pixels:
             return values.astype(np.float64)

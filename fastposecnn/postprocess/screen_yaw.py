@@ -21,10 +21,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import cv2
 import numpy as np
 
-from fastposecnn.postprocess.depth_pose import upsampled_mask
+from fastposecnn.postprocess.depth_pose import eroded_mask, upsampled_mask
 from nocs.plane import fit_support_plane
 from nocs.pose import backproject_pixels
 from nocs.type_aliases import Array
@@ -46,8 +45,7 @@ def instance_points(mask: Array, depth_m: Array, K: Array) -> Array:
     if window is None:
         return np.zeros((0, 3))
     (y1, x1, y2, x2), crop = window
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ERODE_PX + 1, 2 * ERODE_PX + 1))
-    inner = cv2.erode(crop.astype(np.uint8), kernel, borderValue=0).astype(bool)
+    inner = eroded_mask(crop, ERODE_PX)
     z = depth_m[y1:y2, x1:x2]
     v, u = np.nonzero(inner & (z > 0))
     return backproject_pixels(K, (u + x1).astype(np.float64), (v + y1).astype(np.float64),
