@@ -19,6 +19,15 @@ def run_cli(*argv, env=None, bound_by_permissions=False, timeout=300):
     return subprocess.run(cmd, capture_output=True, text=True, env=full_env, timeout=timeout)
 
 
+def rendered(out, scenes, seed, *overrides, views=1, size="320x240"):
+    """`datagen render` of `scenes` scenes x `views` views (quiet, 1 worker, key=value overrides)
+    into out; asserts it succeeded -> str(out)."""
+    proc = run_cli("datagen", "render", "--scenes", scenes, "--views-per-scene", views, "--size", size,
+                   "--seed", seed, "--workers", 1, "--quiet", "--out", out, *overrides)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return str(out)
+
+
 def assert_one_line_error(proc, *needles, code=2):
     """The command failed with `code`, no traceback, and its last stderr line is one 'error: ...'
     line containing every needle."""

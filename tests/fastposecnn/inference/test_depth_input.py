@@ -16,16 +16,12 @@ from fastposecnn.inference import collect_inputs, run_geometry, run_inference
 from fastposecnn.inference.depth_input import DepthInput
 from fastposecnn.inference.oracle import oracle_source
 from fastposecnn.postprocess.depth_pose import DepthSettings
-from tests.clitools import assert_one_line_error, run_cli
+from tests.clitools import assert_one_line_error, rendered, run_cli
 
 
 @pytest.fixture(scope="module")
 def render(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rgbd") / "render"
-    proc = run_cli("datagen", "render", "--scenes", 3, "--views-per-scene", 1, "--size", "320x240",
-                   "--seed", 90210, "--workers", 1, "--quiet", "--out", out)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return str(out)
+    return rendered(tmp_path_factory.mktemp("rgbd") / "render", 3, 90210)
 
 
 def _centre_errors_m(folder):

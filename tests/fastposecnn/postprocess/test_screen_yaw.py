@@ -12,7 +12,7 @@ from nocs.categories import NOCS
 from nocs.pose import rotation_y
 from nocs.results_io import load_result
 from fastposecnn.postprocess.screen_yaw import apply_screen_yaw, screen_rotation
-from tests.clitools import run_cli
+from tests.clitools import rendered, run_cli
 
 NORMAL = np.array([0.0, -np.cos(np.deg2rad(50)), -np.sin(np.deg2rad(50))])   # a table seen from 50° up
 OFFSET = 0.8                                                                  # the camera's distance to it (m)
@@ -111,11 +111,8 @@ def test_only_snapped_laptops_with_a_plane_from_the_depth_are_turned():
 @pytest.fixture(scope="module")
 def render(tmp_path_factory):
     """Two views full of laptops (and cameras, which the fit leaves alone)."""
-    out = tmp_path_factory.mktemp("screen") / "render"
-    proc = run_cli("datagen", "render", "--scenes", 2, "--views-per-scene", 2, "--size", "320x240", "--seed", 77,
-                   "--workers", 1, "--quiet", "--out", out, f"scene.classes=[{LAPTOP},{NOCS.class_names.index('camera')}]")
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return str(out)
+    return rendered(tmp_path_factory.mktemp("screen") / "render", 2, 77,
+                    f"scene.classes=[{LAPTOP},{NOCS.class_names.index('camera')}]", views=2)
 
 
 def test_fpc_infer_depth_turns_laptops_by_default_and_records_it(render, tmp_path):

@@ -14,7 +14,7 @@ from nocs.pose import rotation_x, rotation_y, rotation_z
 from nocs.results_io import load_result
 from fastposecnn.postprocess.support_plane import (SupportPlaneSettings, apply_support_plane, consensus_up,
                                                    depth_support_plane, snap, snap_rotation)
-from tests.clitools import assert_one_line_error, run_cli
+from tests.clitools import assert_one_line_error, rendered, run_cli
 
 K = Intrinsics(577.5, 577.5, 319.5, 239.5, 640, 480).K
 
@@ -134,11 +134,7 @@ def test_the_rgb_consensus_up_ignores_an_outlier():
 
 @pytest.fixture(scope="module")
 def render(tmp_path_factory):
-    out = tmp_path_factory.mktemp("plane") / "render"
-    proc = run_cli("datagen", "render", "--scenes", 2, "--views-per-scene", 1, "--size", "320x240",
-                   "--seed", 4321, "--workers", 1, "--quiet", "--out", out)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return str(out)
+    return rendered(tmp_path_factory.mktemp("plane") / "render", 2, 4321)
 
 
 def test_fpc_infer_depth_snaps_onto_the_fitted_table_and_records_it(render, tmp_path):
